@@ -1,0 +1,361 @@
+//! The CPU backend: the kernels' per-particle functions over particle indices,
+//! in parallel with rayon. It contains no physics of its own.
+//!
+//! Results are bit-identical for any thread count: every particle sums its
+//! own forces in a fixed neighbour order, the sort is by (key, slot), and
+//! reductions run over fixed chunks in a fixed order.
+
+use std::time::Instant;
+
+use blaze_kernels::forces::{particle_contacts, world_contacts, ContactSum, PairInputs, StateView, WorldInputs};
+use blaze_kernels::integrate::{acceleration, angular_acceleration, drift, kick, rotate_orientation, spin};
+use blaze_kernels::params::{ContactParams, ParticleType, Plane};
+use blaze_kernels::stats::particle_energy;
+use blaze_kernels::{Scalar, Vector3, V3};
+use rayon::prelude::*;
+
+use super::{Backend, ParticleRow, PhaseTimes, StepStats};
+use crate::error::{Error, Result};
+use crate::grid::Grid;
+use crate::model::{Model, ModelFlags};
+use crate::state::{to_f64x3, v3, State};
+
+/// Reduction chunk; fixed so that sums do not depend on the thread count.
+const CHUNK: usize = 4096;
+
+pub struct CpuBackend<R: Scalar> {
+    types: Vec<ParticleType<R>>,
+    pairs: Vec<ContactParams<R>>,
+    planes: Vec<Plane<R>>,
+    wall_params: Vec<ContactParams<R>>,
+    n_types: u32,
+    gravity: V3<R>,
+    drag: R,
+    dt: R,
+    dt_f64: f64,
+    flags: ModelFlags,
+    sort_interval: u32,
+    state: State<R>,
+    scratch: State<R>,
+    grid: Grid<R>,
+    sums: Vec<ContactSum<R>>,
+    steps: u64,
+    times: PhaseTimes,
+}
+
+impl<R: Scalar> CpuBackend<R> {
+    /// Loads the model and evaluates the forces of the initial state, so
+    /// that the first step has `a_0`.
+    pub fn new(model: &Model) -> Result<Self> {
+        let n = model.n_particles();
+        let conv = |p: &ContactParams<f64>| ContactParams {
+            kn: R::lit(p.kn),
+            eta: R::lit(p.eta),
+            mu: R::lit(p.mu),
+            gamma: R::lit(p.gamma),
+        };
+        let mut b = CpuBackend {
+            types: model.types.iter().map(|t| t.to_kernel()).collect(),
+            pairs: model.pair_params.iter().map(conv).collect(),
+            planes: model.walls.iter().map(|w| w.to_kernel()).collect(),
+            wall_params: model.wall_params.iter().map(conv).collect(),
+            n_types: model.types.len() as u32,
+            gravity: v3::<R>(model.gravity),
+            drag: R::lit(model.drag),
+            dt: R::lit(model.dt),
+            dt_f64: model.dt,
+            flags: model.flags,
+            sort_interval: model.sort_interval,
+            state: State::from_model(model),
+            scratch: State::default(),
+            grid: Grid::new(model.domain, model.cell_size, n),
+            sums: vec![ContactSum::ZERO; n],
+            steps: 0,
+            times: PhaseTimes::default(),
+        };
+        b.rebuild_grid();
+        b.forces();
+        let (types, gravity) = (&b.types, b.gravity);
+        (b.state.acc.par_iter_mut(), b.state.ptype.par_iter(), b.sums.par_iter()).into_par_iter().for_each(
+            |(a, &t, s)| {
+                if let Some(ty) = types.get(t as usize) {
+                    *a = acceleration(s.force, ty.inv_mass, gravity);
+                }
+            },
+        );
+        b.times = PhaseTimes::default();
+        Ok(b)
+    }
+
+    /// The grid the last force pass used (for tests of the broad phase).
+    pub fn grid(&self) -> &Grid<R> {
+        &self.grid
+    }
+
+    /// The state in its current (sorted) order.
+    pub fn state(&self) -> &State<R> {
+        &self.state
+    }
+
+    /// Per-slot contact sums of the last force evaluation.
+    pub fn contact_sums(&self) -> &[ContactSum<R>] {
+        &self.sums
+    }
+
+    fn rebuild_grid(&mut self) {
+        let t = Instant::now();
+        self.grid.sort(&self.state.pos);
+        self.scratch.gather_from(&self.state, &self.grid.order);
+        std::mem::swap(&mut self.state, &mut self.scratch);
+        self.grid.build_ranges();
+        self.times.sort += t.elapsed();
+    }
+
+    fn forces(&mut self) {
+        match (self.flags.friction, self.flags.drag) {
+            (false, false) => self.forces_with::<false, false>(),
+            (false, true) => self.forces_with::<false, true>(),
+            (true, false) => self.forces_with::<true, false>(),
+            (true, true) => self.forces_with::<true, true>(),
+        }
+    }
+
+    fn forces_with<const FRICTION: bool, const DRAG: bool>(&mut self) {
+        let s = &self.state;
+        let view = StateView { pos: &s.pos, vel: &s.vel, acc: &s.acc, angvel: &s.angvel, ptype: &s.ptype };
+        let t = Instant::now();
+        let inp = PairInputs {
+            state: view,
+            cell_start: &self.grid.cell_start,
+            cell_end: &self.grid.cell_end,
+            grid: self.grid.params,
+            types: &self.types,
+            pairs: &self.pairs,
+            n_types: self.n_types,
+            dt: self.dt,
+        };
+        self.sums.par_iter_mut().enumerate().for_each(|(i, out)| *out = particle_contacts::<R, FRICTION>(i, &inp));
+        let t2 = Instant::now();
+        self.times.contact += t2 - t;
+        let winp = WorldInputs {
+            state: view,
+            types: &self.types,
+            planes: &self.planes,
+            wall_params: &self.wall_params,
+            n_types: self.n_types,
+            drag: self.drag,
+            dt: self.dt,
+        };
+        if !self.planes.is_empty() || DRAG {
+            self.sums
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(i, out)| *out = world_contacts::<R, FRICTION, DRAG>(i, *out, &winp));
+        }
+        self.times.world += t2.elapsed();
+    }
+
+    fn drift_all(&mut self) {
+        let t = Instant::now();
+        let dt = self.dt;
+        let s = &mut self.state;
+        (s.pos.par_iter_mut(), s.vel.par_iter(), s.acc.par_iter())
+            .into_par_iter()
+            .for_each(|(x, &v, &a)| *x = drift(*x, v, a, dt));
+        self.times.integrate += t.elapsed();
+    }
+
+    fn kick_all(&mut self) {
+        let t = Instant::now();
+        // Spheres only so far: every body is isotropic.
+        if self.flags.rotation {
+            self.kick_with::<true>();
+        } else {
+            self.kick_with::<false>();
+        }
+        self.times.integrate += t.elapsed();
+    }
+
+    fn kick_with<const ROTATION: bool>(&mut self) {
+        let (dt, gravity, types) = (self.dt, self.gravity, &self.types);
+        let s = &mut self.state;
+        (s.vel.par_iter_mut(), s.acc.par_iter_mut(), s.angvel.par_iter_mut(), s.quat.par_iter_mut(), s.ptype.par_iter(), self.sums.par_iter())
+            .into_par_iter()
+            .for_each(|(v, a, w, q, &t, sum)| {
+                let Some(ty) = types.get(t as usize) else { return };
+                let a_new = acceleration(sum.force, ty.inv_mass, gravity);
+                *v = kick(*v, *a, a_new, dt);
+                *a = a_new;
+                if ROTATION {
+                    let alpha = angular_acceleration::<R, true>(*q, *w, sum.torque, ty);
+                    *w = spin(*w, alpha, dt);
+                    *q = rotate_orientation::<R>(*q, *w, dt);
+                }
+            });
+    }
+
+    fn row(&self, slot: usize) -> ParticleRow {
+        let s = &self.state;
+        let q = blaze_kernels::Rotation::wxyz(s.quat[slot]);
+        ParticleRow {
+            id: s.id[slot],
+            ptype: s.ptype[slot],
+            pos: to_f64x3::<R>(s.pos[slot]),
+            vel: to_f64x3::<R>(s.vel[slot]),
+            quat: [q[0].to_f64(), q[1].to_f64(), q[2].to_f64(), q[3].to_f64()],
+            angvel: to_f64x3::<R>(s.angvel[slot]),
+        }
+    }
+
+    /// Slot of the first particle with a non-finite position or velocity.
+    fn first_non_finite(&self) -> Option<usize> {
+        let s = &self.state;
+        (0..s.len()).find(|&i| !(s.pos[i].is_finite() && s.vel[i].is_finite() && s.angvel[i].is_finite()))
+    }
+}
+
+#[derive(Clone, Copy, Default)]
+struct Partial {
+    ke_trans: f64,
+    ke_rot: f64,
+    pe: f64,
+    contacts: u64,
+    wall_contacts: u64,
+    max_overlap: f64,
+    max_ratio: f64,
+    max_speed: f64,
+    mass: f64,
+    mx: [f64; 3],
+}
+
+impl<R: Scalar> Backend for CpuBackend<R> {
+    fn describe(&self) -> String {
+        format!("cpu ({} threads, {})", rayon::current_num_threads(), R::NAME)
+    }
+
+    fn n_particles(&self) -> usize {
+        self.state.len()
+    }
+
+    fn steps_done(&self) -> u64 {
+        self.steps
+    }
+
+    fn step(&mut self) -> Result<()> {
+        self.drift_all();
+        if self.steps % self.sort_interval as u64 == 0 {
+            self.rebuild_grid();
+        }
+        self.forces();
+        self.kick_all();
+        self.steps += 1;
+        Ok(())
+    }
+
+    fn stats(&mut self) -> Result<StepStats> {
+        let s = &self.state;
+        let n = s.len();
+        let (types, sums, gravity) = (&self.types, &self.sums, self.gravity);
+        let partials: Vec<Partial> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut p = Partial::default();
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let Some(ty) = types.get(s.ptype[i] as usize) else { continue };
+                    let e = particle_energy(s.pos[i], s.vel[i], s.quat[i], s.angvel[i], ty, gravity);
+                    p.ke_trans += e.ke_trans.to_f64();
+                    p.ke_rot += e.ke_rot.to_f64();
+                    p.pe += e.pe_grav.to_f64();
+                    p.max_speed = p.max_speed.max(e.speed.to_f64());
+                    let sum = &sums[i];
+                    p.contacts += sum.contacts as u64;
+                    p.wall_contacts += sum.wall_contacts as u64;
+                    p.max_overlap = p.max_overlap.max(sum.max_overlap.to_f64());
+                    p.max_ratio = p.max_ratio.max(sum.max_overlap.to_f64() / ty.radius.to_f64());
+                    let m = ty.mass.to_f64();
+                    p.mass += m;
+                    let x = to_f64x3::<R>(s.pos[i]);
+                    for k in 0..3 {
+                        p.mx[k] += m * x[k];
+                    }
+                }
+                p
+            })
+            .collect();
+        let mut t = Partial::default();
+        for p in &partials {
+            t.ke_trans += p.ke_trans;
+            t.ke_rot += p.ke_rot;
+            t.pe += p.pe;
+            t.contacts += p.contacts;
+            t.wall_contacts += p.wall_contacts;
+            t.max_overlap = t.max_overlap.max(p.max_overlap);
+            t.max_ratio = t.max_ratio.max(p.max_ratio);
+            t.max_speed = t.max_speed.max(p.max_speed);
+            t.mass += p.mass;
+            for k in 0..3 {
+                t.mx[k] += p.mx[k];
+            }
+        }
+        if !(t.ke_trans.is_finite() && t.ke_rot.is_finite()) {
+            let reason = match self.first_non_finite() {
+                Some(slot) => format!(
+                    "particle {} has a non-finite state (position {:?}, velocity {:?})",
+                    self.state.id[slot],
+                    to_f64x3::<R>(self.state.pos[slot]),
+                    to_f64x3::<R>(self.state.vel[slot])
+                ),
+                None => "the kinetic energy is not finite".to_string(),
+            };
+            return Err(Error::Simulation { step: self.steps, reason });
+        }
+        Ok(StepStats {
+            step: self.steps,
+            time: self.steps as f64 * self.dt_f64,
+            ke_trans: t.ke_trans,
+            ke_rot: t.ke_rot,
+            pe_grav: t.pe,
+            contacts: t.contacts / 2,
+            wall_contacts: t.wall_contacts,
+            coordination: if n > 0 { t.contacts as f64 / n as f64 } else { 0.0 },
+            max_overlap: t.max_overlap,
+            max_overlap_ratio: t.max_ratio,
+            max_speed: t.max_speed,
+            com: if t.mass > 0.0 { t.mx.map(|x| x / t.mass) } else { [0.0; 3] },
+        })
+    }
+
+    fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {
+        let mut rows: Vec<ParticleRow> = (0..self.state.len()).map(|i| self.row(i)).collect();
+        rows.sort_unstable_by_key(|r| r.id);
+        Ok(rows)
+    }
+
+    fn trace(&mut self, ids: &[u32]) -> Result<Vec<ParticleRow>> {
+        let mut slots = vec![usize::MAX; ids.len()];
+        for (slot, id) in self.state.id.iter().enumerate() {
+            if let Some(k) = ids.iter().position(|x| x == id) {
+                slots[k] = slot;
+            }
+        }
+        slots
+            .iter()
+            .zip(ids)
+            .map(|(&s, &id)| {
+                if s == usize::MAX {
+                    Err(Error::Simulation { step: self.steps, reason: format!("traced particle {id} does not exist") })
+                } else {
+                    Ok(self.row(s))
+                }
+            })
+            .collect()
+    }
+
+    fn phase_times(&self) -> PhaseTimes {
+        self.times
+    }
+
+    fn reset_phase_times(&mut self) {
+        self.times = PhaseTimes::default();
+    }
+}

@@ -1,0 +1,113 @@
+//! `blaze bench`: the paper's Fig. 16 gravity packing, with spheres, at
+//! chosen sizes. Throughput is particle-steps per second over timed steps
+//! after a warm-up; phase shares come from the backend's own timers.
+
+use std::time::Instant;
+
+use crate::backend::PhaseTimes;
+use crate::error::Result;
+use crate::model::Model;
+use crate::scene::{parse_scene, LoadOptions};
+use crate::sim::{build_backend, Device, Precision};
+
+/// The benchmark scene: glass beads of 1 cm diameter on a jittered grid
+/// with spacing 1.2 d and random velocities up to 0.5 m/s per axis, in a
+/// closed box with 3 cm of headroom, falling under gravity. The random
+/// velocities make collisions start at once rather than only at the floor.
+pub fn packing_scene(n: usize) -> String {
+    let nx = ((n as f64 / 2.0).cbrt().ceil() as usize).max(1);
+    let nz = n.div_ceil(nx * nx);
+    let (r, s) = (0.005, 0.012);
+    let margin = 0.01;
+    let w = nx as f64 * s + 2.0 * margin;
+    let h = nz as f64 * s + 2.0 * margin + 0.03;
+    format!(
+        r#"[simulation]
+name = "bench-packing-{n}"
+dt = "auto"
+steps = 1000000
+[output]
+stats_interval = 1000000
+[[material]]
+name = "glass"
+[[material]]
+name = "steel"
+[[contact]]
+materials = ["glass", "glass"]
+stiffness = 1.0e4
+restitution = 0.5
+friction = 0.4
+[[contact]]
+materials = ["glass", "steel"]
+stiffness = 1.0e4
+restitution = 0.5
+friction = 0.4
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = {r}
+density = 2500.0
+material = "glass"
+[[wall]]
+name = "bin"
+kind = "box"
+min = [0.0, 0.0, 0.0]
+max = [{w}, {w}, {h}]
+material = "steel"
+[[particles]]
+type = "bead"
+count = {n}
+grid = {{ origin = [{o}, {o}, {o}], spacing = {s}, counts = [{nx}, {nx}, {nz}], jitter = 0.5, seed = 7, velocity_jitter = 0.5 }}
+"#,
+        o = margin + s / 2.0
+    )
+}
+
+#[derive(Clone, Debug)]
+pub struct BenchResult {
+    pub device: String,
+    pub scene: String,
+    pub n: usize,
+    pub steps: u64,
+    pub wall_s: f64,
+    pub steps_per_s: f64,
+    pub particle_steps_per_s: f64,
+    pub phases: PhaseTimes,
+}
+
+/// Timed steps for size `n` when the caller gives none: about 2e7
+/// particle-steps, at least 10 and at most 1000 steps.
+pub fn default_steps(n: usize) -> u64 {
+    (2.0e7 / n as f64).clamp(10.0, 1000.0) as u64
+}
+
+pub fn bench_model(n: usize) -> Result<Model> {
+    parse_scene(&packing_scene(n), &format!("<bench:packing-{n}>"), &LoadOptions::default())
+}
+
+/// Runs `warmup` untimed steps, then `steps` timed ones.
+pub fn run_bench(n: usize, steps: u64, warmup: u64, device: Device, precision: Precision) -> Result<BenchResult> {
+    let model = bench_model(n)?;
+    let mut b = build_backend(&model, device, precision)?;
+    for _ in 0..warmup {
+        b.step()?;
+    }
+    b.reset_phase_times();
+    let t = Instant::now();
+    for _ in 0..steps {
+        b.step()?;
+    }
+    let wall = t.elapsed().as_secs_f64();
+    // A benchmark that blew up measures nothing: check the state is finite.
+    b.stats()?;
+    Ok(BenchResult {
+        device: b.describe(),
+        scene: "gravity packing, spheres".into(),
+        n,
+        steps,
+        wall_s: wall,
+        steps_per_s: steps as f64 / wall,
+        particle_steps_per_s: n as f64 * steps as f64 / wall,
+        phases: b.phase_times(),
+    })
+}

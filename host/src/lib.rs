@@ -1,0 +1,17 @@
+//! The blaze engine: scene files, the checked model, structure-of-arrays
+//! state, the sorted hash grid, backends, outputs, verification cases and
+//! benchmarks. The physics lives in `blaze-kernels`.
+
+pub mod backend;
+pub mod bench;
+pub mod error;
+pub mod grid;
+pub mod model;
+pub mod output;
+pub mod run;
+pub mod scene;
+pub mod sim;
+pub mod state;
+pub mod validate;
+
+pub use error::{Error, Result};

@@ -1,0 +1,179 @@
+//! [`Model`]: a checked scene, in f64 and independent of the backend and of
+//! the precision it runs in.
+
+use blaze_kernels::params::{ContactParams, ParticleType, Plane};
+use blaze_kernels::{Scalar, Vector3, V3};
+
+/// A particle type with its mass properties in the principal body frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TypeDef {
+    pub name: String,
+    pub radius: f64,
+    pub density: f64,
+    pub mass: f64,
+    pub inertia: [f64; 3],
+    pub material: usize,
+}
+
+impl TypeDef {
+    pub fn sphere(name: String, radius: f64, density: f64, material: usize) -> Self {
+        let t = ParticleType::<f64>::sphere(radius, density, material as u32);
+        TypeDef { name, radius, density, mass: t.mass, inertia: t.inertia.to_array(), material }
+    }
+
+    /// The kernels' table entry in precision `R`.
+    pub fn to_kernel<R: Scalar>(&self) -> ParticleType<R> {
+        let v = |a: [f64; 3]| V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]));
+        ParticleType {
+            radius: R::lit(self.radius),
+            mass: R::lit(self.mass),
+            inv_mass: R::lit(1.0 / self.mass),
+            inertia: v(self.inertia),
+            inv_inertia: v([1.0 / self.inertia[0], 1.0 / self.inertia[1], 1.0 / self.inertia[2]]),
+            shape: blaze_kernels::params::SHAPE_SPHERE,
+            material: self.material as u32,
+        }
+    }
+}
+
+/// One plane of the world; a box contributes six (five if open-topped).
+#[derive(Clone, Debug, PartialEq)]
+pub struct WallPlane {
+    pub name: String,
+    pub point: [f64; 3],
+    pub normal: [f64; 3],
+    pub material: usize,
+    /// Index of the `[[wall]]` entry it came from.
+    pub wall_index: usize,
+}
+
+impl WallPlane {
+    pub fn to_kernel<R: Scalar>(&self) -> Plane<R> {
+        let v = |a: [f64; 3]| V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]));
+        Plane { point: v(self.point), normal: v(self.normal) }
+    }
+}
+
+/// Initial state of one particle; its id is its index in [`Model::particles`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParticleInit {
+    pub ptype: u32,
+    pub pos: [f64; 3],
+    pub vel: [f64; 3],
+    /// (w, x, y, z), unit.
+    pub orientation: [f64; 4],
+    pub angvel: [f64; 3],
+}
+
+/// What physics a scene needs; a backend compiles in no more than this.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ModelFlags {
+    /// Some contact has mu > 0: tangential forces and torques.
+    pub friction: bool,
+    /// alpha > 0: quadratic air drag.
+    pub drag: bool,
+    /// Angular velocity and orientation evolve (friction, or initial spin).
+    pub rotation: bool,
+}
+
+/// A column of `stats.csv`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StatKind {
+    KeTrans,
+    KeRot,
+    PeGrav,
+    Contacts,
+    WallContacts,
+    Coordination,
+    MaxOverlap,
+    MaxOverlapRatio,
+    MaxSpeed,
+    CentreOfMass,
+}
+
+impl StatKind {
+    pub const ALL: [StatKind; 10] = [
+        StatKind::KeTrans,
+        StatKind::KeRot,
+        StatKind::PeGrav,
+        StatKind::Contacts,
+        StatKind::WallContacts,
+        StatKind::Coordination,
+        StatKind::MaxOverlap,
+        StatKind::MaxOverlapRatio,
+        StatKind::MaxSpeed,
+        StatKind::CentreOfMass,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            StatKind::KeTrans => "ke_trans",
+            StatKind::KeRot => "ke_rot",
+            StatKind::PeGrav => "pe_grav",
+            StatKind::Contacts => "contacts",
+            StatKind::WallContacts => "wall_contacts",
+            StatKind::Coordination => "coordination",
+            StatKind::MaxOverlap => "max_overlap",
+            StatKind::MaxOverlapRatio => "max_overlap_ratio",
+            StatKind::MaxSpeed => "max_speed",
+            StatKind::CentreOfMass => "centre_of_mass",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        StatKind::ALL.iter().copied().find(|k| k.name() == name)
+    }
+
+    /// Header columns, with units.
+    pub fn columns(self) -> &'static [&'static str] {
+        match self {
+            StatKind::KeTrans => &["ke_trans_J"],
+            StatKind::KeRot => &["ke_rot_J"],
+            StatKind::PeGrav => &["pe_grav_J"],
+            StatKind::Contacts => &["contacts"],
+            StatKind::WallContacts => &["wall_contacts"],
+            StatKind::Coordination => &["coordination"],
+            StatKind::MaxOverlap => &["max_overlap_m"],
+            StatKind::MaxOverlapRatio => &["max_overlap_per_radius"],
+            StatKind::MaxSpeed => &["max_speed_m_per_s"],
+            StatKind::CentreOfMass => &["com_x_m", "com_y_m", "com_z_m"],
+        }
+    }
+}
+
+/// A checked scene.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub name: String,
+    pub types: Vec<TypeDef>,
+    pub materials: Vec<String>,
+    /// Type-type contact parameters, `n_types^2`, row-major.
+    pub pair_params: Vec<ContactParams<f64>>,
+    pub walls: Vec<WallPlane>,
+    /// Wall-type contact parameters, `walls.len() * n_types`.
+    pub wall_params: Vec<ContactParams<f64>>,
+    pub gravity: [f64; 3],
+    pub drag: f64,
+    pub dt: f64,
+    /// The critical step of the stiffest contact on the lightest pair.
+    pub dt_critical: f64,
+    pub steps: u64,
+    pub sort_interval: u32,
+    pub cell_size: f64,
+    pub domain: ([f64; 3], [f64; 3]),
+    pub particles: Vec<ParticleInit>,
+    pub stats_interval: u64,
+    pub stats: Vec<StatKind>,
+    pub trace: Vec<u32>,
+    pub flags: ModelFlags,
+    /// The scene file's text, copied into the output directory.
+    pub scene_text: String,
+    /// The scene file's name, for messages.
+    pub source: String,
+}
+
+impl Model {
+    pub fn n_particles(&self) -> usize {
+        self.particles.len()
+    }
+}

@@ -1,0 +1,102 @@
+//! Output files. Every file is written under a temporary name in its final
+//! directory and renamed into place when complete, so a reader never sees a
+//! half-written file.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::backend::{ParticleRow, StepStats};
+use crate::error::{Error, Result};
+use crate::model::StatKind;
+
+/// A file being written; it appears under its name on [`AtomicFile::commit`].
+pub struct AtomicFile {
+    tmp: PathBuf,
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl AtomicFile {
+    pub fn create(path: &Path) -> Result<Self> {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let tmp = path.with_file_name(format!(".{name}.partial"));
+        let file = File::create(&tmp).map_err(|source| Error::Write { path: tmp.clone(), source })?;
+        Ok(AtomicFile { tmp, path: path.to_path_buf(), out: BufWriter::new(file) })
+    }
+
+    pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
+        self.out.write_all(bytes).map_err(|source| Error::Write { path: self.tmp.clone(), source })
+    }
+
+    pub fn write_line(&mut self, line: &str) -> Result<()> {
+        self.write_all(line.as_bytes())?;
+        self.write_all(b"\n")
+    }
+
+    pub fn commit(mut self) -> Result<()> {
+        self.out.flush().map_err(|source| Error::Write { path: self.tmp.clone(), source })?;
+        std::fs::rename(&self.tmp, &self.path).map_err(|source| Error::Write { path: self.path.clone(), source })
+    }
+}
+
+/// Writes a whole file atomically.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut f = AtomicFile::create(path)?;
+    f.write_all(bytes)?;
+    f.commit()
+}
+
+pub fn stats_header(kinds: &[StatKind]) -> String {
+    let mut cols = vec!["step", "time_s"];
+    for k in kinds {
+        cols.extend_from_slice(k.columns());
+    }
+    cols.join(",")
+}
+
+pub fn stats_line(s: &StepStats, kinds: &[StatKind]) -> String {
+    let mut out = format!("{},{:.9e}", s.step, s.time);
+    for k in kinds {
+        let vals: Vec<String> = match k {
+            StatKind::KeTrans => vec![format!("{:.9e}", s.ke_trans)],
+            StatKind::KeRot => vec![format!("{:.9e}", s.ke_rot)],
+            StatKind::PeGrav => vec![format!("{:.9e}", s.pe_grav)],
+            StatKind::Contacts => vec![s.contacts.to_string()],
+            StatKind::WallContacts => vec![s.wall_contacts.to_string()],
+            StatKind::Coordination => vec![format!("{:.6}", s.coordination)],
+            StatKind::MaxOverlap => vec![format!("{:.6e}", s.max_overlap)],
+            StatKind::MaxOverlapRatio => vec![format!("{:.6e}", s.max_overlap_ratio)],
+            StatKind::MaxSpeed => vec![format!("{:.6e}", s.max_speed)],
+            StatKind::CentreOfMass => s.com.iter().map(|x| format!("{x:.9e}")).collect(),
+        };
+        for v in vals {
+            out.push(',');
+            out.push_str(&v);
+        }
+    }
+    out
+}
+
+pub const PARTICLE_HEADER: &str = "id,type,x_m,y_m,z_m,vx_m_per_s,vy_m_per_s,vz_m_per_s,qw,qx,qy,qz,wx_rad_per_s,wy_rad_per_s,wz_rad_per_s";
+
+pub fn particle_line(r: &ParticleRow) -> String {
+    format!(
+        "{},{},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+        r.id,
+        r.ptype,
+        r.pos[0],
+        r.pos[1],
+        r.pos[2],
+        r.vel[0],
+        r.vel[1],
+        r.vel[2],
+        r.quat[0],
+        r.quat[1],
+        r.quat[2],
+        r.quat[3],
+        r.angvel[0],
+        r.angvel[1],
+        r.angvel[2]
+    )
+}

@@ -1,0 +1,843 @@
+//! Scene files: the TOML schema (`docs/scene-format.md` documents it field by
+//! field) and its resolution into a [`Model`], the checked, precision-free
+//! description a backend is built from.
+//!
+//! Every check names the file, the field and the value. Checks that need the
+//! grid (initial overlaps) run in [`crate::sim`] once the state exists.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use blaze_kernels::closed_form;
+use blaze_kernels::params::ContactParams;
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+use crate::model::{Model, ModelFlags, ParticleInit, StatKind, TypeDef, WallPlane};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    simulation: SimulationSpec,
+    #[serde(default)]
+    grid: GridSpec,
+    #[serde(default)]
+    output: OutputSpec,
+    #[serde(default)]
+    material: Vec<MaterialSpec>,
+    #[serde(default)]
+    contact: Vec<ContactSpec>,
+    #[serde(default)]
+    particle_type: Vec<TypeSpec>,
+    #[serde(default)]
+    wall: Vec<WallSpec>,
+    #[serde(default)]
+    particles: Vec<PlacementSpec>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SimulationSpec {
+    #[serde(default)]
+    name: Option<String>,
+    dt: DtSpec,
+    #[serde(default)]
+    duration: Option<f64>,
+    #[serde(default)]
+    steps: Option<u64>,
+    #[serde(default = "default_gravity")]
+    gravity: [f64; 3],
+    #[serde(default)]
+    drag: f64,
+    #[serde(default = "default_sort_interval")]
+    sort_interval: u32,
+    #[serde(default = "default_dt_safety")]
+    dt_safety: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum DtSpec {
+    Seconds(f64),
+    Word(String),
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+fn default_sort_interval() -> u32 {
+    1
+}
+/// Fraction of the critical step used by `dt = "auto"`: about 16 steps per
+/// undamped binary contact (`pi / (0.1 * 2)`), the usual accuracy floor.
+pub const DEFAULT_DT_SAFETY: f64 = 0.1;
+fn default_dt_safety() -> f64 {
+    DEFAULT_DT_SAFETY
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GridSpec {
+    cell_size: Option<f64>,
+    domain_min: Option<[f64; 3]>,
+    domain_max: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct OutputSpec {
+    #[serde(default = "default_stats_interval")]
+    stats_interval: u64,
+    #[serde(default)]
+    stats: Option<Vec<String>>,
+    #[serde(default)]
+    trace: Vec<u64>,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec { stats_interval: default_stats_interval(), stats: None, trace: Vec::new() }
+    }
+}
+fn default_stats_interval() -> u64 {
+    100
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MaterialSpec {
+    name: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ContactSpec {
+    materials: [String; 2],
+    stiffness: f64,
+    restitution: Option<f64>,
+    damping_ratio: Option<f64>,
+    damping: Option<f64>,
+    #[serde(default)]
+    friction: f64,
+    #[serde(default)]
+    tangential_damping: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TypeSpec {
+    name: String,
+    shape: String,
+    radius: f64,
+    density: f64,
+    material: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WallSpec {
+    #[serde(default)]
+    name: Option<String>,
+    kind: String,
+    material: String,
+    point: Option<[f64; 3]>,
+    normal: Option<[f64; 3]>,
+    min: Option<[f64; 3]>,
+    max: Option<[f64; 3]>,
+    #[serde(default)]
+    open_top: bool,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlacementSpec {
+    #[serde(rename = "type")]
+    type_name: String,
+    grid: Option<GridPlacement>,
+    list: Option<Vec<ListEntry>>,
+    count: Option<u64>,
+    #[serde(default)]
+    velocity: [f64; 3],
+    #[serde(default)]
+    angular_velocity: [f64; 3],
+    #[serde(default = "identity_quat")]
+    orientation: [f64; 4],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GridPlacement {
+    origin: [f64; 3],
+    spacing: SpacingSpec,
+    counts: [u64; 3],
+    #[serde(default)]
+    jitter: f64,
+    #[serde(default = "default_seed")]
+    seed: u64,
+    #[serde(default)]
+    velocity_jitter: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum SpacingSpec {
+    Uniform(f64),
+    PerAxis([f64; 3]),
+}
+
+fn default_seed() -> u64 {
+    1
+}
+fn identity_quat() -> [f64; 4] {
+    [1.0, 0.0, 0.0, 0.0]
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ListEntry {
+    position: [f64; 3],
+    velocity: Option<[f64; 3]>,
+    angular_velocity: Option<[f64; 3]>,
+    orientation: Option<[f64; 4]>,
+}
+
+/// Largest particle count a scene may hold: indices are 32-bit.
+const MAX_PARTICLES: u64 = u32::MAX as u64 / 2;
+
+/// Options that override or relax what a scene file says.
+#[derive(Clone, Debug, Default)]
+pub struct LoadOptions {
+    /// Accept a time step above the critical bound.
+    pub force_dt: bool,
+    /// Extra tracer particle ids (from `--trace`).
+    pub trace: Vec<u64>,
+}
+
+/// Reads and resolves a scene file.
+pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Model> {
+    let text =
+        std::fs::read_to_string(path).map_err(|source| Error::ReadScene { path: path.to_path_buf(), source })?;
+    parse_scene(&text, &path.display().to_string(), opts)
+}
+
+/// Resolves scene text; `file` names it in errors.
+pub fn parse_scene(text: &str, file: &str, opts: &LoadOptions) -> Result<Model> {
+    let spec: SceneFile =
+        toml::from_str(text).map_err(|e| Error::SceneSyntax { file: file.to_string(), message: e.to_string() })?;
+    let mut model = Resolver { file }.resolve(spec, opts)?;
+    model.scene_text = text.to_string();
+    model.source = file.to_string();
+    Ok(model)
+}
+
+struct Resolver<'a> {
+    file: &'a str,
+}
+
+fn fmt3(v: [f64; 3]) -> String {
+    format!("[{}, {}, {}]", v[0], v[1], v[2])
+}
+
+impl Resolver<'_> {
+    fn bad(&self, field: impl Into<String>, value: impl ToString, reason: impl Into<String>) -> Error {
+        Error::SceneValue {
+            file: self.file.to_string(),
+            field: field.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+
+    fn positive(&self, field: &str, v: f64) -> Result<f64> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.bad(field, v, "must be a finite number greater than zero"))
+        }
+    }
+
+    fn non_negative(&self, field: &str, v: f64) -> Result<f64> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(self.bad(field, v, "must be a finite number, zero or more"))
+        }
+    }
+
+    fn finite3(&self, field: &str, v: [f64; 3]) -> Result<[f64; 3]> {
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(v)
+        } else {
+            Err(self.bad(field, fmt3(v), "every component must be finite"))
+        }
+    }
+
+    fn unit_quat(&self, field: &str, q: [f64; 4]) -> Result<[f64; 4]> {
+        let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if !(n.is_finite() && n > 0.0) {
+            return Err(self.bad(field, format!("{q:?}"), "must be a non-zero quaternion (w, x, y, z)"));
+        }
+        Ok([q[0] / n, q[1] / n, q[2] / n, q[3] / n])
+    }
+
+    fn resolve(&self, s: SceneFile, opts: &LoadOptions) -> Result<Model> {
+        // Materials.
+        let mut materials: Vec<String> = Vec::new();
+        for (i, m) in s.material.iter().enumerate() {
+            if m.name.is_empty() {
+                return Err(self.bad(format!("material[{i}].name"), "\"\"", "must not be empty"));
+            }
+            if materials.contains(&m.name) {
+                return Err(self.bad(format!("material[{i}].name"), &m.name, "is defined twice"));
+            }
+            materials.push(m.name.clone());
+        }
+        let material_id = |field: String, name: &str| -> Result<usize> {
+            materials.iter().position(|m| m == name).ok_or_else(|| {
+                self.bad(field, format!("\"{name}\""), format!("no [[material]] has this name (known: {materials:?})"))
+            })
+        };
+
+        // Contact laws by material pair.
+        let mut laws: HashMap<(usize, usize), (usize, &ContactSpec)> = HashMap::new();
+        for (i, c) in s.contact.iter().enumerate() {
+            let a = material_id(format!("contact[{i}].materials[0]"), &c.materials[0])?;
+            let b = material_id(format!("contact[{i}].materials[1]"), &c.materials[1])?;
+            self.positive(&format!("contact[{i}].stiffness"), c.stiffness)?;
+            self.non_negative(&format!("contact[{i}].friction"), c.friction)?;
+            if let Some(g) = c.tangential_damping {
+                self.non_negative(&format!("contact[{i}].tangential_damping"), g)?;
+            }
+            let given = [c.restitution.is_some(), c.damping_ratio.is_some(), c.damping.is_some()]
+                .iter()
+                .filter(|x| **x)
+                .count();
+            if given != 1 {
+                return Err(self.bad(
+                    format!("contact[{i}]"),
+                    format!("{:?}", c.materials),
+                    "give exactly one of restitution, damping_ratio or damping",
+                ));
+            }
+            if let Some(e) = c.restitution {
+                if !(e > 0.0 && e <= 1.0) {
+                    return Err(self.bad(format!("contact[{i}].restitution"), e, "must lie in (0, 1]"));
+                }
+            }
+            if let Some(z) = c.damping_ratio {
+                if !(z >= 0.0 && z < 1.0) {
+                    return Err(self.bad(
+                        format!("contact[{i}].damping_ratio"),
+                        z,
+                        "must lie in [0, 1): an overdamped contact never rebounds",
+                    ));
+                }
+            }
+            if let Some(eta) = c.damping {
+                self.non_negative(&format!("contact[{i}].damping"), eta)?;
+            }
+            let key = (a.min(b), a.max(b));
+            if let Some((j, _)) = laws.insert(key, (i, c)) {
+                return Err(self.bad(
+                    format!("contact[{i}].materials"),
+                    format!("{:?}", c.materials),
+                    format!("this pair is already given by contact[{j}]"),
+                ));
+            }
+        }
+
+        // Particle types.
+        if s.particle_type.is_empty() {
+            return Err(self.bad("particle_type", "[]", "a scene needs at least one [[particle_type]]"));
+        }
+        let mut types: Vec<TypeDef> = Vec::new();
+        for (i, t) in s.particle_type.iter().enumerate() {
+            if types.iter().any(|u| u.name == t.name) {
+                return Err(self.bad(format!("particle_type[{i}].name"), &t.name, "is defined twice"));
+            }
+            if t.shape != "sphere" {
+                return Err(self.bad(
+                    format!("particle_type[{i}].shape"),
+                    format!("\"{}\"", t.shape),
+                    "unknown shape (this build knows: \"sphere\")",
+                ));
+            }
+            let radius = self.positive(&format!("particle_type[{i}].radius"), t.radius)?;
+            let density = self.positive(&format!("particle_type[{i}].density"), t.density)?;
+            let material = material_id(format!("particle_type[{i}].material"), &t.material)?;
+            types.push(TypeDef::sphere(t.name.clone(), radius, density, material));
+        }
+        let n_types = types.len();
+
+        let law_for = |field: String, a: usize, b: usize| -> Result<(usize, &ContactSpec)> {
+            laws.get(&(a.min(b), a.max(b))).copied().ok_or_else(|| {
+                self.bad(
+                    field,
+                    format!("[\"{}\", \"{}\"]", materials[a], materials[b]),
+                    "no [[contact]] gives the law for this material pair",
+                )
+            })
+        };
+        let resolve_params = |ci: usize, c: &ContactSpec, m_eff: f64| -> Result<ContactParams<f64>> {
+            let zeta = match (c.restitution, c.damping_ratio, c.damping) {
+                (Some(e), _, _) => closed_form::damping_ratio_from_restitution(e),
+                (_, Some(z), _) => z,
+                (_, _, Some(eta)) => closed_form::damping_ratio(eta, c.stiffness, m_eff),
+                _ => 0.0,
+            };
+            if zeta >= 1.0 {
+                return Err(self.bad(
+                    format!("contact[{ci}].damping"),
+                    c.damping.unwrap_or(f64::NAN),
+                    format!("gives damping ratio {zeta:.3} >= 1 for effective mass {m_eff:.3e} kg: overdamped"),
+                ));
+            }
+            Ok(ContactParams {
+                kn: c.stiffness,
+                eta: closed_form::damping_coefficient(zeta, c.stiffness, m_eff),
+                mu: c.friction,
+                // Default: critical damping of the pair, so the regularised
+                // Coulomb law of eq. 3 reaches mu F_N at slip speeds of order
+                // mu delta w0, far below those of flow.
+                gamma: c.tangential_damping.unwrap_or(2.0 * (c.stiffness * m_eff).sqrt()),
+            })
+        };
+
+        let mut pair_params = vec![ContactParams::<f64>::default(); n_types * n_types];
+        for a in 0..n_types {
+            for b in 0..n_types {
+                let (ci, c) =
+                    law_for(format!("particle_type[{a}] x particle_type[{b}]"), types[a].material, types[b].material)?;
+                let m_eff = closed_form::effective_mass(types[a].mass, types[b].mass);
+                pair_params[a * n_types + b] = resolve_params(ci, c, m_eff)?;
+            }
+        }
+
+        // Walls, expanded into planes.
+        let mut walls: Vec<WallPlane> = Vec::new();
+        for (i, w) in s.wall.iter().enumerate() {
+            let material = material_id(format!("wall[{i}].material"), &w.material)?;
+            let name = w.name.clone().unwrap_or_else(|| format!("wall[{i}]"));
+            match w.kind.as_str() {
+                "plane" => {
+                    let point = self.finite3(
+                        &format!("wall[{i}].point"),
+                        w.point.ok_or_else(|| self.bad(format!("wall[{i}].point"), "missing", "a plane needs a point"))?,
+                    )?;
+                    let normal = self.finite3(
+                        &format!("wall[{i}].normal"),
+                        w.normal
+                            .ok_or_else(|| self.bad(format!("wall[{i}].normal"), "missing", "a plane needs a normal"))?,
+                    )?;
+                    let len = normal.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    if !(len > 0.0) {
+                        return Err(self.bad(format!("wall[{i}].normal"), fmt3(normal), "must be non-zero"));
+                    }
+                    walls.push(WallPlane {
+                        name: name.clone(),
+                        point,
+                        normal: [normal[0] / len, normal[1] / len, normal[2] / len],
+                        material,
+                        wall_index: i,
+                    });
+                }
+                "box" => {
+                    let (Some(min), Some(max)) = (w.min, w.max) else {
+                        return Err(self.bad(format!("wall[{i}]"), &name, "a box needs min and max"));
+                    };
+                    let min = self.finite3(&format!("wall[{i}].min"), min)?;
+                    let max = self.finite3(&format!("wall[{i}].max"), max)?;
+                    if !(0..3).all(|k| min[k] < max[k]) {
+                        return Err(self.bad(
+                            format!("wall[{i}].max"),
+                            fmt3(max),
+                            format!("must exceed min = {} on every axis", fmt3(min)),
+                        ));
+                    }
+                    let faces: [(&str, [f64; 3], [f64; 3]); 6] = [
+                        ("x-", min, [1.0, 0.0, 0.0]),
+                        ("x+", max, [-1.0, 0.0, 0.0]),
+                        ("y-", min, [0.0, 1.0, 0.0]),
+                        ("y+", max, [0.0, -1.0, 0.0]),
+                        ("z-", min, [0.0, 0.0, 1.0]),
+                        ("z+", max, [0.0, 0.0, -1.0]),
+                    ];
+                    for (face, point, normal) in faces {
+                        if w.open_top && face == "z+" {
+                            continue;
+                        }
+                        walls.push(WallPlane { name: format!("{name}.{face}"), point, normal, material, wall_index: i });
+                    }
+                }
+                other => {
+                    return Err(self.bad(
+                        format!("wall[{i}].kind"),
+                        format!("\"{other}\""),
+                        "unknown wall kind (known: \"plane\", \"box\")",
+                    ))
+                }
+            }
+            if w.kind != "plane" && (w.point.is_some() || w.normal.is_some()) {
+                return Err(self.bad(format!("wall[{i}]"), &name, "point and normal belong to kind = \"plane\""));
+            }
+            if w.kind != "box" && (w.min.is_some() || w.max.is_some() || w.open_top) {
+                return Err(self.bad(format!("wall[{i}]"), &name, "min, max and open_top belong to kind = \"box\""));
+            }
+        }
+        let mut wall_params = Vec::with_capacity(walls.len() * n_types);
+        for w in &walls {
+            for (t, ty) in types.iter().enumerate() {
+                let (ci, c) = law_for(
+                    format!("wall[{}] x particle_type[{t}]", w.wall_index),
+                    w.material,
+                    ty.material,
+                )?;
+                wall_params.push(resolve_params(ci, c, ty.mass)?);
+            }
+        }
+
+        // Particles.
+        let mut particles: Vec<ParticleInit> = Vec::new();
+        let mut origin_of: Vec<(usize, u64)> = Vec::new();
+        for (pi, p) in s.particles.iter().enumerate() {
+            let field = |f: &str| format!("particles[{pi}].{f}");
+            let ptype = types.iter().position(|t| t.name == p.type_name).ok_or_else(|| {
+                self.bad(
+                    field("type"),
+                    format!("\"{}\"", p.type_name),
+                    format!("no [[particle_type]] has this name (known: {:?})", types.iter().map(|t| &t.name).collect::<Vec<_>>()),
+                )
+            })? as u32;
+            let vel = self.finite3(&field("velocity"), p.velocity)?;
+            let angvel = self.finite3(&field("angular_velocity"), p.angular_velocity)?;
+            let orientation = self.unit_quat(&field("orientation"), p.orientation)?;
+            match (&p.grid, &p.list) {
+                (Some(g), None) => {
+                    let origin = self.finite3(&field("grid.origin"), g.origin)?;
+                    let spacing = match g.spacing {
+                        SpacingSpec::Uniform(d) => [d; 3],
+                        SpacingSpec::PerAxis(d) => d,
+                    };
+                    for (k, d) in spacing.iter().enumerate() {
+                        self.positive(&format!("particles[{pi}].grid.spacing[{k}]"), *d)?;
+                    }
+                    if !(0.0..=1.0).contains(&g.jitter) {
+                        return Err(self.bad(field("grid.jitter"), g.jitter, "must lie in [0, 1] (a fraction of the free gap)"));
+                    }
+                    let total = g.counts.iter().try_fold(1u64, |acc, &c| acc.checked_mul(c)).unwrap_or(u64::MAX);
+                    if total == 0 {
+                        return Err(self.bad(field("grid.counts"), format!("{:?}", g.counts), "every count must be at least 1"));
+                    }
+                    let count = p.count.unwrap_or(total);
+                    if count > total || count == 0 {
+                        return Err(self.bad(
+                            field("count"),
+                            count,
+                            format!("must lie in 1..={total}, the grid's {:?} points", g.counts),
+                        ));
+                    }
+                    if particles.len() as u64 + count > MAX_PARTICLES {
+                        return Err(self.bad(field("count"), count, format!("more than {MAX_PARTICLES} particles in all")));
+                    }
+                    let vj = self.non_negative(&field("grid.velocity_jitter"), g.velocity_jitter)?;
+                    let radius = types[ptype as usize].radius;
+                    let mut rng = SplitMix64(g.seed);
+                    let mut placed = 0u64;
+                    'fill: for iz in 0..g.counts[2] {
+                        for iy in 0..g.counts[1] {
+                            for ix in 0..g.counts[0] {
+                                if placed == count {
+                                    break 'fill;
+                                }
+                                let idx = [ix, iy, iz];
+                                let mut pos = [0.0; 3];
+                                for k in 0..3 {
+                                    // Jitter stays inside the free gap, so a grid
+                                    // that starts without overlaps keeps none.
+                                    let gap = (spacing[k] - 2.0 * radius).max(0.0);
+                                    let off = g.jitter * gap * 0.5 * (2.0 * rng.next_f64() - 1.0);
+                                    pos[k] = origin[k] + spacing[k] * idx[k] as f64 + off;
+                                }
+                                let mut v = vel;
+                                if vj > 0.0 {
+                                    for c in v.iter_mut() {
+                                        *c += vj * (2.0 * rng.next_f64() - 1.0);
+                                    }
+                                }
+                                particles.push(ParticleInit { ptype, pos, vel: v, orientation, angvel });
+                                origin_of.push((pi, placed));
+                                placed += 1;
+                            }
+                        }
+                    }
+                }
+                (None, Some(list)) => {
+                    if p.count.is_some() {
+                        return Err(self.bad(field("count"), p.count.unwrap_or(0), "count belongs to grid placement"));
+                    }
+                    if list.is_empty() {
+                        return Err(self.bad(field("list"), "[]", "must hold at least one particle"));
+                    }
+                    for (k, e) in list.iter().enumerate() {
+                        let f = |x: &str| format!("particles[{pi}].list[{k}].{x}");
+                        particles.push(ParticleInit {
+                            ptype,
+                            pos: self.finite3(&f("position"), e.position)?,
+                            vel: self.finite3(&f("velocity"), e.velocity.unwrap_or(vel))?,
+                            orientation: self.unit_quat(&f("orientation"), e.orientation.unwrap_or(orientation))?,
+                            angvel: self.finite3(&f("angular_velocity"), e.angular_velocity.unwrap_or(angvel))?,
+                        });
+                        origin_of.push((pi, k as u64));
+                    }
+                }
+                _ => {
+                    return Err(self.bad(
+                        format!("particles[{pi}]"),
+                        format!("type = \"{}\"", p.type_name),
+                        "give exactly one of grid or list",
+                    ))
+                }
+            }
+        }
+        if particles.is_empty() {
+            return Err(self.bad("particles", "[]", "a scene needs at least one [[particles]] block"));
+        }
+
+        // Particles against walls: none may start behind or inside a wall.
+        for (idx, p) in particles.iter().enumerate() {
+            let r = types[p.ptype as usize].radius;
+            for w in &walls {
+                let d: f64 = (0..3).map(|k| (p.pos[k] - w.point[k]) * w.normal[k]).sum();
+                if d < r {
+                    let (block, k) = origin_of[idx];
+                    let what = if d < 0.0 { "lies outside the world, behind" } else { "overlaps" };
+                    return Err(self.bad(
+                        format!("particles[{block}] (particle {k} of the block, id {idx})"),
+                        format!("position {}", fmt3(p.pos)),
+                        format!("{what} wall `{}` (distance {d:.4e} m, radius {r:.4e} m)", w.name),
+                    ));
+                }
+            }
+        }
+
+        // Time.
+        let sim = &s.simulation;
+        let gravity = self.finite3("simulation.gravity", sim.gravity)?;
+        let drag = self.non_negative("simulation.drag", sim.drag)?;
+        if sim.sort_interval == 0 {
+            return Err(self.bad("simulation.sort_interval", 0, "must be at least 1"));
+        }
+        let dt_safety = sim.dt_safety;
+        if !(dt_safety > 0.0 && dt_safety <= 1.0) {
+            return Err(self.bad("simulation.dt_safety", dt_safety, "must lie in (0, 1]"));
+        }
+        let (dt_crit, crit_pair) = critical_step(&types, &pair_params, &walls, &wall_params);
+        let dt = match &sim.dt {
+            DtSpec::Seconds(dt) => {
+                let dt = self.positive("simulation.dt", *dt)?;
+                if dt > dt_crit && !opts.force_dt {
+                    return Err(self.bad(
+                        "simulation.dt",
+                        dt,
+                        format!(
+                            "exceeds the critical time step {dt_crit:.4e} s of {crit_pair}; the explicit scheme would \
+                             blow up. Use dt = \"auto\" ({:.4e} s at dt_safety = {dt_safety}) or pass --force-dt",
+                            dt_safety * dt_crit
+                        ),
+                    ));
+                }
+                dt
+            }
+            DtSpec::Word(w) if w == "auto" => dt_safety * dt_crit,
+            DtSpec::Word(w) => {
+                return Err(self.bad("simulation.dt", format!("\"{w}\""), "must be a number of seconds or \"auto\""))
+            }
+        };
+        let steps = match (sim.duration, sim.steps) {
+            (Some(d), None) => {
+                let d = self.positive("simulation.duration", d)?;
+                (d / dt).round().max(1.0) as u64
+            }
+            (None, Some(n)) if n > 0 => n,
+            (None, Some(n)) => return Err(self.bad("simulation.steps", n, "must be at least 1")),
+            _ => return Err(self.bad("simulation", "duration/steps", "give exactly one of duration or steps")),
+        };
+
+        // Grid.
+        let max_radius = types.iter().map(|t| t.radius).fold(0.0, f64::max);
+        let cell_size = match s.grid.cell_size {
+            Some(c) => {
+                let c = self.positive("grid.cell_size", c)?;
+                if c < 2.0 * max_radius {
+                    return Err(self.bad(
+                        "grid.cell_size",
+                        c,
+                        format!("must be at least the largest bounding diameter {:.4e} m", 2.0 * max_radius),
+                    ));
+                }
+                c
+            }
+            None => 2.0 * max_radius,
+        };
+        let domain = match (s.grid.domain_min, s.grid.domain_max) {
+            (Some(lo), Some(hi)) => {
+                let lo = self.finite3("grid.domain_min", lo)?;
+                let hi = self.finite3("grid.domain_max", hi)?;
+                if !(0..3).all(|k| lo[k] < hi[k]) {
+                    return Err(self.bad("grid.domain_max", fmt3(hi), "must exceed domain_min on every axis"));
+                }
+                (lo, hi)
+            }
+            (None, None) => default_domain(&particles, &walls, &s.wall, cell_size),
+            _ => return Err(self.bad("grid", "domain", "give both domain_min and domain_max, or neither")),
+        };
+
+        // Outputs.
+        let out = &s.output;
+        if out.stats_interval == 0 {
+            return Err(self.bad("output.stats_interval", 0, "must be at least 1"));
+        }
+        let stats = match &out.stats {
+            None => StatKind::ALL.to_vec(),
+            Some(names) => {
+                let mut v = Vec::new();
+                for (i, n) in names.iter().enumerate() {
+                    let k = StatKind::from_name(n).ok_or_else(|| {
+                        self.bad(
+                            format!("output.stats[{i}]"),
+                            format!("\"{n}\""),
+                            format!("unknown statistic (known: {:?})", StatKind::ALL.iter().map(|k| k.name()).collect::<Vec<_>>()),
+                        )
+                    })?;
+                    if !v.contains(&k) {
+                        v.push(k);
+                    }
+                }
+                v
+            }
+        };
+        let mut trace: Vec<u32> = Vec::new();
+        for (i, &id) in out.trace.iter().chain(opts.trace.iter()).enumerate() {
+            if id >= particles.len() as u64 {
+                let field = if i < out.trace.len() { format!("output.trace[{i}]") } else { "--trace".to_string() };
+                return Err(self.bad(field, id, format!("no such particle: ids run from 0 to {}", particles.len() - 1)));
+            }
+            if !trace.contains(&(id as u32)) {
+                trace.push(id as u32);
+            }
+        }
+
+        let friction = pair_params.iter().chain(wall_params.iter()).any(|p| p.mu > 0.0 && p.gamma > 0.0);
+        let spinning = particles.iter().any(|p| p.angvel.iter().any(|w| *w != 0.0));
+        let flags = ModelFlags { friction, drag: drag > 0.0, rotation: friction || spinning };
+
+        Ok(Model {
+            name: sim.name.clone().unwrap_or_else(|| "scene".to_string()),
+            types,
+            materials,
+            pair_params,
+            walls,
+            wall_params,
+            gravity,
+            drag,
+            dt,
+            dt_critical: dt_crit,
+            steps,
+            sort_interval: sim.sort_interval,
+            cell_size,
+            domain,
+            particles,
+            stats_interval: out.stats_interval,
+            stats,
+            trace,
+            flags,
+            scene_text: String::new(),
+            source: String::new(),
+        })
+    }
+}
+
+/// Smallest critical step over every type-type and wall-type contact, and a
+/// description of the pair that sets it.
+pub fn critical_step(
+    types: &[TypeDef],
+    pairs: &[ContactParams<f64>],
+    walls: &[WallPlane],
+    wall_params: &[ContactParams<f64>],
+) -> (f64, String) {
+    let n = types.len();
+    let mut best = (f64::INFINITY, String::from("no contact"));
+    for a in 0..n {
+        for b in a..n {
+            let p = &pairs[a * n + b];
+            let m = closed_form::effective_mass(types[a].mass, types[b].mass);
+            let dt = closed_form::critical_time_step(p.kn, m, closed_form::damping_ratio(p.eta, p.kn, m));
+            if dt < best.0 {
+                best = (dt, format!("contact {} x {}", types[a].name, types[b].name));
+            }
+        }
+    }
+    for (w, wall) in walls.iter().enumerate() {
+        for (t, ty) in types.iter().enumerate() {
+            let p = &wall_params[w * n + t];
+            let dt = closed_form::critical_time_step(p.kn, ty.mass, closed_form::damping_ratio(p.eta, p.kn, ty.mass));
+            if dt < best.0 {
+                best = (dt, format!("contact {} x wall {}", ty.name, wall.name));
+            }
+        }
+    }
+    best
+}
+
+/// The grid domain when a scene does not give one: the boxes' extents and
+/// the initial particles, padded by two cells. Particles that leave it are
+/// clamped into border cells, which costs time but loses no contact.
+fn default_domain(
+    particles: &[ParticleInit],
+    walls: &[WallPlane],
+    specs: &[WallSpec],
+    cell: f64,
+) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in particles {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p.pos[k]);
+            hi[k] = hi[k].max(p.pos[k]);
+        }
+    }
+    for w in walls {
+        if let Some(spec) = specs.get(w.wall_index) {
+            if let (Some(min), Some(max)) = (spec.min, spec.max) {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(min[k]);
+                    hi[k] = hi[k].max(max[k]);
+                }
+            }
+        }
+    }
+    for k in 0..3 {
+        lo[k] -= 2.0 * cell;
+        hi[k] += 2.0 * cell;
+    }
+    (lo, hi)
+}
+
+/// Deterministic jitter source (SplitMix64), so a seed reproduces a scene
+/// on any machine.
+pub struct SplitMix64(pub u64);
+
+impl SplitMix64 {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}

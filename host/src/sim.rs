@@ -1,0 +1,117 @@
+//! Choosing and building a backend for a model, and the checks that need the
+//! grid before the first step.
+
+use std::str::FromStr;
+
+use blaze_kernels::grid::for_each_neighbour;
+use blaze_kernels::query::contact_sphere_sphere;
+
+use crate::backend::cpu::CpuBackend;
+use crate::backend::Backend;
+use crate::error::{Error, Result};
+use crate::grid::Grid;
+use crate::model::Model;
+use crate::state::v3;
+
+/// Floating-point precision of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    F32,
+    F64,
+}
+
+impl FromStr for Precision {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "f32" => Ok(Precision::F32),
+            "f64" => Ok(Precision::F64),
+            _ => Err(Error::BadOption {
+                option: "--precision".into(),
+                value: s.into(),
+                reason: "must be f32 or f64".into(),
+            }),
+        }
+    }
+}
+
+/// Where a run executes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Device {
+    Cpu,
+    /// The GPU when one is usable, else the CPU.
+    Auto,
+    Gpu,
+}
+
+impl FromStr for Device {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "cpu" => Ok(Device::Cpu),
+            "auto" => Ok(Device::Auto),
+            "gpu" => Ok(Device::Gpu),
+            _ => Err(Error::BadOption {
+                option: "--device".into(),
+                value: s.into(),
+                reason: "must be cpu, gpu or auto".into(),
+            }),
+        }
+    }
+}
+
+/// Builds the backend a run asks for, after checking the initial state.
+pub fn build_backend(model: &Model, device: Device, precision: Precision) -> Result<Box<dyn Backend>> {
+    check_initial_overlaps(model)?;
+    match device {
+        Device::Gpu => Err(Error::Backend(
+            "--device gpu: this build of blaze has no CUDA backend yet; use --device cpu or auto".into(),
+        )),
+        Device::Cpu | Device::Auto => Ok(match precision {
+            Precision::F32 => Box::new(CpuBackend::<f32>::new(model)?),
+            Precision::F64 => Box::new(CpuBackend::<f64>::new(model)?),
+        }),
+    }
+}
+
+/// The first overlapping pair of the initial state, as (id, id, depth).
+pub fn find_initial_overlap(model: &Model) -> Option<(u32, u32, f64)> {
+    let pos: Vec<_> = model.particles.iter().map(|p| v3::<f64>(p.pos)).collect();
+    let mut grid = Grid::<f64>::new(model.domain, model.cell_size, pos.len());
+    grid.sort(&pos);
+    grid.build_ranges();
+    let radius = |slot: usize| {
+        let id = grid.order[slot] as usize;
+        model.types[model.particles[id].ptype as usize].radius
+    };
+    for i in 0..pos.len() {
+        let pi = pos[grid.order[i] as usize];
+        let mut found = None;
+        for_each_neighbour(pi, &grid.params, &grid.cell_start, &grid.cell_end, |j| {
+            if j <= i || found.is_some() {
+                return;
+            }
+            let pj = pos[grid.order[j] as usize];
+            if let Some(c) = contact_sphere_sphere(pi, radius(i), pj, radius(j), true) {
+                found = Some((grid.order[i].min(grid.order[j]), grid.order[i].max(grid.order[j]), c.depth));
+            }
+        });
+        if found.is_some() {
+            return found;
+        }
+    }
+    None
+}
+
+fn check_initial_overlaps(model: &Model) -> Result<()> {
+    if let Some((a, b, depth)) = find_initial_overlap(model) {
+        let p = |id: u32| model.particles[id as usize].pos;
+        return Err(Error::SceneValue {
+            file: model.source.clone(),
+            field: "particles".into(),
+            value: format!("particles {a} at {:?} and {b} at {:?}", p(a), p(b)),
+            reason: format!("overlap by {depth:.4e} m at the start; space the placement wider"),
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,87 @@
+//! Structure-of-arrays particle state. Arrays stay in grid-sorted order
+//! between sorts; `id` maps a slot back to the particle's scene index.
+
+use blaze_kernels::{Rotation, Scalar, Vector3, Q, V3};
+use rayon::prelude::*;
+
+use crate::model::Model;
+
+#[derive(Clone, Debug, Default)]
+pub struct State<R: Scalar> {
+    pub pos: Vec<V3<R>>,
+    pub vel: Vec<V3<R>>,
+    /// Acceleration of the last force evaluation (Verlet's `a_(k-1)`).
+    pub acc: Vec<V3<R>>,
+    pub quat: Vec<Q<R>>,
+    pub angvel: Vec<V3<R>>,
+    pub ptype: Vec<u32>,
+    pub id: Vec<u32>,
+}
+
+pub fn v3<R: Scalar>(a: [f64; 3]) -> V3<R> {
+    V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]))
+}
+
+pub fn to_f64x3<R: Scalar>(v: V3<R>) -> [f64; 3] {
+    [v.x().to_f64(), v.y().to_f64(), v.z().to_f64()]
+}
+
+impl<R: Scalar> State<R> {
+    pub fn from_model(model: &Model) -> Self {
+        let p = &model.particles;
+        State {
+            pos: p.iter().map(|p| v3::<R>(p.pos)).collect(),
+            vel: p.iter().map(|p| v3::<R>(p.vel)).collect(),
+            acc: vec![V3::<R>::ZERO; p.len()],
+            quat: p
+                .iter()
+                .map(|p| {
+                    let q = p.orientation;
+                    Q::<R>::from_wxyz(R::lit(q[0]), R::lit(q[1]), R::lit(q[2]), R::lit(q[3]))
+                })
+                .collect(),
+            angvel: p.iter().map(|p| v3::<R>(p.angvel)).collect(),
+            ptype: p.iter().map(|p| p.ptype).collect(),
+            id: (0..p.len() as u32).collect(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// `self[i] = src[order[i]]` for every array (the paper's
+    /// SortParticleDynamics).
+    pub fn gather_from(&mut self, src: &State<R>, order: &[u32]) {
+        fn g<T: Copy + Send + Sync>(dst: &mut [T], src: &[T], order: &[u32]) {
+            dst.par_iter_mut().zip(order.par_iter()).for_each(|(d, &o)| {
+                if let Some(s) = src.get(o as usize) {
+                    *d = *s;
+                }
+            });
+        }
+        self.resize_like(src);
+        g(&mut self.pos, &src.pos, order);
+        g(&mut self.vel, &src.vel, order);
+        g(&mut self.acc, &src.acc, order);
+        g(&mut self.quat, &src.quat, order);
+        g(&mut self.angvel, &src.angvel, order);
+        g(&mut self.ptype, &src.ptype, order);
+        g(&mut self.id, &src.id, order);
+    }
+
+    fn resize_like(&mut self, src: &State<R>) {
+        let n = src.len();
+        self.pos.resize(n, V3::<R>::ZERO);
+        self.vel.resize(n, V3::<R>::ZERO);
+        self.acc.resize(n, V3::<R>::ZERO);
+        self.quat.resize(n, Q::<R>::IDENTITY);
+        self.angvel.resize(n, V3::<R>::ZERO);
+        self.ptype.resize(n, 0);
+        self.id.resize(n, 0);
+    }
+}

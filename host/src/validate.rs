@@ -1,0 +1,460 @@
+//! `blaze validate`: verification cases against closed forms and an
+//! independent oracle. Each case is a scene, written as TOML so that it goes
+//! through the same parser as a user's, run on a chosen backend; the
+//! oracles here are independent of the kernels' code.
+//!
+//! `docs/verification.md` derives every bound.
+
+use std::collections::BTreeSet;
+use std::f64::consts::PI;
+
+use blaze_kernels::closed_form;
+use blaze_kernels::grid::for_each_neighbour;
+use blaze_kernels::query::contact_sphere_sphere;
+
+use crate::backend::cpu::CpuBackend;
+use crate::error::{Error, Result};
+use crate::model::Model;
+use crate::scene::{parse_scene, LoadOptions, SplitMix64};
+use crate::sim::{build_backend, Device, Precision};
+
+/// How a measured value is judged.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Criterion {
+    /// `|measured - expected| / |expected| <= bound`.
+    RelErr(f64),
+    /// `|measured - expected| <= bound`.
+    AbsErr(f64),
+    /// `measured >= bound`.
+    AtLeast(f64),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Check {
+    pub case: String,
+    pub quantity: String,
+    pub measured: f64,
+    pub expected: f64,
+    pub criterion: Criterion,
+}
+
+impl Check {
+    pub fn rel_err(&self) -> f64 {
+        if self.expected == 0.0 {
+            (self.measured - self.expected).abs()
+        } else {
+            ((self.measured - self.expected) / self.expected).abs()
+        }
+    }
+
+    pub fn pass(&self) -> bool {
+        match self.criterion {
+            Criterion::RelErr(b) => self.rel_err() <= b,
+            Criterion::AbsErr(b) => (self.measured - self.expected).abs() <= b,
+            Criterion::AtLeast(b) => self.measured >= b,
+        }
+    }
+
+    pub fn bound_text(&self) -> String {
+        match self.criterion {
+            Criterion::RelErr(b) => format!("rel <= {b:.1e}"),
+            Criterion::AbsErr(b) => format!("abs <= {b:.1e}"),
+            Criterion::AtLeast(b) => format!(">= {b}"),
+        }
+    }
+}
+
+/// The cases `blaze validate` knows, in the order it runs them.
+pub const CASES: [&str; 4] = ["free-fall-drag", "impact-sphere-sphere", "impact-sphere-wall", "grid-brute-force"];
+
+/// Runs one case on `device`.
+pub fn run_case(name: &str, device: Device) -> Result<Vec<Check>> {
+    match name {
+        "free-fall-drag" => free_fall_drag(device),
+        "impact-sphere-sphere" => impacts(device, false),
+        "impact-sphere-wall" => impacts(device, true),
+        "grid-brute-force" => grid_brute_force(),
+        _ => Err(Error::BadOption {
+            option: "--case".into(),
+            value: name.into(),
+            reason: format!("unknown case (known: {})", CASES.join(", ")),
+        }),
+    }
+}
+
+fn scene(text: &str, name: &str) -> Result<Model> {
+    parse_scene(text, &format!("<validate:{name}>"), &LoadOptions::default())
+}
+
+/// Free fall with quadratic drag, `m dv/dt = m g - alpha v^2`, against
+/// `v = sqrt(mg/alpha) tanh(t/tau)`, `x = (m/alpha) ln cosh(t/tau)`,
+/// `tau = sqrt(m/(g alpha))` (the paper's Fig. 13, alpha = 0.5).
+pub fn free_fall_drag(device: Device) -> Result<Vec<Check>> {
+    const CASE: &str = "free-fall-drag";
+    let (m, g, alpha, t_end, r) = (1.0_f64, 9.81_f64, 0.5_f64, 2.0_f64, 0.1_f64);
+    let density = m / (4.0 / 3.0 * PI * r * r * r);
+    let tau = (m / (g * alpha)).sqrt();
+    let v_exact = (m * g / alpha).sqrt() * (t_end / tau).tanh();
+    let x_exact = m / alpha * (t_end / tau).cosh().ln();
+    let dts: [f64; 7] = [1e-2, 5e-3, 2e-3, 1e-3, 5e-4, 2e-4, 1e-4];
+    let mut checks = Vec::new();
+    for precision in [Precision::F64, Precision::F32] {
+        let mut log_dt = Vec::new();
+        let mut log_ex = Vec::new();
+        let mut log_ev = Vec::new();
+        for &dt in &dts {
+            let text = format!(
+                r#"
+[simulation]
+dt = {dt:e}
+duration = {t_end:e}
+gravity = [0.0, 0.0, {gz:e}]
+drag = {alpha:e}
+[output]
+stats_interval = 1000000
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = 1.0e3
+restitution = 0.5
+[[particle_type]]
+name = "ball"
+shape = "sphere"
+radius = {r:e}
+density = {density:e}
+material = "m"
+[[particles]]
+type = "ball"
+list = [{{ position = [0.0, 0.0, 0.0] }}]
+"#,
+                gz = -g
+            );
+            let model = scene(&text, CASE)?;
+            let mut b = build_backend(&model, device, precision)?;
+            for _ in 0..model.steps {
+                b.step()?;
+            }
+            let row = b.snapshot()?[0];
+            let ex = ((-row.pos[2]) - x_exact).abs() / x_exact;
+            let ev = ((-row.vel[2]) - v_exact).abs() / v_exact;
+            log_dt.push(dt.ln());
+            log_ex.push(ex.max(1e-300).ln());
+            log_ev.push(ev.max(1e-300).ln());
+            if dt == 1e-3 || dt == 1e-4 {
+                let prec = precision_name(precision);
+                // Paper: 0.10 % at 1e-3, 0.010 % at 1e-4. The f64 bound is the
+                // second-order truncation error measured at 1e-2 scaled by
+                // (dt/1e-2)^2 with a factor 2 margin; the f32 bound adds the
+                // rounding of N = t/dt additions, N * 2^-24.
+                let n = t_end / dt;
+                let bound = match precision {
+                    Precision::F64 => 2e-3 * (dt / 1e-2f64).powi(2) * 2.0,
+                    Precision::F32 => 2e-3 * (dt / 1e-2f64).powi(2) * 2.0 + n * 2f64.powi(-24),
+                };
+                checks.push(Check {
+                    case: CASE.into(),
+                    quantity: format!("x(2 s), dt={dt:.0e}, {prec}"),
+                    measured: -row.pos[2],
+                    expected: x_exact,
+                    criterion: Criterion::RelErr(bound),
+                });
+                checks.push(Check {
+                    case: CASE.into(),
+                    quantity: format!("v(2 s), dt={dt:.0e}, {prec}"),
+                    measured: -row.vel[2],
+                    expected: v_exact,
+                    criterion: Criterion::RelErr(bound),
+                });
+            }
+        }
+        if precision == Precision::F64 {
+            checks.push(Check {
+                case: CASE.into(),
+                quantity: "convergence order of x, f64".into(),
+                measured: slope(&log_dt, &log_ex),
+                expected: 2.0,
+                criterion: Criterion::AtLeast(1.9),
+            });
+            checks.push(Check {
+                case: CASE.into(),
+                quantity: "convergence order of v, f64".into(),
+                measured: slope(&log_dt, &log_ev),
+                expected: 2.0,
+                criterion: Criterion::AtLeast(1.9),
+            });
+        }
+    }
+    Ok(checks)
+}
+
+fn precision_name(p: Precision) -> &'static str {
+    match p {
+        Precision::F32 => "f32",
+        Precision::F64 => "f64",
+    }
+}
+
+/// Least-squares slope of y against x.
+pub fn slope(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    sxy / sxx
+}
+
+/// Restitution coefficients the impact cases sweep.
+pub const RESTITUTIONS: [f64; 6] = [0.1, 0.3, 0.5, 0.7, 0.9, 1.0];
+
+/// Both precisions of an impact case. f64 at 2000 steps per contact checks
+/// the integrator against the closed forms to truncation accuracy; f32 runs
+/// at 200 steps per contact, because at smaller steps the rounding of
+/// `x + v dt` (positions near 1e-2 m have an ulp of 1e-9 m, against
+/// increments of 1e-6 m) biases the velocity by more than the truncation
+/// error (docs/verification.md).
+pub fn impacts(device: Device, wall: bool) -> Result<Vec<Check>> {
+    let mut checks = impact(device, wall, Precision::F64, 2000.0)?;
+    checks.extend(impact(device, wall, Precision::F32, 200.0)?);
+    Ok(checks)
+}
+
+/// Normal impact of two equal spheres, or of a sphere on a plane, against the
+/// linear spring-dashpot closed forms: contact duration `pi/wd`, largest
+/// overlap, and the restitution coefficient; with e = 1, kinetic energy.
+pub fn impact(device: Device, wall: bool, precision: Precision, steps_per_contact: f64) -> Result<Vec<Check>> {
+    let case = if wall { "impact-sphere-wall" } else { "impact-sphere-sphere" };
+    let (r, density, kn, v0) = (0.01_f64, 2500.0_f64, 1.0e4_f64, 0.5_f64);
+    let mass = density * 4.0 / 3.0 * PI * r * r * r;
+    let m_eff = if wall { mass } else { mass / 2.0 };
+    // Approach speed: each sphere moves at v0, so 2 v0 between two spheres.
+    let v_rel = if wall { v0 } else { 2.0 * v0 };
+    let mut checks = Vec::new();
+    for e in RESTITUTIONS {
+        let zeta = closed_form::damping_ratio_from_restitution(e);
+        let t_c = closed_form::contact_duration(kn, m_eff, zeta);
+        let d_max = closed_form::max_overlap(v_rel, kn, m_eff, zeta);
+        let dt = t_c / steps_per_contact;
+        let gap = 0.05 * r;
+        let t_end = gap / v0 + 1.5 * t_c;
+        let common = format!(
+            r#"
+[simulation]
+dt = {dt:e}
+duration = {t_end:e}
+gravity = [0.0, 0.0, 0.0]
+[output]
+stats_interval = 1
+[[material]]
+name = "glass"
+[[contact]]
+materials = ["glass", "glass"]
+stiffness = {kn:e}
+restitution = {e:e}
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = {r:e}
+density = {density:e}
+material = "glass"
+"#
+        );
+        let placement = if wall {
+            format!(
+                r#"
+[[wall]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "glass"
+[[particles]]
+type = "bead"
+list = [{{ position = [0.0, 0.0, {z:e}], velocity = [0.0, 0.0, {vz:e}] }}]
+"#,
+                z = r + gap,
+                vz = -v0
+            )
+        } else {
+            format!(
+                r#"
+[[particles]]
+type = "bead"
+list = [
+  {{ position = [{xa:e}, 0.0, 0.0], velocity = [{v0:e}, 0.0, 0.0] }},
+  {{ position = [{xb:e}, 0.0, 0.0], velocity = [{vm:e}, 0.0, 0.0] }},
+]
+"#,
+                xa = -(r + gap),
+                xb = r + gap,
+                vm = -v0
+            )
+        };
+        let model = scene(&(common + &placement), case)?;
+        let mut b = build_backend(&model, device, precision)?;
+        let ke0 = b.stats()?.ke_trans;
+        let mut in_contact = 0u64;
+        let mut deepest = 0.0_f64;
+        for _ in 0..model.steps {
+            b.step()?;
+            let s = b.stats()?;
+            if s.contacts + s.wall_contacts > 0 {
+                in_contact += 1;
+                deepest = deepest.max(s.max_overlap);
+            }
+        }
+        let rows = b.snapshot()?;
+        let v_after = if wall { rows[0].vel[2] } else { rows[1].vel[0] - rows[0].vel[0] };
+        let e_meas = v_after / v_rel;
+        let ke1 = b.stats()?.ke_trans;
+        let tag = format!("e={e}, {}", precision_name(precision));
+        // Contact starts and ends within one step of the sampled ones: 1 step
+        // each side, relative 2/steps_per_contact.
+        checks.push(Check {
+            case: case.into(),
+            quantity: format!("contact duration (s), {tag}"),
+            measured: in_contact as f64 * dt,
+            expected: t_c,
+            criterion: Criterion::RelErr(2.0 / steps_per_contact),
+        });
+        checks.push(Check {
+            case: case.into(),
+            quantity: format!("max overlap (m), {tag}"),
+            measured: deepest,
+            expected: d_max,
+            // The dashpot force jumps at the onset, which falls anywhere in a
+            // step: a phase error up to one step, 2 wd dt = 2 pi / steps.
+            criterion: Criterion::RelErr(2.0 * PI / steps_per_contact),
+        });
+        checks.push(Check {
+            case: case.into(),
+            quantity: format!("restitution, {tag}"),
+            measured: e_meas,
+            expected: e,
+            criterion: Criterion::RelErr(5e-3),
+        });
+        if e == 1.0 {
+            checks.push(Check {
+                case: case.into(),
+                quantity: format!("kinetic energy after/before, {tag}"),
+                measured: ke1 / ke0,
+                expected: 1.0,
+                criterion: Criterion::RelErr(1e-4),
+            });
+        }
+    }
+    Ok(checks)
+}
+
+/// Contact pairs found through the sorted grid against the O(N^2) set, for
+/// random polydisperse clouds (radius ratio 2), some particles outside the
+/// grid's domain.
+pub fn grid_brute_force() -> Result<Vec<Check>> {
+    const CASE: &str = "grid-brute-force";
+    let mut checks = Vec::new();
+    for (seed, n) in [(1u64, 500usize), (2, 2000), (3, 4000)] {
+        let (grid_pairs, brute_pairs) = contact_pairs_grid_vs_brute(seed, n)?;
+        let missing = brute_pairs.difference(&grid_pairs).count();
+        let extra = grid_pairs.difference(&brute_pairs).count();
+        checks.push(Check {
+            case: CASE.into(),
+            quantity: format!("pairs found, N={n}, seed {seed}"),
+            measured: grid_pairs.len() as f64,
+            expected: brute_pairs.len() as f64,
+            criterion: Criterion::AbsErr(0.0),
+        });
+        checks.push(Check {
+            case: CASE.into(),
+            quantity: format!("pairs missed or extra, N={n}"),
+            measured: (missing + extra) as f64,
+            expected: 0.0,
+            criterion: Criterion::AbsErr(0.0),
+        });
+    }
+    Ok(checks)
+}
+
+/// Builds a random cloud, runs the CPU backend's grid build, and returns the
+/// contact pairs (by particle id) found through the grid and by brute force.
+pub fn contact_pairs_grid_vs_brute(seed: u64, n: usize) -> Result<(BTreeSet<(u32, u32)>, BTreeSet<(u32, u32)>)> {
+    let mut rng = SplitMix64(seed);
+    let (r_small, r_big) = (0.005_f64, 0.01_f64);
+    // Box side for a volume fraction near 0.3 of mean-size spheres; some of
+    // the cloud lies outside the declared domain, to exercise clamping.
+    let vol = n as f64 * 4.0 / 3.0 * PI * 0.0075f64.powi(3);
+    let side = (vol / 0.3).cbrt();
+    let mut list = String::new();
+    let mut radii = Vec::new();
+    for i in 0..n {
+        let big = rng.next_f64() < 0.5;
+        let p: Vec<f64> = (0..3).map(|_| rng.next_f64() * side).collect();
+        radii.push(if big { r_big } else { r_small });
+        list.push_str(&format!(
+            "[[particles]]\ntype = \"{}\"\nlist = [{{ position = [{:e}, {:e}, {:e}] }}]\n",
+            if big { "big" } else { "small" },
+            p[0],
+            p[1],
+            p[2]
+        ));
+        let _ = i;
+    }
+    let text = format!(
+        r#"
+[simulation]
+dt = 1e-6
+steps = 1
+gravity = [0.0, 0.0, 0.0]
+[grid]
+domain_min = [{lo:e}, {lo:e}, {lo:e}]
+domain_max = [{hi:e}, {hi:e}, {hi:e}]
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = 1.0e3
+restitution = 0.5
+[[particle_type]]
+name = "small"
+shape = "sphere"
+radius = {r_small:e}
+density = 1000.0
+material = "m"
+[[particle_type]]
+name = "big"
+shape = "sphere"
+radius = {r_big:e}
+density = 1000.0
+material = "m"
+{list}"#,
+        lo = 0.1 * side,
+        hi = 0.9 * side
+    );
+    let model = scene(&text, "grid-brute-force")?;
+    let pos: Vec<[f64; 3]> = model.particles.iter().map(|p| p.pos).collect();
+    let mut brute = BTreeSet::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            let d2: f64 = (0..3).map(|k| (pos[i][k] - pos[j][k]).powi(2)).sum();
+            if d2 < (radii[i] + radii[j]).powi(2) {
+                brute.insert((i as u32, j as u32));
+            }
+        }
+    }
+    let b = CpuBackend::<f64>::new(&model)?;
+    let (g, s) = (b.grid(), b.state());
+    let mut found = BTreeSet::new();
+    for i in 0..s.len() {
+        let ri = model.types[s.ptype[i] as usize].radius;
+        for_each_neighbour(s.pos[i], &g.params, &g.cell_start, &g.cell_end, |j| {
+            if j == i {
+                return;
+            }
+            let rj = model.types[s.ptype[j] as usize].radius;
+            if contact_sphere_sphere(s.pos[i], ri, s.pos[j], rj, i < j).is_some() {
+                let (a, c) = (s.id[i], s.id[j]);
+                found.insert((a.min(c), a.max(c)));
+            }
+        });
+    }
+    Ok((found, brute))
+}

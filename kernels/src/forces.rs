@@ -1,0 +1,150 @@
+//! The two force passes of a step, one particle per call: contacts with other
+//! particles through the grid (Algorithm 1's Contact_Detection), then walls
+//! and body forces (Check_WorldCollision). Each call sums the forces on its
+//! own particle only, so the passes need no atomics; a pair is evaluated
+//! once from each side.
+//!
+//! `FRICTION` and `DRAG` are fixed per scene: a scene without friction or
+//! drag compiles to a pass without that work.
+
+use crate::force_law::{contact_force, drag_force, predicted_velocity, ContactGeom};
+use crate::grid::for_each_neighbour;
+use crate::math::{Scalar, TypeId, Vector3, V3};
+use crate::params::{pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane};
+use crate::query::{contact_sphere_plane, contact_sphere_sphere};
+
+/// What the force passes produce for one particle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactSum<R: Scalar> {
+    pub force: V3<R>,
+    pub torque: V3<R>,
+    /// Particle-particle contacts of this particle.
+    pub contacts: u32,
+    /// Wall contacts of this particle.
+    pub wall_contacts: u32,
+    /// Deepest penetration among this particle's contacts (m).
+    pub max_overlap: R,
+}
+
+impl<R: Scalar> ContactSum<R> {
+    pub const ZERO: Self =
+        ContactSum { force: V3::<R>::ZERO, torque: V3::<R>::ZERO, contacts: 0, wall_contacts: 0, max_overlap: R::ZERO };
+}
+
+/// The state arrays a force pass reads, all in the same (sorted) order.
+#[derive(Clone, Copy)]
+pub struct StateView<'a, R: Scalar> {
+    pub pos: &'a [V3<R>],
+    pub vel: &'a [V3<R>],
+    pub acc: &'a [V3<R>],
+    pub angvel: &'a [V3<R>],
+    pub ptype: &'a [TypeId],
+}
+
+/// Read-only inputs of the particle-particle pass.
+#[derive(Clone, Copy)]
+pub struct PairInputs<'a, R: Scalar> {
+    pub state: StateView<'a, R>,
+    pub cell_start: &'a [u32],
+    pub cell_end: &'a [u32],
+    pub grid: GridParams<R>,
+    pub types: &'a [ParticleType<R>],
+    pub pairs: &'a [ContactParams<R>],
+    pub n_types: u32,
+    pub dt: R,
+}
+
+/// Read-only inputs of the world pass.
+#[derive(Clone, Copy)]
+pub struct WorldInputs<'a, R: Scalar> {
+    pub state: StateView<'a, R>,
+    pub types: &'a [ParticleType<R>],
+    pub planes: &'a [Plane<R>],
+    pub wall_params: &'a [ContactParams<R>],
+    pub n_types: u32,
+    pub drag: R,
+    pub dt: R,
+}
+
+/// Velocity of body `b`'s material point at `point`, end-of-step predicted.
+#[inline(always)]
+fn point_velocity<R: Scalar, const FRICTION: bool>(v: V3<R>, w: V3<R>, centre: V3<R>, point: V3<R>) -> V3<R> {
+    if FRICTION {
+        v + w.cross(point - centre)
+    } else {
+        v
+    }
+}
+
+#[inline(always)]
+fn accumulate<R: Scalar, const FRICTION: bool>(
+    sum: &mut ContactSum<R>,
+    c: &ContactGeom<R>,
+    centre: V3<R>,
+    vel12: V3<R>,
+    params: &ContactParams<R>,
+) {
+    let f = contact_force::<R, FRICTION>(c, vel12, params);
+    sum.force += f;
+    if FRICTION {
+        // eq. 4; a normal force through the centre of a sphere has no moment.
+        sum.torque += (c.point - centre).cross(f);
+    }
+    sum.max_overlap = sum.max_overlap.max(c.depth);
+}
+
+/// Sum of the contact forces of every other particle on particle `i`.
+pub fn particle_contacts<R: Scalar, const FRICTION: bool>(i: usize, inp: &PairInputs<'_, R>) -> ContactSum<R> {
+    let s = &inp.state;
+    let mut sum = ContactSum::ZERO;
+    let (Some(&pos1), Some(&v1), Some(&a1), Some(&w1), Some(&t1)) =
+        (s.pos.get(i), s.vel.get(i), s.acc.get(i), s.angvel.get(i), s.ptype.get(i))
+    else {
+        return sum;
+    };
+    let Some(type1) = inp.types.get(t1 as usize) else { return sum };
+    let vel1 = predicted_velocity(v1, a1, inp.dt);
+    for_each_neighbour(pos1, &inp.grid, inp.cell_start, inp.cell_end, |j| {
+        if j == i {
+            return;
+        }
+        let (Some(&pos2), Some(&t2)) = (s.pos.get(j), s.ptype.get(j)) else { return };
+        let Some(type2) = inp.types.get(t2 as usize) else { return };
+        let Some(c) = contact_sphere_sphere(pos1, type1.radius, pos2, type2.radius, i < j) else { return };
+        let Some(params) = inp.pairs.get(pair_index(t1, t2, inp.n_types)) else { return };
+        let (Some(&v2), Some(&a2), Some(&w2)) = (s.vel.get(j), s.acc.get(j), s.angvel.get(j)) else { return };
+        let vel2 = predicted_velocity(v2, a2, inp.dt);
+        let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point)
+            - point_velocity::<R, FRICTION>(vel2, w2, pos2, c.point);
+        accumulate::<R, FRICTION>(&mut sum, &c, pos1, vel12, params);
+        sum.contacts += 1;
+    });
+    sum
+}
+
+/// Adds wall contacts and drag on particle `i` to `sum`.
+pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool>(
+    i: usize,
+    mut sum: ContactSum<R>,
+    inp: &WorldInputs<'_, R>,
+) -> ContactSum<R> {
+    let s = &inp.state;
+    let (Some(&pos1), Some(&v1), Some(&a1), Some(&w1), Some(&t1)) =
+        (s.pos.get(i), s.vel.get(i), s.acc.get(i), s.angvel.get(i), s.ptype.get(i))
+    else {
+        return sum;
+    };
+    let Some(type1) = inp.types.get(t1 as usize) else { return sum };
+    let vel1 = predicted_velocity(v1, a1, inp.dt);
+    for (w, plane) in inp.planes.iter().enumerate() {
+        let Some(c) = contact_sphere_plane(pos1, type1.radius, plane) else { continue };
+        let Some(params) = inp.wall_params.get(wall_index(w, t1, inp.n_types)) else { continue };
+        let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point);
+        accumulate::<R, FRICTION>(&mut sum, &c, pos1, vel12, params);
+        sum.wall_contacts += 1;
+    }
+    if DRAG {
+        sum.force += drag_force(vel1, inp.drag);
+    }
+    sum
+}

@@ -1,0 +1,9 @@
+//! Narrow phase: one `contact_[shape1]_[shape2]` function per shape pair, each
+//! in its own file. Each returns the contact geometry with the normal from
+//! body 1 to body 2, or `None` when the bodies do not touch.
+
+mod contact_sphere_plane;
+mod contact_sphere_sphere;
+
+pub use contact_sphere_plane::contact_sphere_plane;
+pub use contact_sphere_sphere::contact_sphere_sphere;

@@ -1,0 +1,253 @@
+//! The `blaze` command line: run a scene, validate the physics, benchmark.
+//! Exit codes: 0 success, 1 a failed check or a runtime failure, 2 bad input
+//! (scene file or option).
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use blaze_host::backend::PhaseTimes;
+use blaze_host::bench::{default_steps, run_bench, BenchResult};
+use blaze_host::run::{run_model, RunOptions};
+use blaze_host::scene::{load_scene, LoadOptions};
+use blaze_host::sim::{Device, Precision};
+use blaze_host::validate::{run_case, CASES};
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "blaze", version, about = "Discrete element method for granular media")]
+struct Cli {
+    /// Worker threads of the CPU backend (default: all cores).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene file and write stats.csv, final.csv and scene.toml to DIR.
+    Run {
+        scene: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// cpu, gpu or auto.
+        #[arg(long, default_value = "auto")]
+        device: String,
+        /// f32 (production) or f64 (reference).
+        #[arg(long, default_value = "f32")]
+        precision: String,
+        /// Particle ids to trace into trace.csv, comma-separated.
+        #[arg(long, value_delimiter = ',')]
+        trace: Vec<u64>,
+        /// Accept a time step above the critical bound.
+        #[arg(long)]
+        force_dt: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Check a scene file without running it.
+    Check {
+        scene: PathBuf,
+        #[arg(long)]
+        force_dt: bool,
+    },
+    /// Run the verification cases and print a table.
+    Validate {
+        /// Run only this case.
+        #[arg(long)]
+        case: Option<String>,
+        #[arg(long, default_value = "cpu")]
+        device: String,
+    },
+    /// Benchmark the sphere gravity packing.
+    Bench {
+        /// Particle counts, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![10_000usize, 100_000])]
+        n: Vec<usize>,
+        /// Timed steps per size (default: about 2e7 particle-steps).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Untimed steps before timing.
+        #[arg(long, default_value_t = 5)]
+        warmup: u64,
+        #[arg(long, default_value = "auto")]
+        device: String,
+        #[arg(long, default_value = "f32")]
+        precision: String,
+        /// Also write the results as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Some(t) = cli.threads {
+        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(t).build_global() {
+            eprintln!("error: --threads {t}: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    match dispatch(cli.command) {
+        Ok(code) => code,
+        Err(e) => {
+            let input = e.downcast_ref::<blaze_host::Error>().is_some_and(|e| e.is_input_error());
+            eprintln!("error: {e:#}");
+            ExitCode::from(if input { 2 } else { 1 })
+        }
+    }
+}
+
+fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
+    match cmd {
+        Command::Run { scene, out, device, precision, trace, force_dt, quiet } => {
+            let device: Device = device.parse()?;
+            let precision: Precision = precision.parse()?;
+            let model = load_scene(&scene, &LoadOptions { force_dt, trace })?;
+            eprintln!(
+                "{}: {} particles, {} steps of {:.3e} s (critical {:.3e} s), grid cell {:.3e} m",
+                model.name,
+                model.n_particles(),
+                model.steps,
+                model.dt,
+                model.dt_critical,
+                model.cell_size
+            );
+            let bar = if quiet || !std::io::stderr().is_terminal() {
+                indicatif::ProgressBar::hidden()
+            } else {
+                let b = indicatif::ProgressBar::new(model.steps);
+                b.set_style(
+                    indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {msg}  eta {eta}")
+                        .context("progress template")?,
+                );
+                b
+            };
+            let opts = RunOptions { out_dir: out.clone(), device, precision };
+            let summary = run_model(&model, &opts, &mut |p| {
+                bar.set_position(p.steps_done);
+                bar.set_message(format!("{:.3e} particle-steps/s", p.particle_steps_per_s));
+            })?;
+            bar.finish_and_clear();
+            eprintln!(
+                "done: {} steps in {:.2} s on {}, {:.3e} particle-steps/s; outputs in {}",
+                summary.steps,
+                summary.wall_time.as_secs_f64(),
+                summary.backend,
+                summary.particle_steps_per_s,
+                out.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Check { scene, force_dt } => {
+            let model = load_scene(&scene, &LoadOptions { force_dt, trace: vec![] })?;
+            if let Some((a, b, d)) = blaze_host::sim::find_initial_overlap(&model) {
+                anyhow::bail!(blaze_host::Error::SceneValue {
+                    file: scene.display().to_string(),
+                    field: "particles".into(),
+                    value: format!("particles {a} and {b}"),
+                    reason: format!("overlap by {d:.4e} m at the start"),
+                });
+            }
+            println!(
+                "{}: ok: {} particles of {} types, {} wall planes, dt {:.4e} s ({:.1}% of critical), {} steps",
+                scene.display(),
+                model.n_particles(),
+                model.types.len(),
+                model.walls.len(),
+                model.dt,
+                100.0 * model.dt / model.dt_critical,
+                model.steps
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Validate { case, device } => {
+            let device: Device = device.parse()?;
+            let cases: Vec<&str> = match &case {
+                Some(c) => vec![c.as_str()],
+                None => CASES.to_vec(),
+            };
+            println!(
+                "{:<22} {:<38} {:>14} {:>14} {:>10} {:>14}  result",
+                "case", "quantity", "measured", "expected", "rel.err", "bound"
+            );
+            let mut failed = 0;
+            for c in cases {
+                for check in run_case(c, device)? {
+                    let pass = check.pass();
+                    failed += usize::from(!pass);
+                    println!(
+                        "{:<22} {:<38} {:>14.6e} {:>14.6e} {:>10.2e} {:>14}  {}",
+                        check.case,
+                        check.quantity,
+                        check.measured,
+                        check.expected,
+                        check.rel_err(),
+                        check.bound_text(),
+                        if pass { "pass" } else { "FAIL" }
+                    );
+                }
+            }
+            if failed > 0 {
+                println!("{failed} check(s) failed");
+                Ok(ExitCode::from(1))
+            } else {
+                println!("all checks passed");
+                Ok(ExitCode::SUCCESS)
+            }
+        }
+        Command::Bench { n, steps, warmup, device, precision, json } => {
+            let device: Device = device.parse()?;
+            let precision: Precision = precision.parse()?;
+            let mut results = Vec::new();
+            println!(
+                "{:<28} {:>9} {:>6} {:>9} {:>9} {:>12}  {:>5} {:>7} {:>5} {:>9}",
+                "device", "N", "steps", "wall s", "steps/s", "p-steps/s", "sort", "contact", "world", "integrate"
+            );
+            for &size in &n {
+                if size == 0 {
+                    anyhow::bail!(blaze_host::Error::BadOption {
+                        option: "--n".into(),
+                        value: "0".into(),
+                        reason: "sizes must be at least 1".into()
+                    });
+                }
+                let r = run_bench(size, steps.unwrap_or_else(|| default_steps(size)), warmup, device, precision)?;
+                let sh = shares(&r.phases);
+                println!(
+                    "{:<28} {:>9} {:>6} {:>9.3} {:>9.2} {:>12.3e}  {:>4.0}% {:>6.0}% {:>4.0}% {:>8.0}%",
+                    r.device, r.n, r.steps, r.wall_s, r.steps_per_s, r.particle_steps_per_s, sh[0], sh[1], sh[2], sh[3]
+                );
+                results.push(r);
+            }
+            if let Some(path) = json {
+                let v: Vec<serde_json::Value> = results.iter().map(bench_json).collect();
+                let text = serde_json::to_string_pretty(&v)?;
+                blaze_host::output::write_atomic(&path, text.as_bytes())?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+fn shares(p: &PhaseTimes) -> [f64; 4] {
+    let t = p.total().as_secs_f64().max(1e-12);
+    [p.sort, p.contact, p.world, p.integrate].map(|d| 100.0 * d.as_secs_f64() / t)
+}
+
+fn bench_json(r: &BenchResult) -> serde_json::Value {
+    let sh = shares(&r.phases);
+    serde_json::json!({
+        "device": r.device,
+        "scene": r.scene,
+        "n": r.n,
+        "steps": r.steps,
+        "wall_s": r.wall_s,
+        "steps_per_s": r.steps_per_s,
+        "particle_steps_per_s": r.particle_steps_per_s,
+        "phase_share_percent": { "sort": sh[0], "contact": sh[1], "world": sh[2], "integrate": sh[3] },
+    })
+}
