@@ -1,0 +1,172 @@
+//! The command line end to end: outputs of a good run, and for bad input a
+//! message naming file, field and value, exit code 2 and no output directory.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const BASE: &str = r#"
+[simulation]
+dt = 1.0e-5
+steps = 50
+[output]
+stats_interval = 10
+[[material]]
+name = "glass"
+[[contact]]
+materials = ["glass", "glass"]
+stiffness = 1.0e4
+restitution = 0.5
+friction = 0.3
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = 0.005
+density = 2500.0
+material = "glass"
+[[wall]]
+kind = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.1, 0.1]
+material = "glass"
+[[particles]]
+type = "bead"
+grid = { origin = [0.01, 0.01, 0.01], spacing = 0.012, counts = [4, 4, 4] }
+"#;
+
+fn blaze(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_blaze")).args(args).output().expect("run blaze");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn write_scene(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write scene");
+    p
+}
+
+/// Runs a bad scene and checks the error names each of `needles`, exits 2
+/// and leaves no output directory.
+fn rejects(test: &str, text: &str, needles: &[&str]) {
+    let dir = common::scratch_dir(test);
+    let scene = write_scene(&dir, "bad.toml", text);
+    let out = dir.join("out");
+    let (code, _, err) = blaze(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 2, "{test}: exit code {code}, stderr: {err}");
+    assert!(err.contains("bad.toml"), "{test}: error does not name the file: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{test}: error does not mention `{n}`: {err}");
+    }
+    assert!(!out.exists(), "{test}: an output directory was created for bad input");
+}
+
+#[test]
+fn good_run_writes_every_output() {
+    let dir = common::scratch_dir("good");
+    let scene = write_scene(&dir, "ok.toml", BASE);
+    let out = dir.join("out");
+    let (code, _, err) =
+        blaze(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--trace", "0,5", "--quiet", "--device", "cpu"]);
+    assert_eq!(code, 0, "{err}");
+    let stats = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let mut lines = stats.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("step,time_s,ke_trans_J,"), "{header}");
+    // Rows at steps 0, 10, ..., 50.
+    assert_eq!(lines.count(), 6);
+    let fin = std::fs::read_to_string(out.join("final.csv")).unwrap();
+    assert_eq!(fin.lines().count(), 1 + 64);
+    assert!(fin.lines().next().unwrap().contains("qw,qx,qy,qz"));
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    assert_eq!(trace.lines().count(), 1 + 6 * 2);
+    assert_eq!(std::fs::read_to_string(out.join("scene.toml")).unwrap(), BASE);
+    let leftovers: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".partial"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left behind");
+}
+
+#[test]
+fn unknown_field_is_rejected_with_its_line() {
+    rejects("unknown", &BASE.replace("stiffness = 1.0e4", "stiffness = 1.0e4\nstifness = 3.0"), &["stifness", "line"]);
+}
+
+#[test]
+fn wrong_type_is_rejected() {
+    rejects("wrongtype", &BASE.replace("radius = 0.005", "radius = \"small\""), &["radius", "line"]);
+}
+
+#[test]
+fn negative_radius_is_rejected() {
+    rejects("negradius", &BASE.replace("radius = 0.005", "radius = -0.005"), &["particle_type[0].radius", "-0.005"]);
+}
+
+#[test]
+fn zero_density_is_rejected() {
+    rejects("zerodensity", &BASE.replace("density = 2500.0", "density = 0.0"), &["particle_type[0].density", "= 0"]);
+}
+
+#[test]
+fn particle_outside_the_world_is_rejected() {
+    rejects(
+        "outside",
+        &BASE.replace("origin = [0.01, 0.01, 0.01]", "origin = [0.01, 0.01, 0.2]"),
+        &["particles[0]", "outside the world", "z+"],
+    );
+}
+
+#[test]
+fn overlapping_grid_is_rejected() {
+    rejects("overlap", &BASE.replace("spacing = 0.012", "spacing = 0.009"), &["particles", "overlap"]);
+}
+
+#[test]
+fn time_step_above_critical_is_refused_unless_forced() {
+    let text = BASE.replace("dt = 1.0e-5", "dt = 1.0e-3");
+    rejects("bigdt", &text, &["simulation.dt", "0.001", "critical"]);
+    let dir = common::scratch_dir("bigdt-forced");
+    let scene = write_scene(&dir, "forced.toml", &text);
+    let (code, out, err) = blaze(&["check", scene.to_str().unwrap(), "--force-dt"]);
+    assert_eq!(code, 0, "{out}{err}");
+}
+
+#[test]
+fn missing_contact_law_is_rejected() {
+    let text = BASE.replace("name = \"glass\"\n[[contact]]", "name = \"glass\"\n[[material]]\nname = \"steel\"\n[[contact]]")
+        .replace("max = [0.1, 0.1, 0.1]\nmaterial = \"glass\"", "max = [0.1, 0.1, 0.1]\nmaterial = \"steel\"");
+    rejects("nolaw", &text, &["wall[0]", "steel", "no [[contact]]"]);
+}
+
+#[test]
+fn bad_flag_exits_2() {
+    let dir = common::scratch_dir("badflag");
+    let scene = write_scene(&dir, "ok.toml", BASE);
+    let (code, _, err) = blaze(&["run", scene.to_str().unwrap(), "--out", "/nonexistent/x", "--device", "tpu"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--device") && err.contains("tpu"), "{err}");
+}
+
+#[test]
+fn missing_scene_file_exits_2() {
+    let (code, _, err) = blaze(&["check", "/nonexistent/scene.toml"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("/nonexistent/scene.toml"), "{err}");
+}
+
+#[test]
+fn gpu_request_without_backend_fails_clearly() {
+    let dir = common::scratch_dir("gpu");
+    let scene = write_scene(&dir, "ok.toml", BASE);
+    let out = dir.join("out");
+    let (code, _, err) = blaze(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--device", "gpu"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("gpu"), "{err}");
+    assert!(!out.exists());
+}

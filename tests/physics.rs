@@ -1,0 +1,114 @@
+//! Physics beyond the validate cases: friction and rotation (slide to roll),
+//! energy decay of a packing, and the choice of physics per scene.
+
+mod common;
+
+use blaze_host::scene::{parse_scene, LoadOptions};
+use blaze_host::sim::{build_backend, Device, Precision};
+
+fn slide_scene(friction: f64) -> String {
+    format!(
+        r#"
+[simulation]
+dt = 2.0e-5
+duration = 0.6
+[[material]]
+name = "rubber"
+[[contact]]
+materials = ["rubber", "rubber"]
+stiffness = 2.0e4
+restitution = 0.2
+friction = {friction}
+[[particle_type]]
+name = "ball"
+shape = "sphere"
+radius = 0.02
+density = 1000.0
+material = "rubber"
+[[wall]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "rubber"
+[[particles]]
+type = "ball"
+list = [{{ position = [0.0, 0.0, 0.0201], velocity = [1.0, 0.0, 0.0] }}]
+"#
+    )
+}
+
+/// A solid sphere thrown without spin along a floor slides, then rolls at
+/// 5/7 of its initial speed: angular momentum about the contact point is
+/// conserved, whatever mu. Rolling means v = w r.
+fn slide_to_roll(device: Device) {
+    for mu in [0.2, 0.5] {
+        let model = parse_scene(&slide_scene(mu), "slide", &LoadOptions::default()).expect("scene");
+        assert!(model.flags.friction && model.flags.rotation);
+        let mut b = build_backend(&model, device, Precision::F64).expect("backend");
+        for _ in 0..model.steps {
+            b.step().expect("step");
+        }
+        let p = b.snapshot().expect("snapshot")[0];
+        let v = p.vel[0];
+        let roll = p.angvel[1] * 0.02; // v + w x (-r z) = 0 gives w_y = v/r
+        assert!((v - 5.0 / 7.0).abs() < 5e-3, "mu {mu}: v = {v}, expected 5/7");
+        assert!((roll - v).abs() < 1e-3, "mu {mu}: w r = {roll} but v = {v}: not rolling");
+    }
+}
+test_device!(rolling, slide_to_roll);
+
+/// Sliding time: with Coulomb friction the sphere decelerates at mu g until
+/// v = w r, which takes t = 2 v0 / (7 mu g). Halfway through, the speed is
+/// v0 - mu g t/2.
+fn sliding_deceleration(device: Device) {
+    let mu = 0.2;
+    let g = 9.81;
+    let t_slide = 2.0 / (7.0 * mu * g);
+    let mut model = parse_scene(&slide_scene(mu), "slide", &LoadOptions::default()).expect("scene");
+    model.steps = (0.5 * t_slide / model.dt).round() as u64;
+    let mut b = build_backend(&model, device, Precision::F64).expect("backend");
+    for _ in 0..model.steps {
+        b.step().expect("step");
+    }
+    let t = model.steps as f64 * model.dt;
+    let v = b.snapshot().expect("snapshot")[0].vel[0];
+    let expected = 1.0 - mu * g * t;
+    // The sphere settles onto the floor over the first ~10 ms, during which
+    // the normal force (and so friction) is not yet m g.
+    assert!((v - expected).abs() < 0.01, "v = {v}, expected {expected}");
+}
+test_device!(sliding, sliding_deceleration);
+
+/// Frictionless spheres compile to a pass without tangential work or
+/// rotation; drag only where alpha > 0.
+#[test]
+fn physics_follows_the_scene() {
+    let m = parse_scene(&slide_scene(0.0), "slide", &LoadOptions::default()).expect("scene");
+    assert!(!m.flags.friction && !m.flags.rotation && !m.flags.drag);
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/free-fall-drag.toml")).unwrap();
+    let m = parse_scene(&text, "free-fall-drag", &LoadOptions::default()).expect("scene");
+    assert!(m.flags.drag && !m.flags.friction);
+}
+
+/// A settling packing loses energy: kinetic energy at the end is a small
+/// fraction of the potential energy released, and the bed is at rest.
+fn packing_settles(device: Device) {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/packing.toml")).unwrap();
+    let mut model = parse_scene(&text, "packing", &LoadOptions::default()).expect("scene");
+    // 2,000 of the 8,000 beads, for test time.
+    model.particles.truncate(2000);
+    let mut b = build_backend(&model, device, Precision::F32).expect("backend");
+    let s0 = b.stats().expect("stats");
+    let mut last = s0;
+    for _ in 0..model.steps {
+        b.step().expect("step");
+    }
+    last = b.stats().unwrap_or(last);
+    let released = s0.pe_grav - last.pe_grav;
+    assert!(released > 0.0);
+    let ke = last.ke_trans + last.ke_rot;
+    assert!(ke < 1e-3 * released, "ke {ke} J after releasing {released} J");
+    // Overlaps stay small against the radius (stiffness suits the load).
+    assert!(last.max_overlap_ratio < 0.05, "overlap/radius {}", last.max_overlap_ratio);
+}
+test_device!(packing, packing_settles);
