@@ -8,12 +8,16 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use blaze_host::backend::PhaseTimes;
-use blaze_host::bench::{default_steps, run_bench, BenchResult};
+use blaze_host::bench::{default_steps, run_ablations, run_bench, BenchResult};
 use blaze_host::run::{run_model, RunOptions};
 use blaze_host::scene::{load_scene, LoadOptions};
 use blaze_host::sim::{Device, Precision};
 use blaze_host::validate::{run_case, CASES};
 use clap::{Parser, Subcommand};
+
+mod ptx {
+    include!(concat!(env!("OUT_DIR"), "/ptx_table.rs"));
+}
 
 #[derive(Parser)]
 #[command(name = "blaze", version, about = "Discrete element method for granular media")]
@@ -48,6 +52,8 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Show the embedded PTX targets, the CUDA driver and the devices.
+    Info,
     /// Check a scene file without running it.
     Check {
         scene: PathBuf,
@@ -80,11 +86,16 @@ enum Command {
         /// Also write the results as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Also run the paper's ablations on the GPU: sorted vs unsorted
+        /// state, structure-of-arrays vs array-of-structures.
+        #[arg(long)]
+        ablations: bool,
     },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    blaze_host::backend::cuda::register_ptx(ptx::PTX);
     if let Some(t) = cli.threads {
         if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(t).build_global() {
             eprintln!("error: --threads {t}: {e}");
@@ -140,6 +151,35 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 summary.particle_steps_per_s,
                 out.display()
             );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Info => {
+            println!("blaze {}", env!("CARGO_PKG_VERSION"));
+            let targets: Vec<String> = ptx::PTX.iter().map(|(cc, _)| format!("sm_{cc}")).collect();
+            println!("PTX targets: {} (built by: {})", targets.join(", "), ptx::PTX_SOURCE);
+            println!("CPU threads: {}", rayon::current_num_threads());
+            match blaze_host::backend::cuda::devices() {
+                Err(e) => println!("CUDA: {e}; runs use the CPU backend"),
+                Ok((version, devs)) => {
+                    println!("CUDA driver: {}.{}", version / 1000, (version % 1000) / 10);
+                    if devs.is_empty() {
+                        println!("CUDA devices: none");
+                    }
+                    for d in devs {
+                        let (ma, mi) = d.compute_capability;
+                        let cc = (ma * 10 + mi) as u32;
+                        let pick = blaze_host::backend::cuda::select_ptx(ptx::PTX, cc)
+                            .map(|(t, _)| format!("sm_{t}"))
+                            .unwrap_or_else(|| "none (too old)".into());
+                        println!(
+                            "device {}: {}, compute capability {ma}.{mi}, {:.1} GiB, PTX used: {pick}",
+                            d.ordinal,
+                            d.name,
+                            d.total_mem as f64 / (1u64 << 30) as f64
+                        );
+                    }
+                }
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Check { scene, force_dt } => {
@@ -199,7 +239,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 Ok(ExitCode::SUCCESS)
             }
         }
-        Command::Bench { n, steps, warmup, device, precision, json } => {
+        Command::Bench { n, steps, warmup, device, precision, json, ablations } => {
             let device: Device = device.parse()?;
             let precision: Precision = precision.parse()?;
             let mut results = Vec::new();
@@ -223,8 +263,34 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 );
                 results.push(r);
             }
+            let mut abl = Vec::new();
+            if ablations {
+                println!();
+                println!("{:<26} {:>9} {:>14} {:>12} {:>14} {:>12} {:>7}", "ablation", "N", "baseline", "ms/step", "variant", "ms/step", "ratio");
+                for &size in &n {
+                    for a in run_ablations(size, steps.unwrap_or_else(|| default_steps(size)), warmup)? {
+                        println!(
+                            "{:<26} {:>9} {:>14} {:>12.4} {:>14} {:>12.4} {:>6.2}x",
+                            a.name,
+                            a.n,
+                            a.baseline,
+                            a.baseline_s * 1e3,
+                            a.variant,
+                            a.variant_s * 1e3,
+                            a.ratio()
+                        );
+                        abl.push(a);
+                    }
+                }
+            }
             if let Some(path) = json {
-                let v: Vec<serde_json::Value> = results.iter().map(bench_json).collect();
+                let v = serde_json::json!({
+                    "results": results.iter().map(bench_json).collect::<Vec<_>>(),
+                    "ablations": abl.iter().map(|a| serde_json::json!({
+                        "name": a.name, "n": a.n, "baseline": a.baseline, "baseline_s_per_step": a.baseline_s,
+                        "variant": a.variant, "variant_s_per_step": a.variant_s, "ratio": a.ratio(),
+                    })).collect::<Vec<_>>(),
+                });
                 let text = serde_json::to_string_pretty(&v)?;
                 blaze_host::output::write_atomic(&path, text.as_bytes())?;
             }

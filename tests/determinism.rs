@@ -6,8 +6,8 @@ use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::sim::{build_backend, Device, Precision};
 
 fn run_on(threads: usize, precision: Precision) -> (Vec<blaze_host::backend::ParticleRow>, blaze_host::backend::StepStats) {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/packing.toml")).unwrap();
-    let mut model = parse_scene(&text, "packing", &LoadOptions::default()).expect("scene");
+    let text = include_str!("../scenes/packing.toml");
+    let mut model = parse_scene(text, "packing", &LoadOptions::default()).expect("scene");
     model.particles.truncate(1000);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
     pool.install(|| {

@@ -44,7 +44,7 @@ fn slide_to_roll(device: Device) {
     for mu in [0.2, 0.5] {
         let model = parse_scene(&slide_scene(mu), "slide", &LoadOptions::default()).expect("scene");
         assert!(model.flags.friction && model.flags.rotation);
-        let mut b = build_backend(&model, device, Precision::F64).expect("backend");
+        let mut b = build_backend(&model, device, common::best_precision(device)).expect("backend");
         for _ in 0..model.steps {
             b.step().expect("step");
         }
@@ -66,7 +66,7 @@ fn sliding_deceleration(device: Device) {
     let t_slide = 2.0 / (7.0 * mu * g);
     let mut model = parse_scene(&slide_scene(mu), "slide", &LoadOptions::default()).expect("scene");
     model.steps = (0.5 * t_slide / model.dt).round() as u64;
-    let mut b = build_backend(&model, device, Precision::F64).expect("backend");
+    let mut b = build_backend(&model, device, common::best_precision(device)).expect("backend");
     for _ in 0..model.steps {
         b.step().expect("step");
     }
@@ -85,16 +85,16 @@ test_device!(sliding, sliding_deceleration);
 fn physics_follows_the_scene() {
     let m = parse_scene(&slide_scene(0.0), "slide", &LoadOptions::default()).expect("scene");
     assert!(!m.flags.friction && !m.flags.rotation && !m.flags.drag);
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/free-fall-drag.toml")).unwrap();
-    let m = parse_scene(&text, "free-fall-drag", &LoadOptions::default()).expect("scene");
+    let text = include_str!("../scenes/free-fall-drag.toml");
+    let m = parse_scene(text, "free-fall-drag", &LoadOptions::default()).expect("scene");
     assert!(m.flags.drag && !m.flags.friction);
 }
 
 /// A settling packing loses energy: kinetic energy at the end is a small
 /// fraction of the potential energy released, and the bed is at rest.
 fn packing_settles(device: Device) {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/packing.toml")).unwrap();
-    let mut model = parse_scene(&text, "packing", &LoadOptions::default()).expect("scene");
+    let text = include_str!("../scenes/packing.toml");
+    let mut model = parse_scene(text, "packing", &LoadOptions::default()).expect("scene");
     // 2,000 of the 8,000 beads, for test time.
     model.particles.truncate(2000);
     let mut b = build_backend(&model, device, Precision::F32).expect("backend");

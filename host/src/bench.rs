@@ -4,11 +4,13 @@
 
 use std::time::Instant;
 
-use crate::backend::PhaseTimes;
+use crate::backend::cuda::{CudaBackend, Layout};
+use crate::backend::{Backend, PhaseTimes};
 use crate::error::Result;
 use crate::model::Model;
 use crate::scene::{parse_scene, LoadOptions};
-use crate::sim::{build_backend, Device, Precision};
+use crate::scene::SplitMix64;
+use crate::sim::{build_backend, gpu_available, Device, Precision};
 
 /// The benchmark scene: glass beads of 1 cm diameter on a jittered grid
 /// with spacing 1.2 d and random velocities up to 0.5 m/s per axis, in a
@@ -85,9 +87,42 @@ pub fn bench_model(n: usize) -> Result<Model> {
     parse_scene(&packing_scene(n), &format!("<bench:packing-{n}>"), &LoadOptions::default())
 }
 
-/// Runs `warmup` untimed steps, then `steps` timed ones.
+/// Runs `warmup` untimed steps, then `steps` timed ones. On the GPU the
+/// timed steps are measured with device events and replay CUDA graphs; the
+/// phase shares come from further steps launched one by one with an event
+/// between phases.
 pub fn run_bench(n: usize, steps: u64, warmup: u64, device: Device, precision: Precision) -> Result<BenchResult> {
     let model = bench_model(n)?;
+    let on_gpu = device == Device::Gpu || (device == Device::Auto && precision == Precision::F32 && gpu_available());
+    if on_gpu {
+        if precision != Precision::F32 {
+            return Err(crate::Error::BadOption {
+                option: "--precision".into(),
+                value: "f64".into(),
+                reason: "the CUDA backend runs f32".into(),
+            });
+        }
+        let mut b = CudaBackend::new(&model, Layout::Sorted)?;
+        for _ in 0..warmup {
+            b.step()?;
+        }
+        let wall = b.time_steps(steps)?.as_secs_f64();
+        b.set_phase_timing(true);
+        for _ in 0..steps.min(50) {
+            b.step()?;
+        }
+        b.stats()?;
+        return Ok(BenchResult {
+            device: b.describe(),
+            scene: "gravity packing, spheres".into(),
+            n,
+            steps,
+            wall_s: wall,
+            steps_per_s: steps as f64 / wall,
+            particle_steps_per_s: n as f64 * steps as f64 / wall,
+            phases: b.phase_times(),
+        });
+    }
     let mut b = build_backend(&model, device, precision)?;
     for _ in 0..warmup {
         b.step()?;
@@ -110,4 +145,77 @@ pub fn run_bench(n: usize, steps: u64, warmup: u64, device: Device, precision: P
         particle_steps_per_s: n as f64 * steps as f64 / wall,
         phases: b.phase_times(),
     })
+}
+
+/// One of the paper's two ablations, measured on the GPU.
+#[derive(Clone, Debug)]
+pub struct Ablation {
+    pub name: &'static str,
+    pub n: usize,
+    pub baseline: &'static str,
+    pub baseline_s: f64,
+    pub variant: &'static str,
+    pub variant_s: f64,
+}
+
+impl Ablation {
+    /// How many times slower the variant is.
+    pub fn ratio(&self) -> f64 {
+        self.variant_s / self.baseline_s
+    }
+}
+
+/// The ablation scene: the benchmark packing without friction (the
+/// unsorted and AoS kernels are built frictionless), with the particle
+/// order shuffled so that scene order carries no spatial locality.
+pub fn ablation_model(n: usize) -> Result<Model> {
+    let text = packing_scene(n).replace("friction = 0.4", "friction = 0.0");
+    let mut m = parse_scene(&text, &format!("<bench:ablation-{n}>"), &LoadOptions::default())?;
+    let mut rng = SplitMix64(99);
+    for i in (1..m.particles.len()).rev() {
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+        m.particles.swap(i, j);
+    }
+    Ok(m)
+}
+
+/// Sorted against unsorted state (whole steps), and structure-of-arrays
+/// against array-of-structures (the contact kernel, the same sorted state).
+pub fn run_ablations(n: usize, steps: u64, warmup: u64) -> Result<Vec<Ablation>> {
+    let model = ablation_model(n)?;
+    // Both variants launch kernel by kernel: graphs exist for the sorted
+    // layout only and would flatter it.
+    let mut sorted = CudaBackend::new(&model, Layout::Sorted)?;
+    sorted.set_graphs(false);
+    for _ in 0..warmup {
+        sorted.step()?;
+    }
+    let t_sorted = sorted.time_steps(steps)?.as_secs_f64();
+    let (t_soa, t_aos) = sorted.time_contact_layouts(steps as usize)?;
+    drop(sorted);
+    let mut unsorted = CudaBackend::new(&model, Layout::Unsorted)?;
+    unsorted.set_graphs(false);
+    for _ in 0..warmup {
+        unsorted.step()?;
+    }
+    let t_unsorted = unsorted.time_steps(steps)?.as_secs_f64();
+    let per = |t: f64| t / steps as f64;
+    Ok(vec![
+        Ablation {
+            name: "sorting (whole step)",
+            n,
+            baseline: "sorted SoA",
+            baseline_s: per(t_sorted),
+            variant: "unsorted SoA",
+            variant_s: per(t_unsorted),
+        },
+        Ablation {
+            name: "layout (contact kernel)",
+            n,
+            baseline: "SoA",
+            baseline_s: per(t_soa.as_secs_f64()),
+            variant: "AoS",
+            variant_s: per(t_aos.as_secs_f64()),
+        },
+    ])
 }

@@ -10,12 +10,13 @@ use rayon::prelude::*;
 
 use crate::state::v3;
 
-/// Cap on the number of cells: tables cost 8 bytes a cell, and a domain much
+/// Cap on the number of cells: tables cost 8-12 bytes a cell and the GPU
+/// scans them every rebuild, and a domain much
 /// larger than the particle cloud would otherwise allocate far more cells
 /// than particles. Past the cap the cell size grows, which keeps every
 /// contact (cells only get larger) and costs time.
 fn cell_cap(n: usize) -> u64 {
-    ((8 * n) as u64).max(1 << 22).min(u32::MAX as u64 - 1)
+    ((8 * n) as u64).max(1 << 16).min(u32::MAX as u64 - 1)
 }
 
 #[derive(Clone, Debug)]

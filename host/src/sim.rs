@@ -7,6 +7,7 @@ use blaze_kernels::grid::for_each_neighbour;
 use blaze_kernels::query::contact_sphere_sphere;
 
 use crate::backend::cpu::CpuBackend;
+use crate::backend::cuda::{CudaBackend, Layout};
 use crate::backend::Backend;
 use crate::error::{Error, Result};
 use crate::grid::Grid;
@@ -63,15 +64,39 @@ impl FromStr for Device {
 /// Builds the backend a run asks for, after checking the initial state.
 pub fn build_backend(model: &Model, device: Device, precision: Precision) -> Result<Box<dyn Backend>> {
     check_initial_overlaps(model)?;
-    match device {
-        Device::Gpu => Err(Error::Backend(
-            "--device gpu: this build of blaze has no CUDA backend yet; use --device cpu or auto".into(),
-        )),
-        Device::Cpu | Device::Auto => Ok(match precision {
+    let cpu = || -> Result<Box<dyn Backend>> {
+        Ok(match precision {
             Precision::F32 => Box::new(CpuBackend::<f32>::new(model)?),
             Precision::F64 => Box::new(CpuBackend::<f64>::new(model)?),
-        }),
+        })
+    };
+    match device {
+        Device::Cpu => cpu(),
+        Device::Gpu => {
+            if precision == Precision::F64 {
+                return Err(Error::BadOption {
+                    option: "--precision".into(),
+                    value: "f64".into(),
+                    reason: "the CUDA backend runs f32; the f64 reference runs on --device cpu".into(),
+                });
+            }
+            Ok(Box::new(CudaBackend::new(model, Layout::Sorted)?))
+        }
+        // The GPU when a driver and a device answer and the run is f32.
+        Device::Auto => {
+            if precision == Precision::F32 && gpu_available() {
+                if let Ok(b) = CudaBackend::new(model, Layout::Sorted) {
+                    return Ok(Box::new(b));
+                }
+            }
+            cpu()
+        }
     }
+}
+
+/// Whether a CUDA driver and at least one device are present.
+pub fn gpu_available() -> bool {
+    crate::backend::cuda::devices().is_ok_and(|(_, d)| !d.is_empty())
 }
 
 /// The first overlapping pair of the initial state, as (id, id, depth).

@@ -73,7 +73,7 @@ pub fn run_case(name: &str, device: Device) -> Result<Vec<Check>> {
         "free-fall-drag" => free_fall_drag(device),
         "impact-sphere-sphere" => impacts(device, false),
         "impact-sphere-wall" => impacts(device, true),
-        "grid-brute-force" => grid_brute_force(),
+        "grid-brute-force" => grid_brute_force(device),
         _ => Err(Error::BadOption {
             option: "--case".into(),
             value: name.into(),
@@ -98,7 +98,7 @@ pub fn free_fall_drag(device: Device) -> Result<Vec<Check>> {
     let x_exact = m / alpha * (t_end / tau).cosh().ln();
     let dts: [f64; 7] = [1e-2, 5e-3, 2e-3, 1e-3, 5e-4, 2e-4, 1e-4];
     let mut checks = Vec::new();
-    for precision in [Precision::F64, Precision::F32] {
+    for precision in precisions(device) {
         let mut log_dt = Vec::new();
         let mut log_ex = Vec::new();
         let mut log_ev = Vec::new();
@@ -188,6 +188,16 @@ list = [{{ position = [0.0, 0.0, 0.0] }}]
     Ok(checks)
 }
 
+/// The precisions a device runs: the GPU runs f32 only, so its cases check
+/// f32 against the same bounds and leave the f64 order to the CPU.
+fn precisions(device: Device) -> Vec<Precision> {
+    if device == Device::Gpu {
+        vec![Precision::F32]
+    } else {
+        vec![Precision::F64, Precision::F32]
+    }
+}
+
 fn precision_name(p: Precision) -> &'static str {
     match p {
         Precision::F32 => "f32",
@@ -215,8 +225,11 @@ pub const RESTITUTIONS: [f64; 6] = [0.1, 0.3, 0.5, 0.7, 0.9, 1.0];
 /// increments of 1e-6 m) biases the velocity by more than the truncation
 /// error (docs/verification.md).
 pub fn impacts(device: Device, wall: bool) -> Result<Vec<Check>> {
-    let mut checks = impact(device, wall, Precision::F64, 2000.0)?;
-    checks.extend(impact(device, wall, Precision::F32, 200.0)?);
+    let mut checks = Vec::new();
+    for p in precisions(device) {
+        let s = if p == Precision::F64 { 2000.0 } else { 200.0 };
+        checks.extend(impact(device, wall, p, s)?);
+    }
     Ok(checks)
 }
 
@@ -348,11 +361,25 @@ list = [
 
 /// Contact pairs found through the sorted grid against the O(N^2) set, for
 /// random polydisperse clouds (radius ratio 2), some particles outside the
-/// grid's domain.
-pub fn grid_brute_force() -> Result<Vec<Check>> {
+/// grid's domain. On the GPU, whose pairs stay on the device, the count of
+/// contacts its grid finds must equal the brute-force count.
+pub fn grid_brute_force(device: Device) -> Result<Vec<Check>> {
     const CASE: &str = "grid-brute-force";
     let mut checks = Vec::new();
     for (seed, n) in [(1u64, 500usize), (2, 2000), (3, 4000)] {
+        if device == Device::Gpu {
+            let (model, brute_pairs) = random_cloud(seed, n)?;
+            let mut b = crate::backend::cuda::CudaBackend::new(&model, crate::backend::cuda::Layout::Sorted)?;
+            let found = crate::backend::Backend::stats(&mut b)?.contacts;
+            checks.push(Check {
+                case: CASE.into(),
+                quantity: format!("pairs found on the GPU, N={n}, seed {seed}"),
+                measured: found as f64,
+                expected: brute_pairs.len() as f64,
+                criterion: Criterion::AbsErr(0.0),
+            });
+            continue;
+        }
         let (grid_pairs, brute_pairs) = contact_pairs_grid_vs_brute(seed, n)?;
         let missing = brute_pairs.difference(&grid_pairs).count();
         let extra = grid_pairs.difference(&brute_pairs).count();
@@ -374,9 +401,8 @@ pub fn grid_brute_force() -> Result<Vec<Check>> {
     Ok(checks)
 }
 
-/// Builds a random cloud, runs the CPU backend's grid build, and returns the
-/// contact pairs (by particle id) found through the grid and by brute force.
-pub fn contact_pairs_grid_vs_brute(seed: u64, n: usize) -> Result<(BTreeSet<(u32, u32)>, BTreeSet<(u32, u32)>)> {
+/// A random cloud as a model, and its contact pairs by brute force.
+pub fn random_cloud(seed: u64, n: usize) -> Result<(Model, BTreeSet<(u32, u32)>)> {
     let mut rng = SplitMix64(seed);
     let (r_small, r_big) = (0.005_f64, 0.01_f64);
     // Box side for a volume fraction near 0.3 of mean-size spheres; some of
@@ -440,6 +466,13 @@ material = "m"
             }
         }
     }
+    Ok((model, brute))
+}
+
+/// Builds a random cloud, runs the CPU backend's grid build, and returns the
+/// contact pairs (by particle id) found through the grid and by brute force.
+pub fn contact_pairs_grid_vs_brute(seed: u64, n: usize) -> Result<(BTreeSet<(u32, u32)>, BTreeSet<(u32, u32)>)> {
+    let (model, brute) = random_cloud(seed, n)?;
     let b = CpuBackend::<f64>::new(&model)?;
     let (g, s) = (b.grid(), b.state());
     let mut found = BTreeSet::new();

@@ -14,6 +14,7 @@ use crate::params::{pair_index, wall_index, ContactParams, GridParams, ParticleT
 use crate::query::{contact_sphere_plane, contact_sphere_sphere};
 
 /// What the force passes produce for one particle.
+#[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactSum<R: Scalar> {
     pub force: V3<R>,
@@ -31,6 +32,26 @@ impl<R: Scalar> ContactSum<R> {
         ContactSum { force: V3::<R>::ZERO, torque: V3::<R>::ZERO, contacts: 0, wall_contacts: 0, max_overlap: R::ZERO };
 }
 
+/// One particle's record in array-of-structures layout (the paper's AoS
+/// ablation; the engine itself keeps structure-of-arrays).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParticleAos<R: Scalar> {
+    pub pos: V3<R>,
+    pub vel: V3<R>,
+    pub acc: V3<R>,
+    pub angvel: V3<R>,
+    pub ptype: TypeId,
+}
+
+// SAFETY: repr(C) of 4-byte fields (f32, glam Vec3 = 3 x f32, u32): no padding.
+unsafe impl bytemuck::Zeroable for ContactSum<f32> {}
+unsafe impl bytemuck::Pod for ContactSum<f32> {}
+unsafe impl bytemuck::Zeroable for ParticleAos<f32> {}
+unsafe impl bytemuck::Pod for ParticleAos<f32> {}
+const _: () = assert!(core::mem::size_of::<ContactSum<f32>>() == 36);
+const _: () = assert!(core::mem::size_of::<ParticleAos<f32>>() == 52);
+
 /// The state arrays a force pass reads, all in the same (sorted) order.
 #[derive(Clone, Copy)]
 pub struct StateView<'a, R: Scalar> {
@@ -41,10 +62,72 @@ pub struct StateView<'a, R: Scalar> {
     pub ptype: &'a [TypeId],
 }
 
-/// Read-only inputs of the particle-particle pass.
+/// How the particle pass reads particles: the memory layout is the
+/// source's business, the physics is not.
+pub trait ParticleSource<R: Scalar> {
+    /// The source index of the particle in sorted grid slot `j`.
+    fn slot(&self, j: usize) -> Option<usize>;
+    fn pos_type(&self, k: usize) -> Option<(V3<R>, TypeId)>;
+    /// Velocity, last acceleration and angular velocity.
+    fn motion(&self, k: usize) -> Option<(V3<R>, V3<R>, V3<R>)>;
+}
+
+impl<R: Scalar> ParticleSource<R> for StateView<'_, R> {
+    #[inline(always)]
+    fn slot(&self, j: usize) -> Option<usize> {
+        Some(j)
+    }
+    #[inline(always)]
+    fn pos_type(&self, k: usize) -> Option<(V3<R>, TypeId)> {
+        Some((*self.pos.get(k)?, *self.ptype.get(k)?))
+    }
+    #[inline(always)]
+    fn motion(&self, k: usize) -> Option<(V3<R>, V3<R>, V3<R>)> {
+        Some((*self.vel.get(k)?, *self.acc.get(k)?, *self.angvel.get(k)?))
+    }
+}
+
+/// State left in scene order, reached through the grid's sort permutation
+/// (the paper's unsorted ablation).
+#[derive(Clone, Copy)]
+pub struct Unsorted<'a, R: Scalar> {
+    pub state: StateView<'a, R>,
+    pub order: &'a [u32],
+}
+
+impl<R: Scalar> ParticleSource<R> for Unsorted<'_, R> {
+    #[inline(always)]
+    fn slot(&self, j: usize) -> Option<usize> {
+        self.order.get(j).map(|&o| o as usize)
+    }
+    #[inline(always)]
+    fn pos_type(&self, k: usize) -> Option<(V3<R>, TypeId)> {
+        self.state.pos_type(k)
+    }
+    #[inline(always)]
+    fn motion(&self, k: usize) -> Option<(V3<R>, V3<R>, V3<R>)> {
+        self.state.motion(k)
+    }
+}
+
+impl<R: Scalar> ParticleSource<R> for &[ParticleAos<R>] {
+    #[inline(always)]
+    fn slot(&self, j: usize) -> Option<usize> {
+        Some(j)
+    }
+    #[inline(always)]
+    fn pos_type(&self, k: usize) -> Option<(V3<R>, TypeId)> {
+        self.get(k).map(|p| (p.pos, p.ptype))
+    }
+    #[inline(always)]
+    fn motion(&self, k: usize) -> Option<(V3<R>, V3<R>, V3<R>)> {
+        self.get(k).map(|p| (p.vel, p.acc, p.angvel))
+    }
+}
+
+/// Read-only inputs of the particle-particle pass, besides the particles.
 #[derive(Clone, Copy)]
 pub struct PairInputs<'a, R: Scalar> {
-    pub state: StateView<'a, R>,
     pub cell_start: &'a [u32],
     pub cell_end: &'a [u32],
     pub grid: GridParams<R>,
@@ -93,26 +176,28 @@ fn accumulate<R: Scalar, const FRICTION: bool>(
     sum.max_overlap = sum.max_overlap.max(c.depth);
 }
 
-/// Sum of the contact forces of every other particle on particle `i`.
-pub fn particle_contacts<R: Scalar, const FRICTION: bool>(i: usize, inp: &PairInputs<'_, R>) -> ContactSum<R> {
-    let s = &inp.state;
+/// Sum of the contact forces of every other particle on particle `i` (an
+/// index of `src`).
+#[inline(always)]
+pub fn particle_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
+    i: usize,
+    src: &S,
+    inp: &PairInputs<'_, R>,
+) -> ContactSum<R> {
     let mut sum = ContactSum::ZERO;
-    let (Some(&pos1), Some(&v1), Some(&a1), Some(&w1), Some(&t1)) =
-        (s.pos.get(i), s.vel.get(i), s.acc.get(i), s.angvel.get(i), s.ptype.get(i))
-    else {
-        return sum;
-    };
+    let (Some((pos1, t1)), Some((v1, a1, w1))) = (src.pos_type(i), src.motion(i)) else { return sum };
     let Some(type1) = inp.types.get(t1 as usize) else { return sum };
     let vel1 = predicted_velocity(v1, a1, inp.dt);
-    for_each_neighbour(pos1, &inp.grid, inp.cell_start, inp.cell_end, |j| {
+    for_each_neighbour(pos1, &inp.grid, inp.cell_start, inp.cell_end, |slot| {
+        let Some(j) = src.slot(slot) else { return };
         if j == i {
             return;
         }
-        let (Some(&pos2), Some(&t2)) = (s.pos.get(j), s.ptype.get(j)) else { return };
+        let Some((pos2, t2)) = src.pos_type(j) else { return };
         let Some(type2) = inp.types.get(t2 as usize) else { return };
         let Some(c) = contact_sphere_sphere(pos1, type1.radius, pos2, type2.radius, i < j) else { return };
         let Some(params) = inp.pairs.get(pair_index(t1, t2, inp.n_types)) else { return };
-        let (Some(&v2), Some(&a2), Some(&w2)) = (s.vel.get(j), s.acc.get(j), s.angvel.get(j)) else { return };
+        let Some((v2, a2, w2)) = src.motion(j) else { return };
         let vel2 = predicted_velocity(v2, a2, inp.dt);
         let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point)
             - point_velocity::<R, FRICTION>(vel2, w2, pos2, c.point);
@@ -123,6 +208,7 @@ pub fn particle_contacts<R: Scalar, const FRICTION: bool>(i: usize, inp: &PairIn
 }
 
 /// Adds wall contacts and drag on particle `i` to `sum`.
+#[inline(always)]
 pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool>(
     i: usize,
     mut sum: ContactSum<R>,

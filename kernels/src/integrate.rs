@@ -75,3 +75,28 @@ pub fn normalize_quat<R: Scalar>(q: Q<R>) -> Q<R> {
     let inv = R::ONE / len;
     Q::<R>::from_wxyz(w * inv, x * inv, y * inv, z * inv)
 }
+
+/// The end of a step for one particle: eq. 6 with the new acceleration from
+/// `force`, then (with `ROTATION`) eqs. 7-8. `acc` becomes `a_k`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn kick_particle<R: Scalar, const ROTATION: bool, const ISOTROPIC: bool>(
+    vel: &mut V3<R>,
+    acc: &mut V3<R>,
+    angvel: &mut V3<R>,
+    quat: &mut Q<R>,
+    ty: &ParticleType<R>,
+    force: V3<R>,
+    torque: V3<R>,
+    gravity: V3<R>,
+    dt: R,
+) {
+    let a_new = acceleration(force, ty.inv_mass, gravity);
+    *vel = kick(*vel, *acc, a_new, dt);
+    *acc = a_new;
+    if ROTATION {
+        let alpha = angular_acceleration::<R, ISOTROPIC>(*quat, *angvel, torque, ty);
+        *angvel = spin(*angvel, alpha, dt);
+        *quat = rotate_orientation::<R>(*quat, *angvel, dt);
+    }
+}

@@ -7,7 +7,7 @@
 //! allocates, formats or indexes with a panicking `[]`.
 
 #![no_std]
-#![cfg_attr(target_arch = "nvptx64", feature(core_intrinsics))]
+#![cfg_attr(target_arch = "nvptx64", feature(abi_ptx, stdarch_nvptx, core_intrinsics))]
 #![cfg_attr(target_arch = "nvptx64", allow(internal_features))]
 
 pub mod math;
@@ -18,6 +18,10 @@ pub mod query;
 pub mod forces;
 pub mod integrate;
 pub mod stats;
+pub mod sort;
+pub mod registry;
+#[cfg(target_arch = "nvptx64")]
+mod gpu;
 #[cfg(feature = "std")]
 pub mod closed_form;
 

@@ -317,20 +317,21 @@ mod fns {
 
 #[cfg(all(not(feature = "std"), target_arch = "nvptx64"))]
 mod fns {
-    // LLVM intrinsics lower to PTX sqrt.rn / cvt.rmi; sin and cos to the
-    // CUDA libdevice-free approximations of the NVPTX backend.
+    // sqrt and floor: LLVM intrinsics, lowered to PTX sqrt.rn and cvt.rmi.
     use core::intrinsics;
     #[inline(always)]
     pub fn sqrt32(x: f32) -> f32 {
         intrinsics::sqrtf32(x)
     }
+    // The NVPTX backend cannot select llvm.sin/llvm.cos without fast-math,
+    // so these go through glam's libm (a polynomial, no loops).
     #[inline(always)]
     pub fn sin32(x: f32) -> f32 {
-        intrinsics::sinf32(x)
+        glam::Vec2::from_angle(x).y
     }
     #[inline(always)]
     pub fn cos32(x: f32) -> f32 {
-        intrinsics::cosf32(x)
+        glam::Vec2::from_angle(x).x
     }
     #[inline(always)]
     pub fn floor32(x: f32) -> f32 {
@@ -342,11 +343,11 @@ mod fns {
     }
     #[inline(always)]
     pub fn sin64(x: f64) -> f64 {
-        intrinsics::sinf64(x)
+        glam::DVec2::from_angle(x).y
     }
     #[inline(always)]
     pub fn cos64(x: f64) -> f64 {
-        intrinsics::cosf64(x)
+        glam::DVec2::from_angle(x).x
     }
     #[inline(always)]
     pub fn floor64(x: f64) -> f64 {

@@ -1,7 +1,8 @@
 //! Per-particle terms of the recorded statistics. The host (or a GPU
 //! reduction) sums them in a fixed order.
 
-use crate::math::{Rotation, Scalar, Vector3, Q, V3};
+use crate::forces::ContactSum;
+use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
 use crate::params::ParticleType;
 
 /// Energy and speed of one particle.
@@ -32,4 +33,109 @@ pub fn particle_energy<R: Scalar>(
         pe_grav: -ty.mass * gravity.dot(pos),
         speed: vel.length(),
     }
+}
+
+/// Sums of one chunk of particles, in f64 whatever the state's precision.
+/// Backends reduce fixed chunks in a fixed order, so totals do not depend on
+/// the thread count.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StatsPartial {
+    pub ke_trans: f64,
+    pub ke_rot: f64,
+    pub pe_grav: f64,
+    pub max_overlap: f64,
+    pub max_overlap_ratio: f64,
+    pub max_speed: f64,
+    pub mass: f64,
+    pub moment: [f64; 3],
+    pub contacts: u64,
+    pub wall_contacts: u64,
+    /// Particles with a non-finite position or velocity.
+    pub non_finite: u64,
+}
+
+// SAFETY: repr(C) of 8-byte fields only: no padding.
+unsafe impl bytemuck::Zeroable for StatsPartial {}
+unsafe impl bytemuck::Pod for StatsPartial {}
+
+/// The arrays the statistics read.
+#[derive(Clone, Copy)]
+pub struct StatsInputs<'a, R: Scalar> {
+    pub pos: &'a [V3<R>],
+    pub vel: &'a [V3<R>],
+    pub quat: &'a [Q<R>],
+    pub angvel: &'a [V3<R>],
+    pub ptype: &'a [TypeId],
+    pub sums: &'a [ContactSum<R>],
+    pub types: &'a [ParticleType<R>],
+    pub gravity: V3<R>,
+}
+
+/// Partial sums over particles `start..end`.
+#[inline(always)]
+pub fn chunk_partial<R: Scalar>(start: usize, end: usize, inp: &StatsInputs<'_, R>) -> StatsPartial {
+    let mut p = StatsPartial::default();
+    let mut i = start;
+    while i < end {
+        let k = i;
+        i += 1;
+        let (Some(&pos), Some(&vel), Some(&q), Some(&w), Some(&t), Some(sum)) = (
+            inp.pos.get(k),
+            inp.vel.get(k),
+            inp.quat.get(k),
+            inp.angvel.get(k),
+            inp.ptype.get(k),
+            inp.sums.get(k),
+        ) else {
+            continue;
+        };
+        let Some(ty) = inp.types.get(t as usize) else { continue };
+        if !(pos.is_finite() && vel.is_finite() && w.is_finite()) {
+            p.non_finite += 1;
+            continue;
+        }
+        let e = particle_energy(pos, vel, q, w, ty, inp.gravity);
+        p.ke_trans += e.ke_trans.to_f64();
+        p.ke_rot += e.ke_rot.to_f64();
+        p.pe_grav += e.pe_grav.to_f64();
+        let speed = e.speed.to_f64();
+        if speed > p.max_speed {
+            p.max_speed = speed;
+        }
+        let d = sum.max_overlap.to_f64();
+        if d > p.max_overlap {
+            p.max_overlap = d;
+        }
+        let ratio = d / ty.radius.to_f64();
+        if ratio > p.max_overlap_ratio {
+            p.max_overlap_ratio = ratio;
+        }
+        p.contacts += sum.contacts as u64;
+        p.wall_contacts += sum.wall_contacts as u64;
+        let m = ty.mass.to_f64();
+        p.mass += m;
+        p.moment[0] += m * pos.x().to_f64();
+        p.moment[1] += m * pos.y().to_f64();
+        p.moment[2] += m * pos.z().to_f64();
+    }
+    p
+}
+
+/// Adds `b` into `a`.
+#[inline(always)]
+pub fn merge_partial(a: &mut StatsPartial, b: &StatsPartial) {
+    a.ke_trans += b.ke_trans;
+    a.ke_rot += b.ke_rot;
+    a.pe_grav += b.pe_grav;
+    a.max_overlap = if b.max_overlap > a.max_overlap { b.max_overlap } else { a.max_overlap };
+    a.max_overlap_ratio = if b.max_overlap_ratio > a.max_overlap_ratio { b.max_overlap_ratio } else { a.max_overlap_ratio };
+    a.max_speed = if b.max_speed > a.max_speed { b.max_speed } else { a.max_speed };
+    a.mass += b.mass;
+    a.moment[0] += b.moment[0];
+    a.moment[1] += b.moment[1];
+    a.moment[2] += b.moment[2];
+    a.contacts += b.contacts;
+    a.wall_contacts += b.wall_contacts;
+    a.non_finite += b.non_finite;
 }

@@ -1,12 +1,18 @@
 //! Shared test helpers. `test_device!` writes a test once over a backend and
-//! instantiates it per device (candle's `test_device!`); the CUDA backend
-//! adds its arm when it lands.
+//! instantiates it per device (candle's `test_device!`): `name::cpu` always,
+//! `name::gpu` ignored unless run with `--ignored` on a CUDA machine
+//! (`scripts/gpu-check.sh` does), where it fails if no GPU answers.
 
 #![allow(dead_code)]
 
 use std::path::PathBuf;
 
-/// `test_device!(name, function)` makes `name::cpu`, calling `function(Device::Cpu)`.
+use blaze_host::sim::{Device, Precision};
+
+mod ptx {
+    include!(concat!(env!("OUT_DIR"), "/ptx_table.rs"));
+}
+
 #[macro_export]
 macro_rules! test_device {
     ($name:ident, $f:ident) => {
@@ -15,8 +21,29 @@ macro_rules! test_device {
             fn cpu() {
                 super::$f(blaze_host::sim::Device::Cpu)
             }
+            #[test]
+            #[ignore = "needs a CUDA GPU: scripts/gpu-check.sh runs it on the device machine"]
+            fn gpu() {
+                $crate::common::init_gpu();
+                super::$f(blaze_host::sim::Device::Gpu)
+            }
         }
     };
+}
+
+/// Registers the embedded PTX and insists on a usable GPU.
+pub fn init_gpu() {
+    blaze_host::backend::cuda::register_ptx(ptx::PTX);
+    assert!(blaze_host::sim::gpu_available(), "a GPU test ran on a machine without a usable CUDA device");
+}
+
+/// The most precise precision a device runs: f64 on the CPU, f32 on the GPU.
+pub fn best_precision(d: Device) -> Precision {
+    if d == Device::Gpu {
+        Precision::F32
+    } else {
+        Precision::F64
+    }
 }
 
 /// A fresh, empty scratch directory for one test.

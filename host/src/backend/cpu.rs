@@ -8,20 +8,18 @@
 use std::time::Instant;
 
 use blaze_kernels::forces::{particle_contacts, world_contacts, ContactSum, PairInputs, StateView, WorldInputs};
-use blaze_kernels::integrate::{acceleration, angular_acceleration, drift, kick, rotate_orientation, spin};
+use blaze_kernels::integrate::{acceleration, drift, kick_particle};
 use blaze_kernels::params::{ContactParams, ParticleType, Plane};
-use blaze_kernels::stats::particle_energy;
+use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
 use blaze_kernels::{Scalar, Vector3, V3};
 use rayon::prelude::*;
 
-use super::{Backend, ParticleRow, PhaseTimes, StepStats};
+use super::{reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::model::{Model, ModelFlags};
 use crate::state::{to_f64x3, v3, State};
 
-/// Reduction chunk; fixed so that sums do not depend on the thread count.
-const CHUNK: usize = 4096;
 
 pub struct CpuBackend<R: Scalar> {
     types: Vec<ParticleType<R>>,
@@ -125,7 +123,6 @@ impl<R: Scalar> CpuBackend<R> {
         let view = StateView { pos: &s.pos, vel: &s.vel, acc: &s.acc, angvel: &s.angvel, ptype: &s.ptype };
         let t = Instant::now();
         let inp = PairInputs {
-            state: view,
             cell_start: &self.grid.cell_start,
             cell_end: &self.grid.cell_end,
             grid: self.grid.params,
@@ -134,7 +131,7 @@ impl<R: Scalar> CpuBackend<R> {
             n_types: self.n_types,
             dt: self.dt,
         };
-        self.sums.par_iter_mut().enumerate().for_each(|(i, out)| *out = particle_contacts::<R, FRICTION>(i, &inp));
+        self.sums.par_iter_mut().enumerate().for_each(|(i, out)| *out = particle_contacts::<R, _, FRICTION>(i, &view, &inp));
         let t2 = Instant::now();
         self.times.contact += t2 - t;
         let winp = WorldInputs {
@@ -182,14 +179,8 @@ impl<R: Scalar> CpuBackend<R> {
         (s.vel.par_iter_mut(), s.acc.par_iter_mut(), s.angvel.par_iter_mut(), s.quat.par_iter_mut(), s.ptype.par_iter(), self.sums.par_iter())
             .into_par_iter()
             .for_each(|(v, a, w, q, &t, sum)| {
-                let Some(ty) = types.get(t as usize) else { return };
-                let a_new = acceleration(sum.force, ty.inv_mass, gravity);
-                *v = kick(*v, *a, a_new, dt);
-                *a = a_new;
-                if ROTATION {
-                    let alpha = angular_acceleration::<R, true>(*q, *w, sum.torque, ty);
-                    *w = spin(*w, alpha, dt);
-                    *q = rotate_orientation::<R>(*q, *w, dt);
+                if let Some(ty) = types.get(t as usize) {
+                    kick_particle::<R, ROTATION, true>(v, a, w, q, ty, sum.force, sum.torque, gravity, dt);
                 }
             });
     }
@@ -212,20 +203,6 @@ impl<R: Scalar> CpuBackend<R> {
         let s = &self.state;
         (0..s.len()).find(|&i| !(s.pos[i].is_finite() && s.vel[i].is_finite() && s.angvel[i].is_finite()))
     }
-}
-
-#[derive(Clone, Copy, Default)]
-struct Partial {
-    ke_trans: f64,
-    ke_rot: f64,
-    pe: f64,
-    contacts: u64,
-    wall_contacts: u64,
-    max_overlap: f64,
-    max_ratio: f64,
-    max_speed: f64,
-    mass: f64,
-    mx: [f64; 3],
 }
 
 impl<R: Scalar> Backend for CpuBackend<R> {
@@ -255,49 +232,22 @@ impl<R: Scalar> Backend for CpuBackend<R> {
     fn stats(&mut self) -> Result<StepStats> {
         let s = &self.state;
         let n = s.len();
-        let (types, sums, gravity) = (&self.types, &self.sums, self.gravity);
-        let partials: Vec<Partial> = (0..n.div_ceil(CHUNK))
+        let inp = StatsInputs {
+            pos: &s.pos,
+            vel: &s.vel,
+            quat: &s.quat,
+            angvel: &s.angvel,
+            ptype: &s.ptype,
+            sums: &self.sums,
+            types: &self.types,
+            gravity: self.gravity,
+        };
+        let partials: Vec<StatsPartial> = (0..n.div_ceil(STATS_CHUNK))
             .into_par_iter()
-            .map(|c| {
-                let mut p = Partial::default();
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let Some(ty) = types.get(s.ptype[i] as usize) else { continue };
-                    let e = particle_energy(s.pos[i], s.vel[i], s.quat[i], s.angvel[i], ty, gravity);
-                    p.ke_trans += e.ke_trans.to_f64();
-                    p.ke_rot += e.ke_rot.to_f64();
-                    p.pe += e.pe_grav.to_f64();
-                    p.max_speed = p.max_speed.max(e.speed.to_f64());
-                    let sum = &sums[i];
-                    p.contacts += sum.contacts as u64;
-                    p.wall_contacts += sum.wall_contacts as u64;
-                    p.max_overlap = p.max_overlap.max(sum.max_overlap.to_f64());
-                    p.max_ratio = p.max_ratio.max(sum.max_overlap.to_f64() / ty.radius.to_f64());
-                    let m = ty.mass.to_f64();
-                    p.mass += m;
-                    let x = to_f64x3::<R>(s.pos[i]);
-                    for k in 0..3 {
-                        p.mx[k] += m * x[k];
-                    }
-                }
-                p
-            })
+            .map(|c| chunk_partial(c * STATS_CHUNK, ((c + 1) * STATS_CHUNK).min(n), &inp))
             .collect();
-        let mut t = Partial::default();
-        for p in &partials {
-            t.ke_trans += p.ke_trans;
-            t.ke_rot += p.ke_rot;
-            t.pe += p.pe;
-            t.contacts += p.contacts;
-            t.wall_contacts += p.wall_contacts;
-            t.max_overlap = t.max_overlap.max(p.max_overlap);
-            t.max_ratio = t.max_ratio.max(p.max_ratio);
-            t.max_speed = t.max_speed.max(p.max_speed);
-            t.mass += p.mass;
-            for k in 0..3 {
-                t.mx[k] += p.mx[k];
-            }
-        }
-        if !(t.ke_trans.is_finite() && t.ke_rot.is_finite()) {
+        let total = reduce_partials(&partials);
+        if total.non_finite > 0 {
             let reason = match self.first_non_finite() {
                 Some(slot) => format!(
                     "particle {} has a non-finite state (position {:?}, velocity {:?})",
@@ -305,24 +255,11 @@ impl<R: Scalar> Backend for CpuBackend<R> {
                     to_f64x3::<R>(self.state.pos[slot]),
                     to_f64x3::<R>(self.state.vel[slot])
                 ),
-                None => "the kinetic energy is not finite".to_string(),
+                None => "a particle has a non-finite state".to_string(),
             };
             return Err(Error::Simulation { step: self.steps, reason });
         }
-        Ok(StepStats {
-            step: self.steps,
-            time: self.steps as f64 * self.dt_f64,
-            ke_trans: t.ke_trans,
-            ke_rot: t.ke_rot,
-            pe_grav: t.pe,
-            contacts: t.contacts / 2,
-            wall_contacts: t.wall_contacts,
-            coordination: if n > 0 { t.contacts as f64 / n as f64 } else { 0.0 },
-            max_overlap: t.max_overlap,
-            max_overlap_ratio: t.max_ratio,
-            max_speed: t.max_speed,
-            com: if t.mass > 0.0 { t.mx.map(|x| x / t.mass) } else { [0.0; 3] },
-        })
+        Ok(step_stats(&total, n, self.steps, self.dt_f64))
     }
 
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {

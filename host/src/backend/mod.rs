@@ -3,8 +3,11 @@
 //! backend runs the same functions compiled to PTX.
 
 pub mod cpu;
+pub mod cuda;
 
 use std::time::Duration;
+
+use blaze_kernels::stats::{merge_partial, StatsPartial};
 
 use crate::error::Result;
 
@@ -56,6 +59,37 @@ pub struct PhaseTimes {
 impl PhaseTimes {
     pub fn total(&self) -> Duration {
         self.sort + self.contact + self.world + self.integrate
+    }
+}
+
+/// Particles per statistics partial sum; fixed so that totals do not
+/// depend on the thread count or the device.
+pub const STATS_CHUNK: usize = 256;
+
+/// Sums partials in order.
+pub fn reduce_partials(partials: &[StatsPartial]) -> StatsPartial {
+    let mut t = StatsPartial::default();
+    for p in partials {
+        merge_partial(&mut t, p);
+    }
+    t
+}
+
+/// The reported statistics from the reduced partial sums.
+pub fn step_stats(t: &StatsPartial, n: usize, step: u64, dt: f64) -> StepStats {
+    StepStats {
+        step,
+        time: step as f64 * dt,
+        ke_trans: t.ke_trans,
+        ke_rot: t.ke_rot,
+        pe_grav: t.pe_grav,
+        contacts: t.contacts / 2,
+        wall_contacts: t.wall_contacts,
+        coordination: if n > 0 { t.contacts as f64 / n as f64 } else { 0.0 },
+        max_overlap: t.max_overlap,
+        max_overlap_ratio: t.max_overlap_ratio,
+        max_speed: t.max_speed,
+        com: if t.mass > 0.0 { t.moment.map(|x| x / t.mass) } else { [0.0; 3] },
     }
 }
 

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Builds the release binary and the test binaries here (the device machine
+# has no Rust toolchain) and copies them into .gpu/, which
+# .git/info/exclude ignores and the device tool's `carry` takes along.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release -q
+mkdir -p .gpu
+cp target/release/blaze .gpu/blaze
+for t in validate physics agreement ptx; do
+  exe=$(cargo test --release --no-run --test "$t" --message-format=json 2>/dev/null \
+    | grep -o '"executable":"[^"]*"' | sed 's/"executable":"//; s/"$//' | tail -n 1)
+  cp "$exe" ".gpu/test-$t"
+done
+strip --strip-debug .gpu/*
+ls -la .gpu
