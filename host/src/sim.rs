@@ -85,8 +85,9 @@ pub fn build_backend(model: &Model, device: Device, precision: Precision) -> Res
         // The GPU when a driver and a device answer and the run is f32.
         Device::Auto => {
             if precision == Precision::F32 && gpu_available() {
-                if let Ok(b) = CudaBackend::new(model, Layout::Sorted) {
-                    return Ok(Box::new(b));
+                match CudaBackend::new(model, Layout::Sorted) {
+                    Ok(b) => return Ok(Box::new(b)),
+                    Err(e) => eprintln!("note: --device auto: the GPU is not usable ({e}); running on the CPU"),
                 }
             }
             cpu()
