@@ -589,25 +589,27 @@ impl CudaBackend {
         Ok(())
     }
 
-    fn step_launches(&mut self, rebuild: bool) -> std::result::Result<(), cudarc::driver::DriverError> {
-        self.record()?;
-        self.drift()?;
-        self.record()?;
+    /// One step's launches; an error names the phase whose launch failed.
+    fn step_launches(&mut self, rebuild: bool) -> std::result::Result<(), (&'static str, cudarc::driver::DriverError)> {
+        let ev = |e| ("event", e);
+        self.record().map_err(ev)?;
+        self.drift().map_err(|e| ("blaze_drift", e))?;
+        self.record().map_err(ev)?;
         if rebuild {
-            self.rebuild_grid()?;
+            self.rebuild_grid().map_err(|e| ("the grid rebuild (hash, scan, scatter, sort, gather)", e))?;
         }
-        self.record()?;
-        self.contacts()?;
-        self.record()?;
-        self.world()?;
-        self.record()?;
+        self.record().map_err(ev)?;
+        self.contacts().map_err(|e| ("the contact kernel", e))?;
+        self.record().map_err(ev)?;
+        self.world().map_err(|e| ("the world kernel", e))?;
+        self.record().map_err(ev)?;
         let rot = self.flags.rotation;
         let dt = self.dt;
-        self.kick_with_dt(dt, rot)?;
-        self.record()
+        self.kick_with_dt(dt, rot).map_err(|e| ("the kick kernel", e))?;
+        self.record().map_err(ev)
     }
 
-    fn step_inner(&mut self) -> std::result::Result<(), cudarc::driver::DriverError> {
+    fn step_inner(&mut self) -> std::result::Result<(), (&'static str, cudarc::driver::DriverError)> {
         let rebuild = self.steps % self.sort_interval as u64 == 0;
         // A CUDA graph replays one whole step; the gather swaps the two state
         // buffers, so there is one graph per parity. Graphs need a rebuild
@@ -616,12 +618,15 @@ impl CudaBackend {
         if graphable {
             if self.graphs.is_none() {
                 let mut captured = Vec::new();
+                let cap = |e| ("the CUDA graph capture", e);
                 for _ in 0..2 {
-                    self.stream.begin_capture(sys::CUstreamCaptureMode::CU_STREAM_CAPTURE_MODE_THREAD_LOCAL)?;
+                    self.stream.begin_capture(sys::CUstreamCaptureMode::CU_STREAM_CAPTURE_MODE_THREAD_LOCAL).map_err(cap)?;
                     let launched = self.step_launches(true);
-                    let graph = self.stream.end_capture(sys::CUgraphInstantiate_flags(0))?;
+                    let graph = self.stream.end_capture(sys::CUgraphInstantiate_flags(0)).map_err(cap)?;
                     launched?;
-                    captured.push(graph.ok_or(cudarc::driver::DriverError(sys::CUresult::CUDA_ERROR_STREAM_CAPTURE_INVALIDATED))?);
+                    captured.push(
+                        graph.ok_or(cap(cudarc::driver::DriverError(sys::CUresult::CUDA_ERROR_STREAM_CAPTURE_INVALIDATED)))?,
+                    );
                 }
                 // Capture swapped the buffers twice: back where it started.
                 let b = captured.pop();
@@ -632,7 +637,7 @@ impl CudaBackend {
                 }
             }
             if let Some(g) = &self.graphs {
-                g[self.graph_next].launch()?;
+                g[self.graph_next].launch().map_err(|e| ("the CUDA graph of one step", e))?;
                 self.graph_next ^= 1;
                 std::mem::swap(&mut self.state, &mut self.scratch);
                 return Ok(());
@@ -640,7 +645,7 @@ impl CudaBackend {
         }
         self.step_launches(rebuild)?;
         if self.timing {
-            self.stream.synchronize()?;
+            self.stream.synchronize().map_err(|e| ("a step (at its end)", e))?;
             let ev = std::mem::take(&mut self.events);
             let ms = |a: usize, b: usize| -> Duration {
                 ev[a].elapsed_ms(&ev[b]).map(|x| Duration::from_secs_f64(x as f64 / 1e3)).unwrap_or_default()
@@ -781,7 +786,12 @@ impl Backend for CudaBackend {
     }
 
     fn step(&mut self) -> Result<()> {
-        self.step_inner().map_err(|e| self.launch_error("a step", e))?;
+        self.step_inner().map_err(|(what, e)| {
+            Error::Backend(format!(
+                "CUDA error in {what} at step {} (a fault inside a kernel surfaces at the next launch or sync): {e}",
+                self.steps + 1
+            ))
+        })?;
         self.steps += 1;
         Ok(())
     }
