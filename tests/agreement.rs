@@ -120,3 +120,20 @@ fn long_chaotic_statistics_agree() {
     let rc = rel(c.coordination, b.coordination);
     assert!(dc <= 4.0 * rc + 0.01, "final coordination differs by {dc:e}");
 }
+
+/// The GPU's order inside each cell is restored after the atomic count, so
+/// two GPU runs of a chaotic scene are bit-identical.
+#[test]
+#[ignore = "needs a CUDA GPU"]
+fn gpu_runs_are_bit_identical() {
+    common::init_gpu();
+    let model = bench_model(2000).unwrap();
+    let (a, _) = run(&model, Device::Gpu, Precision::F32, 500, 500);
+    let (b, _) = run(&model, Device::Gpu, Precision::F32, 500, 500);
+    for (x, y) in a.iter().zip(&b) {
+        for k in 0..3 {
+            assert_eq!(x.pos[k].to_bits(), y.pos[k].to_bits(), "particle {}", x.id);
+            assert_eq!(x.vel[k].to_bits(), y.vel[k].to_bits(), "particle {}", x.id);
+        }
+    }
+}
