@@ -5,6 +5,7 @@
 use blaze_host::backend::cuda::select_ptx;
 use blaze_kernels::registry::Kernel;
 
+#[allow(dead_code)]
 mod ptx {
     include!(concat!(env!("OUT_DIR"), "/ptx_table.rs"));
 }

@@ -9,6 +9,7 @@ use std::path::PathBuf;
 
 use blaze_host::sim::{Device, Precision};
 
+#[allow(dead_code)]
 mod ptx {
     include!(concat!(env!("OUT_DIR"), "/ptx_table.rs"));
 }
