@@ -10,6 +10,7 @@ pub mod model;
 pub mod output;
 pub mod run;
 pub mod scene;
+pub mod shapes;
 pub mod sim;
 pub mod state;
 pub mod validate;

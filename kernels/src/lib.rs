@@ -24,5 +24,7 @@ pub mod registry;
 mod gpu;
 #[cfg(feature = "std")]
 pub mod closed_form;
+#[cfg(feature = "std")]
+pub mod mass;
 
 pub use math::{CellKey, ParticleId, Real, Rotation, Scalar, TypeId, Vector3, Q, V3};

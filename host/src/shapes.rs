@@ -1,0 +1,253 @@
+//! Convex shapes: the convex hull of a point set, the built-in shapes, and
+//! their exact mass properties in the principal body frame.
+//!
+//! The hull is found by testing every plane through three points (fine for
+//! the few dozen points a particle shape has; inputs are capped at
+//! [`MAX_HULL_INPUT`]). Coplanar triangles merge into one face.
+
+use blaze_kernels::mass::{mass_properties, symmetric_eigen, MassProperties};
+
+/// Most input points the hull accepts.
+pub const MAX_HULL_INPUT: usize = 256;
+/// Most vertices and faces of a particle shape (the paper caps both at 16).
+pub const MAX_VERTICES: usize = 32;
+pub const MAX_FACES: usize = 32;
+
+/// A face: outward unit normal, plane offset (`normal . x = offset` on the
+/// face), and its vertices counter-clockwise seen from outside.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Face {
+    pub normal: [f64; 3],
+    pub offset: f64,
+    pub vertices: Vec<usize>,
+}
+
+/// A convex polyhedron.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConvexHull {
+    pub vertices: Vec<[f64; 3]>,
+    pub faces: Vec<Face>,
+    pub edges: Vec<[usize; 2]>,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HullError {
+    #[error("{0} points: a solid needs at least 4")]
+    TooFewPoints(usize),
+    #[error("{0} points: the hull takes at most {MAX_HULL_INPUT}")]
+    TooManyPoints(usize),
+    #[error("the points are coplanar (or nearly): no solid")]
+    Degenerate,
+    #[error("the hull has {faces} faces and {vertices} vertices; the cap is {MAX_FACES} faces and {MAX_VERTICES} vertices")]
+    OverCap { faces: usize, vertices: usize },
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+impl ConvexHull {
+    /// The convex hull of `points`.
+    pub fn from_points(points: &[[f64; 3]]) -> Result<Self, HullError> {
+        let n = points.len();
+        if n < 4 {
+            return Err(HullError::TooFewPoints(n));
+        }
+        if n > MAX_HULL_INPUT {
+            return Err(HullError::TooManyPoints(n));
+        }
+        let scale = points.iter().map(|p| norm(*p)).fold(0.0, f64::max).max(1e-300);
+        let eps = 1e-9 * scale;
+        let mut planes: Vec<([f64; 3], f64)> = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                for k in j + 1..n {
+                    let nrm = cross(sub(points[j], points[i]), sub(points[k], points[i]));
+                    let len = norm(nrm);
+                    if len <= 1e-12 * scale * scale {
+                        continue;
+                    }
+                    let mut nn = [nrm[0] / len, nrm[1] / len, nrm[2] / len];
+                    let mut d = dot(nn, points[i]);
+                    let (mut above, mut below) = (false, false);
+                    for p in points {
+                        let s = dot(nn, *p) - d;
+                        above |= s > eps;
+                        below |= s < -eps;
+                    }
+                    if above && below {
+                        continue;
+                    }
+                    if above {
+                        nn = [-nn[0], -nn[1], -nn[2]];
+                        d = -d;
+                    }
+                    if !planes.iter().any(|(m, e)| dot(*m, nn) > 1.0 - 1e-9 && (e - d).abs() <= eps) {
+                        planes.push((nn, d));
+                    }
+                }
+            }
+        }
+        if planes.len() < 4 {
+            return Err(HullError::Degenerate);
+        }
+        // Hull vertices: input points on at least three face planes.
+        let on = |p: [f64; 3], (m, e): ([f64; 3], f64)| (dot(m, p) - e).abs() <= eps;
+        let mut vertices: Vec<[f64; 3]> = Vec::new();
+        for p in points {
+            if planes.iter().filter(|pl| on(*p, **pl)).count() >= 3
+                && !vertices.iter().any(|q| norm(sub(*q, *p)) <= eps)
+            {
+                vertices.push(*p);
+            }
+        }
+        let mut faces = Vec::new();
+        for &(m, e) in &planes {
+            let mut vs: Vec<usize> = (0..vertices.len()).filter(|&v| on(vertices[v], (m, e))).collect();
+            let c = vs.iter().fold([0.0; 3], |acc, &v| [acc[0] + vertices[v][0], acc[1] + vertices[v][1], acc[2] + vertices[v][2]]);
+            let c = [c[0] / vs.len() as f64, c[1] / vs.len() as f64, c[2] / vs.len() as f64];
+            let u = {
+                let d = sub(vertices[vs[0]], c);
+                let l = norm(d);
+                [d[0] / l, d[1] / l, d[2] / l]
+            };
+            let w = cross(m, u);
+            vs.sort_by(|&a, &b| {
+                let (da, db) = (sub(vertices[a], c), sub(vertices[b], c));
+                let ta = dot(da, w).atan2(dot(da, u));
+                let tb = dot(db, w).atan2(dot(db, u));
+                ta.partial_cmp(&tb).unwrap_or(std::cmp::Ordering::Equal)
+            });
+            faces.push(Face { normal: m, offset: e, vertices: vs });
+        }
+        let mut edges: Vec<[usize; 2]> = Vec::new();
+        for f in &faces {
+            for k in 0..f.vertices.len() {
+                let (a, b) = (f.vertices[k], f.vertices[(k + 1) % f.vertices.len()]);
+                let e = [a.min(b), a.max(b)];
+                if !edges.contains(&e) {
+                    edges.push(e);
+                }
+            }
+        }
+        if faces.len() > MAX_FACES || vertices.len() > MAX_VERTICES {
+            return Err(HullError::OverCap { faces: faces.len(), vertices: vertices.len() });
+        }
+        Ok(ConvexHull { vertices, faces, edges })
+    }
+
+    /// Triangles of the surface, outward counter-clockwise (a fan per face).
+    pub fn triangles(&self) -> impl Iterator<Item = [[f64; 3]; 3]> + '_ {
+        self.faces.iter().flat_map(move |f| {
+            (1..f.vertices.len() - 1).map(move |k| {
+                [self.vertices[f.vertices[0]], self.vertices[f.vertices[k]], self.vertices[f.vertices[k + 1]]]
+            })
+        })
+    }
+
+    /// Volume, centroid and inertia at unit density.
+    pub fn mass_properties(&self) -> MassProperties {
+        mass_properties(self.triangles())
+    }
+
+    /// The same shape moved to its principal frame: centroid at the origin,
+    /// axes along the inertia's eigenvectors. Returns it with the principal
+    /// moments at unit density.
+    pub fn to_principal_frame(&self) -> (ConvexHull, [f64; 3]) {
+        let mp = self.mass_properties();
+        let (moments, r) = symmetric_eigen(mp.inertia);
+        // Body coordinates: R^T (x - c).
+        let to_body = |p: [f64; 3]| {
+            let d = sub(p, mp.centroid);
+            [0, 1, 2].map(|col| r[0][col] * d[0] + r[1][col] * d[1] + r[2][col] * d[2])
+        };
+        let rot = |v: [f64; 3]| [0, 1, 2].map(|col| r[0][col] * v[0] + r[1][col] * v[1] + r[2][col] * v[2]);
+        let vertices: Vec<[f64; 3]> = self.vertices.iter().map(|p| to_body(*p)).collect();
+        let faces = self
+            .faces
+            .iter()
+            .map(|f| {
+                let normal = rot(f.normal);
+                let offset = dot(normal, vertices[f.vertices[0]]);
+                Face { normal, offset, vertices: f.vertices.clone() }
+            })
+            .collect();
+        (ConvexHull { vertices, faces, edges: self.edges.clone() }, moments)
+    }
+
+    /// Radius of the smallest origin-centred sphere holding every vertex.
+    pub fn bounding_radius(&self) -> f64 {
+        self.vertices.iter().map(|v| norm(*v)).fold(0.0, f64::max)
+    }
+}
+
+/// Vertices of the built-in shapes, scaled so the bounding radius is 1
+/// unless said otherwise.
+pub mod builtin {
+    /// Axis-aligned box with half-extents (a, b, c).
+    pub fn cuboid(a: f64, b: f64, c: f64) -> Vec<[f64; 3]> {
+        let mut v = Vec::new();
+        for sx in [-1.0, 1.0] {
+            for sy in [-1.0, 1.0] {
+                for sz in [-1.0, 1.0] {
+                    v.push([sx * a, sy * b, sz * c]);
+                }
+            }
+        }
+        v
+    }
+
+    /// Regular tetrahedron with edge `a`.
+    pub fn tetrahedron(a: f64) -> Vec<[f64; 3]> {
+        let s = a / (2.0 * 2f64.sqrt());
+        vec![[s, s, s], [s, -s, -s], [-s, s, -s], [-s, -s, s]]
+    }
+
+    /// Regular octahedron with edge `a`.
+    pub fn octahedron(a: f64) -> Vec<[f64; 3]> {
+        let r = a / 2f64.sqrt();
+        vec![[r, 0.0, 0.0], [-r, 0.0, 0.0], [0.0, r, 0.0], [0.0, -r, 0.0], [0.0, 0.0, r], [0.0, 0.0, -r]]
+    }
+
+    /// Regular icosahedron with circumradius 1.
+    pub fn icosahedron() -> Vec<[f64; 3]> {
+        let p = (1.0 + 5f64.sqrt()) / 2.0;
+        let s = 1.0 / (1.0 + p * p).sqrt();
+        let mut v = Vec::new();
+        for a in [-1.0, 1.0] {
+            for b in [-1.0, 1.0] {
+                v.push([0.0, a * s, b * p * s]);
+                v.push([a * s, b * p * s, 0.0]);
+                v.push([b * p * s, 0.0, a * s]);
+            }
+        }
+        v
+    }
+
+    /// Regular dodecahedron with circumradius 1.
+    pub fn dodecahedron() -> Vec<[f64; 3]> {
+        let p = (1.0 + 5f64.sqrt()) / 2.0;
+        let s = 1.0 / 3f64.sqrt();
+        let mut v = Vec::new();
+        for a in [-1.0, 1.0] {
+            for b in [-1.0, 1.0] {
+                for c in [-1.0, 1.0] {
+                    v.push([a * s, b * s, c * s]);
+                }
+                v.push([0.0, a * s / p, b * s * p]);
+                v.push([a * s / p, b * s * p, 0.0]);
+                v.push([b * s * p, 0.0, a * s / p]);
+            }
+        }
+        v
+    }
+}
