@@ -251,3 +251,59 @@ pub mod builtin {
         v
     }
 }
+
+impl ConvexHull {
+    /// The kernels' table entry: vertices, faces, face vertex order, edges
+    /// with their two faces, bounding radius. The hull must already be in
+    /// its body frame (see [`ConvexHull::to_principal_frame`]).
+    pub fn to_kernel<R: blaze_kernels::Scalar>(&self) -> blaze_kernels::shape::ConvexShape<R> {
+        use blaze_kernels::shape::{ConvexShape, MAX_EDGES, MAX_FACES, MAX_FACE_SLOTS, MAX_VERTICES};
+        use blaze_kernels::{Vector3, V3};
+        let v3 = |a: [f64; 3]| V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]));
+        let mut s = ConvexShape::<R> {
+            n_vertices: self.vertices.len() as u32,
+            n_faces: self.faces.len() as u32,
+            n_edges: self.edges.len() as u32,
+            bound_radius: R::lit(self.bounding_radius()),
+            vertices: [V3::<R>::ZERO; MAX_VERTICES],
+            normals: [V3::<R>::ZERO; MAX_FACES],
+            offsets: [R::ZERO; MAX_FACES],
+            edges: [[0; 2]; MAX_EDGES],
+            edge_faces: [[0; 2]; MAX_EDGES],
+            face_first: [0; MAX_FACES],
+            face_len: [0; MAX_FACES],
+            face_slots: [0; MAX_FACE_SLOTS],
+        };
+        for (k, v) in self.vertices.iter().enumerate().take(MAX_VERTICES) {
+            s.vertices[k] = v3(*v);
+        }
+        let mut slot = 0usize;
+        for (k, f) in self.faces.iter().enumerate().take(MAX_FACES) {
+            s.normals[k] = v3(f.normal);
+            s.offsets[k] = R::lit(f.offset);
+            s.face_first[k] = slot as u8;
+            s.face_len[k] = f.vertices.len() as u8;
+            for &v in &f.vertices {
+                if slot < MAX_FACE_SLOTS {
+                    s.face_slots[slot] = v as u8;
+                    slot += 1;
+                }
+            }
+        }
+        for (k, e) in self.edges.iter().enumerate().take(MAX_EDGES) {
+            s.edges[k] = [e[0] as u8, e[1] as u8];
+            // The two faces holding both end points.
+            let faces: Vec<usize> = self
+                .faces
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| f.vertices.contains(&e[0]) && f.vertices.contains(&e[1]))
+                .map(|(i, _)| i)
+                .collect();
+            if faces.len() == 2 {
+                s.edge_faces[k] = [faces[0] as u8, faces[1] as u8];
+            }
+        }
+        s
+    }
+}

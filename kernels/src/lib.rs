@@ -12,6 +12,7 @@
 
 pub mod math;
 pub mod params;
+pub mod shape;
 pub mod grid;
 pub mod force_law;
 pub mod query;

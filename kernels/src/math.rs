@@ -135,6 +135,8 @@ pub trait Rotation<R: Scalar>: Copy + Debug + PartialEq + Send + Sync + bytemuck
     fn wxyz(self) -> [R; 4];
     /// `self * rhs` (apply `rhs` first).
     fn compose(self, rhs: Self) -> Self;
+    /// The inverse rotation.
+    fn conjugate(self) -> Self;
     /// Body frame to world frame.
     fn rotate(self, v: R::Vec3) -> R::Vec3;
     /// World frame to body frame.
@@ -256,6 +258,10 @@ macro_rules! impl_scalar {
             #[inline(always)]
             fn compose(self, rhs: Self) -> Self {
                 self * rhs
+            }
+            #[inline(always)]
+            fn conjugate(self) -> Self {
+                <$q>::from_xyzw(-self.x, -self.y, -self.z, self.w)
             }
             #[inline(always)]
             fn rotate(self, v: $v) -> $v {

@@ -1,0 +1,94 @@
+//! Convex polyhedra as the kernels see them (the paper's Particle_Object,
+//! section 2.1): vertices, faces as half-spaces (outward normal and plane
+//! offset), each face's vertex order, edges with their two faces, and the
+//! bounding radius, all in the principal body frame. Fixed-size arrays so
+//! the table is `Pod` and fits GPU constant memory: 32 vertices, 32 faces,
+//! 64 edges, 128 face-vertex slots (the paper caps shapes at 16 and 16).
+
+use crate::math::{Scalar, Vector3, V3};
+
+pub const MAX_VERTICES: usize = 32;
+pub const MAX_FACES: usize = 32;
+pub const MAX_EDGES: usize = 64;
+pub const MAX_FACE_SLOTS: usize = 128;
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConvexShape<R: Scalar> {
+    pub n_vertices: u32,
+    pub n_faces: u32,
+    pub n_edges: u32,
+    pub bound_radius: R,
+    pub vertices: [V3<R>; MAX_VERTICES],
+    pub normals: [V3<R>; MAX_FACES],
+    /// `normal . x = offset` on face k.
+    pub offsets: [R; MAX_FACES],
+    /// Vertex indices of each edge.
+    pub edges: [[u8; 2]; MAX_EDGES],
+    /// The two faces each edge borders.
+    pub edge_faces: [[u8; 2]; MAX_EDGES],
+    /// Face k's vertices, counter-clockwise from outside, are
+    /// `face_slots[face_first[k] .. face_first[k] + face_len[k]]`.
+    pub face_first: [u8; MAX_FACES],
+    pub face_len: [u8; MAX_FACES],
+    pub face_slots: [u8; MAX_FACE_SLOTS],
+}
+
+// SAFETY: repr(C): four 4-byte scalars, then 4-byte-aligned arrays of f32 and
+// glam Vec3, then byte arrays whose total (128 + 128 + 32 + 32 + 128 = 448)
+// is a multiple of 4: no padding anywhere.
+unsafe impl bytemuck::Zeroable for ConvexShape<f32> {}
+unsafe impl bytemuck::Pod for ConvexShape<f32> {}
+const _: () = assert!(core::mem::size_of::<ConvexShape<f32>>() == 16 + 384 + 384 + 128 + 448);
+
+impl<R: Scalar> ConvexShape<R> {
+    #[inline(always)]
+    pub fn vertex(&self, k: usize) -> Option<V3<R>> {
+        if k < self.n_vertices as usize {
+            self.vertices.get(k).copied()
+        } else {
+            None
+        }
+    }
+
+    #[inline(always)]
+    pub fn face(&self, k: usize) -> Option<(V3<R>, R)> {
+        if k < self.n_faces as usize {
+            Some((*self.normals.get(k)?, *self.offsets.get(k)?))
+        } else {
+            None
+        }
+    }
+
+    /// Vertex `j` (in order) of face `k`.
+    #[inline(always)]
+    pub fn face_vertex(&self, k: usize, j: usize) -> Option<V3<R>> {
+        let first = *self.face_first.get(k)? as usize;
+        let slot = *self.face_slots.get(first + j)? as usize;
+        self.vertex(slot)
+    }
+
+    #[inline(always)]
+    pub fn face_len(&self, k: usize) -> usize {
+        self.face_len.get(k).copied().unwrap_or(0) as usize
+    }
+
+    /// The vertex furthest along `dir` (support point).
+    #[inline(always)]
+    pub fn support(&self, dir: V3<R>) -> V3<R> {
+        let mut best = V3::<R>::ZERO;
+        let mut best_d = -R::MAX;
+        let mut k = 0;
+        while k < self.n_vertices as usize {
+            if let Some(v) = self.vertices.get(k) {
+                let d = v.dot(dir);
+                if d > best_d {
+                    best_d = d;
+                    best = *v;
+                }
+            }
+            k += 1;
+        }
+        best
+    }
+}
