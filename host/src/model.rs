@@ -4,21 +4,41 @@
 use blaze_kernels::params::{ContactParams, ParticleType, Plane};
 use blaze_kernels::{Scalar, Vector3, V3};
 
+use crate::shapes::ConvexHull;
+
 /// A particle type with its mass properties in the principal body frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TypeDef {
     pub name: String,
+    /// Sphere radius, or a polyhedron's bounding radius.
     pub radius: f64,
     pub density: f64,
     pub mass: f64,
     pub inertia: [f64; 3],
     pub material: usize,
+    /// 0: sphere; k + 1: the polyhedron `Model::shapes[k]`.
+    pub shape: u32,
 }
 
 impl TypeDef {
     pub fn sphere(name: String, radius: f64, density: f64, material: usize) -> Self {
         let t = ParticleType::<f64>::sphere(radius, density, material as u32);
-        TypeDef { name, radius, density, mass: t.mass, inertia: t.inertia.to_array(), material }
+        TypeDef { name, radius, density, mass: t.mass, inertia: t.inertia.to_array(), material, shape: 0 }
+    }
+
+    /// A polyhedron already in its principal frame, with its principal
+    /// moments at unit density; it becomes shape `index` of the model.
+    pub fn polyhedron(name: String, hull: &ConvexHull, moments: [f64; 3], density: f64, material: usize, index: usize) -> Self {
+        let volume = hull.mass_properties().volume;
+        TypeDef {
+            name,
+            radius: hull.bounding_radius(),
+            density,
+            mass: density * volume,
+            inertia: moments.map(|i| i * density),
+            material,
+            shape: index as u32 + 1,
+        }
     }
 
     /// The kernels' table entry in precision `R`.
@@ -30,7 +50,7 @@ impl TypeDef {
             inv_mass: R::lit(1.0 / self.mass),
             inertia: v(self.inertia),
             inv_inertia: v([1.0 / self.inertia[0], 1.0 / self.inertia[1], 1.0 / self.inertia[2]]),
-            shape: blaze_kernels::params::SHAPE_SPHERE,
+            shape: self.shape,
             material: self.material as u32,
         }
     }
@@ -72,8 +92,11 @@ pub struct ModelFlags {
     pub friction: bool,
     /// alpha > 0: quadratic air drag.
     pub drag: bool,
-    /// Angular velocity and orientation evolve (friction, or initial spin).
+    /// Angular velocity and orientation evolve (friction, initial spin, or
+    /// polyhedra).
     pub rotation: bool,
+    /// Some particle type is a polyhedron.
+    pub polyhedra: bool,
 }
 
 /// A column of `stats.csv`.
@@ -146,6 +169,8 @@ impl StatKind {
 pub struct Model {
     pub name: String,
     pub types: Vec<TypeDef>,
+    /// Polyhedral shapes in their principal body frames.
+    pub shapes: Vec<ConvexHull>,
     pub materials: Vec<String>,
     /// Type-type contact parameters, `n_types^2`, row-major.
     pub pair_params: Vec<ContactParams<f64>>,

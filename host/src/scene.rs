@@ -14,6 +14,7 @@ use serde::Deserialize;
 
 use crate::error::{Error, Result};
 use crate::model::{Model, ModelFlags, ParticleInit, StatKind, TypeDef, WallPlane};
+use crate::shapes::{builtin, ConvexHull};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -128,7 +129,10 @@ struct ContactSpec {
 struct TypeSpec {
     name: String,
     shape: String,
-    radius: f64,
+    radius: Option<f64>,
+    half_extents: Option<[f64; 3]>,
+    file: Option<String>,
+    scale: Option<f64>,
     density: f64,
     material: String,
 }
@@ -224,7 +228,8 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Model> {
 pub fn parse_scene(text: &str, file: &str, opts: &LoadOptions) -> Result<Model> {
     let spec: SceneFile =
         toml::from_str(text).map_err(|e| Error::SceneSyntax { file: file.to_string(), message: e.to_string() })?;
-    let mut model = Resolver { file }.resolve(spec, opts)?;
+    let base_dir = Path::new(file).parent().map(|p| p.to_path_buf()).unwrap_or_default();
+    let mut model = Resolver { file, base_dir }.resolve(spec, opts)?;
     model.scene_text = text.to_string();
     model.source = file.to_string();
     Ok(model)
@@ -232,6 +237,8 @@ pub fn parse_scene(text: &str, file: &str, opts: &LoadOptions) -> Result<Model> 
 
 struct Resolver<'a> {
     file: &'a str,
+    /// Directory that relative paths in the scene (mesh files) start from.
+    base_dir: std::path::PathBuf,
 }
 
 fn fmt3(v: [f64; 3]) -> String {
@@ -351,21 +358,53 @@ impl Resolver<'_> {
             return Err(self.bad("particle_type", "[]", "a scene needs at least one [[particle_type]]"));
         }
         let mut types: Vec<TypeDef> = Vec::new();
+        let mut shapes: Vec<ConvexHull> = Vec::new();
         for (i, t) in s.particle_type.iter().enumerate() {
             if types.iter().any(|u| u.name == t.name) {
                 return Err(self.bad(format!("particle_type[{i}].name"), &t.name, "is defined twice"));
             }
-            if t.shape != "sphere" {
-                return Err(self.bad(
-                    format!("particle_type[{i}].shape"),
-                    format!("\"{}\"", t.shape),
-                    "unknown shape (this build knows: \"sphere\")",
-                ));
-            }
-            let radius = self.positive(&format!("particle_type[{i}].radius"), t.radius)?;
             let density = self.positive(&format!("particle_type[{i}].density"), t.density)?;
             let material = material_id(format!("particle_type[{i}].material"), &t.material)?;
-            types.push(TypeDef::sphere(t.name.clone(), radius, density, material));
+            let field = |f: &str| format!("particle_type[{i}].{f}");
+            let radius = || -> Result<f64> {
+                let r = t.radius.ok_or_else(|| self.bad(field("radius"), "missing", format!("shape \"{}\" needs a radius (its bounding radius)", t.shape)))?;
+                self.positive(&field("radius"), r)
+            };
+            let points = match t.shape.as_str() {
+                "sphere" => {
+                    types.push(TypeDef::sphere(t.name.clone(), radius()?, density, material));
+                    continue;
+                }
+                "box" => {
+                    let h = t.half_extents.ok_or_else(|| self.bad(field("half_extents"), "missing", "a box needs half_extents = [a, b, c]"))?;
+                    for (k, v) in h.iter().enumerate() {
+                        self.positive(&format!("particle_type[{i}].half_extents[{k}]"), *v)?;
+                    }
+                    builtin::cuboid(h[0], h[1], h[2])
+                }
+                "mesh" => {
+                    let file = t.file.as_ref().ok_or_else(|| self.bad(field("file"), "missing", "a mesh shape needs file = \"path.obj|.stl\""))?;
+                    let path = self.base_dir.join(file);
+                    let scale = self.positive(&field("scale"), t.scale.unwrap_or(1.0))?;
+                    let pts = crate::meshio::read_points(&path)
+                        .map_err(|e| self.bad(field("file"), format!("\"{}\"", path.display()), e))?;
+                    pts.into_iter().map(|p| p.map(|c| c * scale)).collect()
+                }
+                name => {
+                    let pts = builtin::by_name(name).ok_or_else(|| {
+                        self.bad(field("shape"), format!("\"{name}\""), format!("unknown shape (known: \"sphere\", \"box\", \"mesh\", {})", builtin::NAMES.map(|n| format!("\"{n}\"")).join(", ")))
+                    })?;
+                    let r = radius()?;
+                    pts.into_iter().map(|p| p.map(|c| c * r)).collect()
+                }
+            };
+            let hull = ConvexHull::from_points(&points).map_err(|e| {
+                let value = t.file.clone().map(|f| format!("\"{f}\"")).unwrap_or_else(|| format!("\"{}\"", t.shape));
+                self.bad(field(if t.file.is_some() { "file" } else { "shape" }), value, e.to_string())
+            })?;
+            let (body, moments) = hull.to_principal_frame();
+            types.push(TypeDef::polyhedron(t.name.clone(), &body, moments, density, material, shapes.len()));
+            shapes.push(body);
         }
         let n_types = types.len();
 
@@ -729,11 +768,13 @@ impl Resolver<'_> {
 
         let friction = pair_params.iter().chain(wall_params.iter()).any(|p| p.mu > 0.0 && p.gamma > 0.0);
         let spinning = particles.iter().any(|p| p.angvel.iter().any(|w| *w != 0.0));
-        let flags = ModelFlags { friction, drag: drag > 0.0, rotation: friction || spinning };
+        let polyhedra = !shapes.is_empty();
+        let flags = ModelFlags { friction, drag: drag > 0.0, rotation: friction || spinning || polyhedra, polyhedra };
 
         Ok(Model {
             name: sim.name.clone().unwrap_or_else(|| "scene".to_string()),
             types,
+            shapes,
             materials,
             pair_params,
             walls,

@@ -233,6 +233,57 @@ pub mod builtin {
         v
     }
 
+    /// Names of the shapes [`by_name`] knows.
+    pub const NAMES: [&str; 7] = ["cube", "tetrahedron", "octahedron", "dodecahedron", "icosahedron", "hexagonal_prism", "corn"];
+
+    /// A built-in shape with circumradius 1 about its centroid (the corn
+    /// kernel: about its vertex centre; it is rescaled to its bounding
+    /// radius on load).
+    pub fn by_name(name: &str) -> Option<Vec<[f64; 3]>> {
+        let s3 = 3f64.sqrt();
+        Some(match name {
+            "cube" => cuboid(1.0 / s3, 1.0 / s3, 1.0 / s3),
+            "tetrahedron" => tetrahedron(4.0 / 6f64.sqrt()),
+            "octahedron" => octahedron(2f64.sqrt()),
+            "dodecahedron" => dodecahedron(),
+            "icosahedron" => icosahedron(),
+            "hexagonal_prism" => hexagonal_prism(),
+            "corn" => corn(),
+            _ => return None,
+        })
+    }
+
+    /// The 8-face polyhedron of the paper's scaling test, read as a
+    /// hexagonal prism as tall as it is wide across corners (6 side faces,
+    /// 2 caps, 12 vertices), circumradius 1.
+    pub fn hexagonal_prism() -> Vec<[f64; 3]> {
+        let rho = 1.0 / 2f64.sqrt();
+        let mut v = Vec::new();
+        for k in 0..6 {
+            let t = k as f64 * std::f64::consts::PI / 3.0;
+            for z in [-rho, rho] {
+                v.push([rho * t.cos(), rho * t.sin(), z]);
+            }
+        }
+        v
+    }
+
+    /// An elongated, flattened, tapered corn kernel: a frustum from a broad
+    /// crown (1 x 0.6) to a narrow tip (0.4 x 0.24), 1 long along z; about
+    /// circumradius 1 before rescaling.
+    pub fn corn() -> Vec<[f64; 3]> {
+        let mut v = Vec::new();
+        for (hx, hy, z) in [(0.5f64, 0.3f64, 0.5f64), (0.2, 0.12, -0.5)] {
+            for sx in [-1.0, 1.0] {
+                for sy in [-1.0, 1.0] {
+                    v.push([sx * hx, sy * hy, z]);
+                }
+            }
+        }
+        let r = v.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).fold(0.0, f64::max);
+        v.into_iter().map(|p| p.map(|c| c / r)).collect()
+    }
+
     /// Regular dodecahedron with circumradius 1.
     pub fn dodecahedron() -> Vec<[f64; 3]> {
         let p = (1.0 + 5f64.sqrt()) / 2.0;

@@ -9,9 +9,13 @@
 
 use crate::force_law::{contact_force, drag_force, predicted_velocity, ContactGeom};
 use crate::grid::for_each_neighbour;
-use crate::math::{Scalar, TypeId, Vector3, V3};
-use crate::params::{pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane};
-use crate::query::{contact_sphere_plane, contact_sphere_sphere};
+use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
+use crate::params::{pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane, SHAPE_SPHERE};
+use crate::query::{
+    contact_polyhedron_plane, contact_polyhedron_polyhedron, contact_sphere_plane, contact_sphere_polyhedron,
+    contact_sphere_sphere, Pose,
+};
+use crate::shape::ConvexShape;
 
 /// What the force passes produce for one particle.
 #[repr(C)]
@@ -60,6 +64,8 @@ pub struct StateView<'a, R: Scalar> {
     pub acc: &'a [V3<R>],
     pub angvel: &'a [V3<R>],
     pub ptype: &'a [TypeId],
+    /// Orientations; read only for polyhedra.
+    pub quat: &'a [Q<R>],
 }
 
 /// How the particle pass reads particles: the memory layout is the
@@ -70,6 +76,7 @@ pub trait ParticleSource<R: Scalar> {
     fn pos_type(&self, k: usize) -> Option<(V3<R>, TypeId)>;
     /// Velocity, last acceleration and angular velocity.
     fn motion(&self, k: usize) -> Option<(V3<R>, V3<R>, V3<R>)>;
+    fn rot(&self, k: usize) -> Option<Q<R>>;
 }
 
 impl<R: Scalar> ParticleSource<R> for StateView<'_, R> {
@@ -84,6 +91,10 @@ impl<R: Scalar> ParticleSource<R> for StateView<'_, R> {
     #[inline(always)]
     fn motion(&self, k: usize) -> Option<(V3<R>, V3<R>, V3<R>)> {
         Some((*self.vel.get(k)?, *self.acc.get(k)?, *self.angvel.get(k)?))
+    }
+    #[inline(always)]
+    fn rot(&self, k: usize) -> Option<Q<R>> {
+        self.quat.get(k).copied()
     }
 }
 
@@ -108,6 +119,10 @@ impl<R: Scalar> ParticleSource<R> for Unsorted<'_, R> {
     fn motion(&self, k: usize) -> Option<(V3<R>, V3<R>, V3<R>)> {
         self.state.motion(k)
     }
+    #[inline(always)]
+    fn rot(&self, k: usize) -> Option<Q<R>> {
+        self.state.rot(k)
+    }
 }
 
 impl<R: Scalar> ParticleSource<R> for &[ParticleAos<R>] {
@@ -123,6 +138,11 @@ impl<R: Scalar> ParticleSource<R> for &[ParticleAos<R>] {
     fn motion(&self, k: usize) -> Option<(V3<R>, V3<R>, V3<R>)> {
         self.get(k).map(|p| (p.vel, p.acc, p.angvel))
     }
+    /// The AoS ablation is built for spheres, whose orientation no contact reads.
+    #[inline(always)]
+    fn rot(&self, _k: usize) -> Option<Q<R>> {
+        Some(Q::<R>::IDENTITY)
+    }
 }
 
 /// Read-only inputs of the particle-particle pass, besides the particles.
@@ -133,6 +153,8 @@ pub struct PairInputs<'a, R: Scalar> {
     pub grid: GridParams<R>,
     pub types: &'a [ParticleType<R>],
     pub pairs: &'a [ContactParams<R>],
+    /// Polyhedra; type `t` with `shape = k + 1` is `shapes[k]`.
+    pub shapes: &'a [ConvexShape<R>],
     pub n_types: u32,
     pub dt: R,
 }
@@ -144,15 +166,18 @@ pub struct WorldInputs<'a, R: Scalar> {
     pub types: &'a [ParticleType<R>],
     pub planes: &'a [Plane<R>],
     pub wall_params: &'a [ContactParams<R>],
+    pub shapes: &'a [ConvexShape<R>],
     pub n_types: u32,
     pub drag: R,
     pub dt: R,
 }
 
-/// Velocity of body `b`'s material point at `point`, end-of-step predicted.
+/// Velocity of a body's material point at `point`, end-of-step predicted.
+/// `SPIN`: the contact can feel rotation (friction, or a polyhedron, whose
+/// contact points lie off the line of centres).
 #[inline(always)]
-fn point_velocity<R: Scalar, const FRICTION: bool>(v: V3<R>, w: V3<R>, centre: V3<R>, point: V3<R>) -> V3<R> {
-    if FRICTION {
+fn point_velocity<R: Scalar, const SPIN: bool>(v: V3<R>, w: V3<R>, centre: V3<R>, point: V3<R>) -> V3<R> {
+    if SPIN {
         v + w.cross(point - centre)
     } else {
         v
@@ -160,7 +185,7 @@ fn point_velocity<R: Scalar, const FRICTION: bool>(v: V3<R>, w: V3<R>, centre: V
 }
 
 #[inline(always)]
-fn accumulate<R: Scalar, const FRICTION: bool>(
+fn accumulate<R: Scalar, const FRICTION: bool, const SPIN: bool>(
     sum: &mut ContactSum<R>,
     c: &ContactGeom<R>,
     centre: V3<R>,
@@ -169,17 +194,49 @@ fn accumulate<R: Scalar, const FRICTION: bool>(
 ) {
     let f = contact_force::<R, FRICTION>(c, vel12, params);
     sum.force += f;
-    if FRICTION {
+    if SPIN {
         // eq. 4; a normal force through the centre of a sphere has no moment.
         sum.torque += (c.point - centre).cross(f);
     }
     sum.max_overlap = sum.max_overlap.max(c.depth);
 }
 
-/// Sum of the contact forces of every other particle on particle `i` (an
-/// index of `src`).
+/// The narrow phase for a pair of particle types: spheres, polyhedra, or
+/// one of each, after a bounding-sphere cull.
 #[inline(always)]
-pub fn particle_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
+#[allow(clippy::too_many_arguments)]
+fn narrow_phase<R: Scalar, const POLY: bool>(
+    pos1: V3<R>,
+    type1: &ParticleType<R>,
+    rot1: Q<R>,
+    pos2: V3<R>,
+    type2: &ParticleType<R>,
+    rot2: Q<R>,
+    shapes: &[ConvexShape<R>],
+    first: bool,
+) -> Option<ContactGeom<R>> {
+    if !POLY || (type1.shape == SHAPE_SPHERE && type2.shape == SHAPE_SPHERE) {
+        return contact_sphere_sphere(pos1, type1.radius, pos2, type2.radius, first);
+    }
+    let reach = type1.radius + type2.radius;
+    if !((pos2 - pos1).length_squared() < reach * reach) {
+        return None;
+    }
+    let shape = |t: &ParticleType<R>| shapes.get((t.shape as usize).wrapping_sub(1));
+    let pose1 = Pose { pos: pos1, rot: rot1 };
+    let pose2 = Pose { pos: pos2, rot: rot2 };
+    match (type1.shape == SHAPE_SPHERE, type2.shape == SHAPE_SPHERE) {
+        (true, _) => contact_sphere_polyhedron(pos1, type1.radius, shape(type2)?, &pose2),
+        (false, true) => contact_sphere_polyhedron(pos2, type2.radius, shape(type1)?, &pose1)
+            .map(|c| ContactGeom { normal12: -c.normal12, ..c }),
+        (false, false) => contact_polyhedron_polyhedron(shape(type1)?, &pose1, shape(type2)?, &pose2),
+    }
+}
+
+/// Sum of the contact forces of every other particle on particle `i` (an
+/// index of `src`). `POLY`: the scene has polyhedra.
+#[inline(always)]
+pub fn particle_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool, const POLY: bool>(
     i: usize,
     src: &S,
     inp: &PairInputs<'_, R>,
@@ -187,6 +244,7 @@ pub fn particle_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
     let mut sum = ContactSum::ZERO;
     let (Some((pos1, t1)), Some((v1, a1, w1))) = (src.pos_type(i), src.motion(i)) else { return sum };
     let Some(type1) = inp.types.get(t1 as usize) else { return sum };
+    let rot1 = if POLY { src.rot(i).unwrap_or(Q::<R>::IDENTITY) } else { Q::<R>::IDENTITY };
     let vel1 = predicted_velocity(v1, a1, inp.dt);
     for_each_neighbour(pos1, &inp.grid, inp.cell_start, inp.cell_end, |slot| {
         let Some(j) = src.slot(slot) else { return };
@@ -195,21 +253,30 @@ pub fn particle_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
         }
         let Some((pos2, t2)) = src.pos_type(j) else { return };
         let Some(type2) = inp.types.get(t2 as usize) else { return };
-        let Some(c) = contact_sphere_sphere(pos1, type1.radius, pos2, type2.radius, i < j) else { return };
+        let rot2 = if POLY { src.rot(j).unwrap_or(Q::<R>::IDENTITY) } else { Q::<R>::IDENTITY };
+        let Some(c) = narrow_phase::<R, POLY>(pos1, type1, rot1, pos2, type2, rot2, inp.shapes, i < j) else { return };
         let Some(params) = inp.pairs.get(pair_index(t1, t2, inp.n_types)) else { return };
         let Some((v2, a2, w2)) = src.motion(j) else { return };
         let vel2 = predicted_velocity(v2, a2, inp.dt);
-        let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point)
-            - point_velocity::<R, FRICTION>(vel2, w2, pos2, c.point);
-        accumulate::<R, FRICTION>(&mut sum, &c, pos1, vel12, params);
+        let vel12 = if FRICTION || POLY {
+            point_velocity::<R, true>(vel1, w1, pos1, c.point) - point_velocity::<R, true>(vel2, w2, pos2, c.point)
+        } else {
+            vel1 - vel2
+        };
+        if FRICTION || POLY {
+            accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);
+        } else {
+            accumulate::<R, FRICTION, false>(&mut sum, &c, pos1, vel12, params);
+        }
         sum.contacts += 1;
     });
     sum
 }
 
-/// Adds wall contacts and drag on particle `i` to `sum`.
+/// Adds wall contacts and drag on particle `i` to `sum`. A polyhedron
+/// meets a wall at each vertex behind it.
 #[inline(always)]
-pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool>(
+pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool, const POLY: bool>(
     i: usize,
     mut sum: ContactSum<R>,
     inp: &WorldInputs<'_, R>,
@@ -222,12 +289,33 @@ pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool>(
     };
     let Some(type1) = inp.types.get(t1 as usize) else { return sum };
     let vel1 = predicted_velocity(v1, a1, inp.dt);
+    let poly = if POLY && type1.shape != SHAPE_SPHERE { inp.shapes.get(type1.shape as usize - 1) } else { None };
+    let pose1 = Pose { pos: pos1, rot: s.quat.get(i).copied().unwrap_or(Q::<R>::IDENTITY) };
     for (w, plane) in inp.planes.iter().enumerate() {
-        let Some(c) = contact_sphere_plane(pos1, type1.radius, plane) else { continue };
         let Some(params) = inp.wall_params.get(wall_index(w, t1, inp.n_types)) else { continue };
-        let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point);
-        accumulate::<R, FRICTION>(&mut sum, &c, pos1, vel12, params);
-        sum.wall_contacts += 1;
+        match poly {
+            Some(shape) => {
+                // Cull by the bounding sphere before visiting vertices.
+                if (pos1 - plane.point).dot(plane.normal) >= type1.radius {
+                    continue;
+                }
+                contact_polyhedron_plane(shape, &pose1, plane, |c| {
+                    let vel12 = point_velocity::<R, true>(vel1, w1, pos1, c.point);
+                    accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);
+                    sum.wall_contacts += 1;
+                });
+            }
+            None => {
+                let Some(c) = contact_sphere_plane(pos1, type1.radius, plane) else { continue };
+                let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point);
+                if FRICTION {
+                    accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);
+                } else {
+                    accumulate::<R, FRICTION, false>(&mut sum, &c, pos1, vel12, params);
+                }
+                sum.wall_contacts += 1;
+            }
+        }
     }
     if DRAG {
         sum.force += drag_force(vel1, inp.drag);

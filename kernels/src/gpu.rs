@@ -199,6 +199,7 @@ macro_rules! pair_inputs {
             grid: $grid,
             types: s($types, $n_types),
             pairs: s($pairs, $n_types * $n_types),
+            shapes: &[],
             n_types: $n_types,
             dt: $dt,
         }
@@ -229,9 +230,9 @@ macro_rules! contacts_entry {
             if i >= n as usize {
                 return;
             }
-            let view = StateView { pos: s(pos, n), vel: s(vel, n), acc: s(acc, n), angvel: s(angvel, n), ptype: s(ptype, n) };
+            let view = StateView { pos: s(pos, n), vel: s(vel, n), acc: s(acc, n), angvel: s(angvel, n), ptype: s(ptype, n), quat: &[] };
             let inp = pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
-            *out.add(i) = particle_contacts::<f32, _, $friction>(i, &view, &inp);
+            *out.add(i) = particle_contacts::<f32, _, $friction, false>(i, &view, &inp);
         }
     };
 }
@@ -263,10 +264,10 @@ pub unsafe extern "ptx-kernel" fn blaze_contacts_unsorted(
     if i >= n as usize {
         return;
     }
-    let state = StateView { pos: s(pos, n), vel: s(vel, n), acc: s(acc, n), angvel: s(angvel, n), ptype: s(ptype, n) };
+    let state = StateView { pos: s(pos, n), vel: s(vel, n), acc: s(acc, n), angvel: s(angvel, n), ptype: s(ptype, n), quat: &[] };
     let src = Unsorted { state, order: s(order, n) };
     let inp = pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
-    *out.add(i) = particle_contacts::<f32, _, false>(i, &src, &inp);
+    *out.add(i) = particle_contacts::<f32, _, false, false>(i, &src, &inp);
 }
 
 /// Frictionless contacts reading an array-of-structures copy of the state.
@@ -290,7 +291,7 @@ pub unsafe extern "ptx-kernel" fn blaze_contacts_aos(
     }
     let src: &[ParticleAos<f32>] = s(aos, n);
     let inp = pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
-    *out.add(i) = particle_contacts::<f32, _, false>(i, &src, &inp);
+    *out.add(i) = particle_contacts::<f32, _, false, false>(i, &src, &inp);
 }
 
 #[no_mangle]
@@ -335,7 +336,15 @@ macro_rules! world_entry {
                 return;
             }
             let inp = WorldInputs {
-                state: StateView { pos: s(pos, n), vel: s(vel, n), acc: s(acc, n), angvel: s(angvel, n), ptype: s(ptype, n) },
+                state: StateView {
+                    pos: s(pos, n),
+                    vel: s(vel, n),
+                    acc: s(acc, n),
+                    angvel: s(angvel, n),
+                    ptype: s(ptype, n),
+                    quat: &[],
+                },
+                shapes: &[],
                 types: s(types, n_types),
                 planes: s(planes, n_planes),
                 wall_params: s(wall_params, n_planes * n_types),
@@ -344,7 +353,7 @@ macro_rules! world_entry {
                 dt,
             };
             let out = sums.add(i);
-            *out = world_contacts::<f32, $friction, $drag>(i, *out, &inp);
+            *out = world_contacts::<f32, $friction, $drag, false>(i, *out, &inp);
         }
     };
 }

@@ -10,6 +10,7 @@ use std::time::Instant;
 use blaze_kernels::forces::{particle_contacts, world_contacts, ContactSum, PairInputs, StateView, WorldInputs};
 use blaze_kernels::integrate::{acceleration, drift, kick_particle};
 use blaze_kernels::params::{ContactParams, ParticleType, Plane};
+use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
 use blaze_kernels::{Scalar, Vector3, V3};
 use rayon::prelude::*;
@@ -23,6 +24,7 @@ use crate::state::{to_f64x3, v3, State};
 
 pub struct CpuBackend<R: Scalar> {
     types: Vec<ParticleType<R>>,
+    shapes: Vec<ConvexShape<R>>,
     pairs: Vec<ContactParams<R>>,
     planes: Vec<Plane<R>>,
     wall_params: Vec<ContactParams<R>>,
@@ -54,6 +56,7 @@ impl<R: Scalar> CpuBackend<R> {
         };
         let mut b = CpuBackend {
             types: model.types.iter().map(|t| t.to_kernel()).collect(),
+            shapes: model.shapes.iter().map(|s| s.to_kernel()).collect(),
             pairs: model.pair_params.iter().map(conv).collect(),
             planes: model.walls.iter().map(|w| w.to_kernel()).collect(),
             wall_params: model.wall_params.iter().map(conv).collect(),
@@ -110,17 +113,22 @@ impl<R: Scalar> CpuBackend<R> {
     }
 
     fn forces(&mut self) {
-        match (self.flags.friction, self.flags.drag) {
-            (false, false) => self.forces_with::<false, false>(),
-            (false, true) => self.forces_with::<false, true>(),
-            (true, false) => self.forces_with::<true, false>(),
-            (true, true) => self.forces_with::<true, true>(),
+        match (self.flags.friction, self.flags.drag, self.flags.polyhedra) {
+            (false, false, false) => self.forces_with::<false, false, false>(),
+            (false, true, false) => self.forces_with::<false, true, false>(),
+            (true, false, false) => self.forces_with::<true, false, false>(),
+            (true, true, false) => self.forces_with::<true, true, false>(),
+            (false, false, true) => self.forces_with::<false, false, true>(),
+            (false, true, true) => self.forces_with::<false, true, true>(),
+            (true, false, true) => self.forces_with::<true, false, true>(),
+            (true, true, true) => self.forces_with::<true, true, true>(),
         }
     }
 
-    fn forces_with<const FRICTION: bool, const DRAG: bool>(&mut self) {
+    fn forces_with<const FRICTION: bool, const DRAG: bool, const POLY: bool>(&mut self) {
         let s = &self.state;
-        let view = StateView { pos: &s.pos, vel: &s.vel, acc: &s.acc, angvel: &s.angvel, ptype: &s.ptype };
+        let view =
+            StateView { pos: &s.pos, vel: &s.vel, acc: &s.acc, angvel: &s.angvel, ptype: &s.ptype, quat: &s.quat };
         let t = Instant::now();
         let inp = PairInputs {
             cell_start: &self.grid.cell_start,
@@ -128,10 +136,14 @@ impl<R: Scalar> CpuBackend<R> {
             grid: self.grid.params,
             types: &self.types,
             pairs: &self.pairs,
+            shapes: &self.shapes,
             n_types: self.n_types,
             dt: self.dt,
         };
-        self.sums.par_iter_mut().enumerate().for_each(|(i, out)| *out = particle_contacts::<R, _, FRICTION>(i, &view, &inp));
+        self.sums
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, out)| *out = particle_contacts::<R, _, FRICTION, POLY>(i, &view, &inp));
         let t2 = Instant::now();
         self.times.contact += t2 - t;
         let winp = WorldInputs {
@@ -139,6 +151,7 @@ impl<R: Scalar> CpuBackend<R> {
             types: &self.types,
             planes: &self.planes,
             wall_params: &self.wall_params,
+            shapes: &self.shapes,
             n_types: self.n_types,
             drag: self.drag,
             dt: self.dt,
@@ -147,7 +160,7 @@ impl<R: Scalar> CpuBackend<R> {
             self.sums
                 .par_iter_mut()
                 .enumerate()
-                .for_each(|(i, out)| *out = world_contacts::<R, FRICTION, DRAG>(i, *out, &winp));
+                .for_each(|(i, out)| *out = world_contacts::<R, FRICTION, DRAG, POLY>(i, *out, &winp));
         }
         self.times.world += t2.elapsed();
     }
@@ -164,23 +177,23 @@ impl<R: Scalar> CpuBackend<R> {
 
     fn kick_all(&mut self) {
         let t = Instant::now();
-        // Spheres only so far: every body is isotropic.
-        if self.flags.rotation {
-            self.kick_with::<true>();
-        } else {
-            self.kick_with::<false>();
+        match (self.flags.rotation, self.flags.polyhedra) {
+            (false, _) => self.kick_with::<false, true>(),
+            (true, false) => self.kick_with::<true, true>(),
+            (true, true) => self.kick_with::<true, false>(),
         }
         self.times.integrate += t.elapsed();
     }
 
-    fn kick_with<const ROTATION: bool>(&mut self) {
+    /// `ISOTROPIC`: spheres only, whose inertia needs no frame.
+    fn kick_with<const ROTATION: bool, const ISOTROPIC: bool>(&mut self) {
         let (dt, gravity, types) = (self.dt, self.gravity, &self.types);
         let s = &mut self.state;
         (s.vel.par_iter_mut(), s.acc.par_iter_mut(), s.angvel.par_iter_mut(), s.quat.par_iter_mut(), s.ptype.par_iter(), self.sums.par_iter())
             .into_par_iter()
             .for_each(|(v, a, w, q, &t, sum)| {
                 if let Some(ty) = types.get(t as usize) {
-                    kick_particle::<R, ROTATION, true>(v, a, w, q, ty, sum.force, sum.torque, gravity, dt);
+                    kick_particle::<R, ROTATION, ISOTROPIC>(v, a, w, q, ty, sum.force, sum.torque, gravity, dt);
                 }
             });
     }

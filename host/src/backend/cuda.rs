@@ -215,6 +215,11 @@ impl CudaBackend {
                 .map_err(|e| Error::Backend(format!("the PTX lacks kernel {}: {e}", k.symbol())))?;
             funcs.insert(k, f);
         }
+        if model.flags.polyhedra {
+            return Err(Error::Backend(
+                "polyhedral particles run on the CPU backend in this build (--device cpu)".into(),
+            ));
+        }
         if layout == Layout::Unsorted && model.flags.friction {
             return Err(Error::Backend("the unsorted layout is only built for frictionless scenes".into()));
         }

@@ -2,10 +2,14 @@
 //! in its own file. Each returns the contact geometry with the normal from
 //! body 1 to body 2, or `None` when the bodies do not touch.
 
+mod contact_polyhedron_plane;
 mod contact_polyhedron_polyhedron;
 mod contact_sphere_plane;
+mod contact_sphere_polyhedron;
 mod contact_sphere_sphere;
 
 pub use contact_polyhedron_polyhedron::{contact_polyhedron_polyhedron, Pose};
+pub use contact_polyhedron_plane::contact_polyhedron_plane;
 pub use contact_sphere_plane::contact_sphere_plane;
+pub use contact_sphere_polyhedron::contact_sphere_polyhedron;
 pub use contact_sphere_sphere::contact_sphere_sphere;
