@@ -644,10 +644,24 @@ impl Resolver<'_> {
 
         // Particles against walls: none may start behind or inside a wall.
         for (idx, p) in particles.iter().enumerate() {
-            let r = types[p.ptype as usize].radius;
+            let ty = &types[p.ptype as usize];
+            let r = ty.radius;
             for w in &walls {
                 let d: f64 = (0..3).map(|k| (p.pos[k] - w.point[k]) * w.normal[k]).sum();
-                if d < r {
+                // A polyhedron's reach towards the wall is its lowest vertex.
+                let reach = if ty.shape == 0 {
+                    r
+                } else {
+                    let q = p.orientation;
+                    let rot = glam::DQuat::from_xyzw(q[1], q[2], q[3], q[0]);
+                    let n = glam::DVec3::from_array(w.normal);
+                    shapes[ty.shape as usize - 1]
+                        .vertices
+                        .iter()
+                        .map(|v| -n.dot(rot * glam::DVec3::from_array(*v)))
+                        .fold(f64::NEG_INFINITY, f64::max)
+                };
+                if d < reach {
                     let (block, k) = origin_of[idx];
                     let what = if d < 0.0 { "lies outside the world, behind" } else { "overlaps" };
                     return Err(self.bad(

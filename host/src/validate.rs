@@ -65,7 +65,8 @@ impl Check {
 }
 
 /// The cases `blaze validate` knows, in the order it runs them.
-pub const CASES: [&str; 4] = ["free-fall-drag", "impact-sphere-sphere", "impact-sphere-wall", "grid-brute-force"];
+pub const CASES: [&str; 6] =
+    ["free-fall-drag", "impact-sphere-sphere", "impact-sphere-wall", "grid-brute-force", "cube-at-rest", "cube-on-incline"];
 
 /// Runs one case on `device`.
 pub fn run_case(name: &str, device: Device) -> Result<Vec<Check>> {
@@ -74,6 +75,8 @@ pub fn run_case(name: &str, device: Device) -> Result<Vec<Check>> {
         "impact-sphere-sphere" => impacts(device, false),
         "impact-sphere-wall" => impacts(device, true),
         "grid-brute-force" => grid_brute_force(device),
+        "cube-at-rest" => cube_at_rest(device),
+        "cube-on-incline" => cube_on_incline(device),
         _ => Err(Error::BadOption {
             option: "--case".into(),
             value: name.into(),
@@ -490,4 +493,171 @@ pub fn contact_pairs_grid_vs_brute(seed: u64, n: usize) -> Result<(BTreeSet<(u32
         });
     }
     Ok((found, brute))
+}
+
+/// The cube of the polyhedron cases: half-size 1 cm, 2,500 kg/m^3.
+const CUBE_HALF: f64 = 0.01;
+const CUBE_K: f64 = 1.0e4;
+
+fn cube_scene(plane_normal: [f64; 3], q: [f64; 4], centre: [f64; 3], mu: f64, steps: u64) -> String {
+    format!(
+        r#"
+[simulation]
+dt = "auto"
+steps = {steps}
+[output]
+stats_interval = 1000
+[[material]]
+name = "glass"
+[[contact]]
+materials = ["glass", "glass"]
+stiffness = {CUBE_K:e}
+restitution = 0.3
+friction = {mu}
+[[particle_type]]
+name = "cube"
+shape = "box"
+half_extents = [{CUBE_HALF}, {CUBE_HALF}, {CUBE_HALF}]
+density = 2500.0
+material = "glass"
+[[wall]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [{:e}, {:e}, {:e}]
+material = "glass"
+[[particles]]
+type = "cube"
+list = [{{ position = [{:e}, {:e}, {:e}], orientation = [{:e}, {:e}, {:e}, {:e}] }}]
+"#,
+        plane_normal[0], plane_normal[1], plane_normal[2], centre[0], centre[1], centre[2], q[0], q[1], q[2], q[3]
+    )
+}
+
+/// A cube released flat just above a plane settles on its four lower
+/// corners, each a vertex-plane spring carrying m g / 4: it rests at
+/// penetration `m g / (4 K_N)`, level, and still. Checked after 10^5 steps:
+/// depth, tilt, horizontal drift and the largest speed over the last
+/// 10^4 steps.
+pub fn cube_at_rest(device: Device) -> Result<Vec<Check>> {
+    const CASE: &str = "cube-at-rest";
+    let g = 9.81;
+    let m = 2500.0 * (2.0 * CUBE_HALF).powi(3);
+    let delta = m * g / (4.0 * CUBE_K);
+    let text = cube_scene([0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, CUBE_HALF + 1e-4], 0.5, 100_000);
+    let model = scene(&text, CASE)?;
+    let mut b = build_backend(&model, device, Precision::F64)?;
+    let mut max_speed = 0.0f64;
+    for k in 0..model.steps {
+        b.step()?;
+        if k >= model.steps - 10_000 {
+            let r = b.snapshot()?[0];
+            let v = (r.vel[0].powi(2) + r.vel[1].powi(2) + r.vel[2].powi(2)).sqrt();
+            let w = (r.angvel[0].powi(2) + r.angvel[1].powi(2) + r.angvel[2].powi(2)).sqrt();
+            max_speed = max_speed.max(v + w * CUBE_HALF * 3f64.sqrt());
+        }
+    }
+    let r = b.snapshot()?[0];
+    let tilt = 2.0 * (r.quat[1].powi(2) + r.quat[2].powi(2)).sqrt().asin();
+    let drift = (r.pos[0].powi(2) + r.pos[1].powi(2)).sqrt();
+    Ok(vec![
+        Check {
+            case: CASE.into(),
+            quantity: "rest penetration (m), f64".into(),
+            measured: CUBE_HALF - r.pos[2],
+            expected: delta,
+            criterion: Criterion::RelErr(1e-6),
+        },
+        Check {
+            case: CASE.into(),
+            quantity: "tilt after 1e5 steps (rad)".into(),
+            measured: tilt,
+            expected: 0.0,
+            criterion: Criterion::AbsErr(1e-9),
+        },
+        Check {
+            case: CASE.into(),
+            quantity: "horizontal drift (m)".into(),
+            measured: drift,
+            expected: 0.0,
+            criterion: Criterion::AbsErr(1e-9),
+        },
+        Check {
+            case: CASE.into(),
+            quantity: "max point speed, last 1e4 steps (m/s)".into(),
+            measured: max_speed,
+            expected: 0.0,
+            criterion: Criterion::AbsErr(1e-9),
+        },
+    ])
+}
+
+/// A cube on a plane inclined by theta, with friction mu = 0.5
+/// (tan theta* = 0.5 at 26.6 degrees). Above the threshold it slides with
+/// acceleration g (sin theta - mu cos theta). Below it, the history-free
+/// law of eq. 3 has no true static friction: the cube does not accelerate
+/// but creeps at the speed where the viscous branch balances gravity,
+/// between `m g sin theta / (4 gamma)` and twice that.
+pub fn cube_on_incline(device: Device) -> Result<Vec<Check>> {
+    const CASE: &str = "cube-on-incline";
+    let (g, mu) = (9.81, 0.5);
+    let m = 2500.0 * (2.0 * CUBE_HALF).powi(3);
+    let gamma = 2.0 * (CUBE_K * m).sqrt();
+    let mut checks = Vec::new();
+    for theta_deg in [20.0f64, 35.0] {
+        let th = theta_deg.to_radians();
+        let n = [-th.sin(), 0.0, th.cos()];
+        // Rotation about y by -theta turns +z into n.
+        let q = [(-th / 2.0).cos(), 0.0, (-th / 2.0).sin(), 0.0];
+        let lift = CUBE_HALF + 2e-6;
+        let text = cube_scene(n, q, [n[0] * lift, 0.0, n[2] * lift], mu, 1);
+        let mut model = scene(&text, CASE)?;
+        let (t1, t2) = (0.2, 0.4);
+        let mut b = build_backend(&model, device, Precision::F64)?;
+        let downhill = [-th.cos(), 0.0, -th.sin()];
+        let speed = |b: &mut Box<dyn crate::backend::Backend>| -> Result<f64> {
+            let r = b.snapshot()?[0];
+            Ok(r.vel[0] * downhill[0] + r.vel[2] * downhill[2])
+        };
+        model.steps = (t1 / model.dt).round() as u64;
+        for _ in 0..model.steps {
+            b.step()?;
+        }
+        let v1 = speed(&mut b)?;
+        for _ in 0..model.steps {
+            b.step()?;
+        }
+        let v2 = speed(&mut b)?;
+        let tag = format!("theta={theta_deg} deg");
+        if th.tan() > mu {
+            checks.push(Check {
+                case: CASE.into(),
+                quantity: format!("sliding acceleration (m/s^2), {tag}"),
+                measured: (v2 - v1) / (t2 - t1),
+                expected: g * (th.sin() - mu * th.cos()),
+                criterion: Criterion::RelErr(1e-3),
+            });
+        } else {
+            // No acceleration: it holds (up to creep).
+            checks.push(Check {
+                case: CASE.into(),
+                quantity: format!("acceleration (m/s^2), {tag}"),
+                measured: (v2 - v1) / (t2 - t1),
+                expected: 0.0,
+                criterion: Criterion::AbsErr(1e-3),
+            });
+            // Creep lies between all four corners in the viscous branch
+            // (v0 = m g sin / 4 gamma) and only the two loaded downhill ones
+            // (2 v0), the uphill pair saturating at their small mu K delta:
+            // 1.5 v0 within a third.
+            let v0 = m * g * th.sin() / (4.0 * gamma);
+            checks.push(Check {
+                case: CASE.into(),
+                quantity: format!("creep speed (m/s), {tag}"),
+                measured: v2,
+                expected: 1.5 * v0,
+                criterion: Criterion::RelErr(1.0 / 3.0),
+            });
+        }
+    }
+    Ok(checks)
 }
