@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use blaze_host::backend::PhaseTimes;
-use blaze_host::bench::{default_steps, run_ablations, run_bench, BenchResult};
+use blaze_host::bench::{default_steps, run_ablations, run_bench, BenchResult, BenchShape};
 use blaze_host::run::{run_model, RunOptions};
 use blaze_host::scene::{load_scene, LoadOptions};
 use blaze_host::sim::{Device, Precision};
@@ -86,6 +86,9 @@ enum Command {
         /// Also write the results as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Particle shape: sphere or polyhedron (the 8-face prism).
+        #[arg(long, default_value = "sphere")]
+        shape: String,
         /// Also run the paper's ablations on the GPU: sorted vs unsorted
         /// state, structure-of-arrays vs array-of-structures.
         #[arg(long)]
@@ -239,8 +242,17 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 Ok(ExitCode::SUCCESS)
             }
         }
-        Command::Bench { n, steps, warmup, device, precision, json, ablations } => {
+        Command::Bench { n, steps, warmup, device, precision, json, ablations, shape } => {
             let device: Device = device.parse()?;
+            let shape = match shape.as_str() {
+                "sphere" => BenchShape::Sphere,
+                "polyhedron" => BenchShape::Polyhedron,
+                other => anyhow::bail!(blaze_host::Error::BadOption {
+                    option: "--shape".into(),
+                    value: other.into(),
+                    reason: "must be sphere or polyhedron".into()
+                }),
+            };
             let precision: Precision = precision.parse()?;
             let mut results = Vec::new();
             println!(
@@ -255,7 +267,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                         reason: "sizes must be at least 1".into()
                     });
                 }
-                let r = run_bench(size, steps.unwrap_or_else(|| default_steps(size)), warmup, device, precision)?;
+                let r = run_bench(size, steps.unwrap_or_else(|| default_steps(size)), warmup, device, precision, shape)?;
                 let sh = shares(&r.phases);
                 println!(
                     "{:<28} {:>9} {:>6} {:>9.3} {:>9.2} {:>12.3e}  {:>4.0}% {:>6.0}% {:>4.0}% {:>8.0}%",

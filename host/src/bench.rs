@@ -17,6 +17,20 @@ use crate::sim::{build_backend, gpu_available, Device, Precision};
 /// closed box with 3 cm of headroom, falling under gravity. The random
 /// velocities make collisions start at once rather than only at the floor.
 pub fn packing_scene(n: usize) -> String {
+    packing_scene_of(n, BenchShape::Sphere)
+}
+
+/// The particle shape of a benchmark packing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BenchShape {
+    Sphere,
+    /// The paper's 8-face polyhedron (hexagonal prism), bounding radius 5 mm.
+    Polyhedron,
+}
+
+/// The benchmark packing with spheres or with 8-face polyhedra of the same
+/// bounding radius (CPU only for polyhedra in this build).
+pub fn packing_scene_of(n: usize, shape: BenchShape) -> String {
     let nx = ((n as f64 / 2.0).cbrt().ceil() as usize).max(1);
     let nz = n.div_ceil(nx * nx);
     let (r, s) = (0.005, 0.012);
@@ -46,7 +60,7 @@ restitution = 0.5
 friction = 0.4
 [[particle_type]]
 name = "bead"
-shape = "sphere"
+shape = "{shape_name}"
 radius = {r}
 density = 2500.0
 material = "glass"
@@ -61,7 +75,11 @@ type = "bead"
 count = {n}
 grid = {{ origin = [{o}, {o}, {o}], spacing = {s}, counts = [{nx}, {nx}, {nz}], jitter = 0.5, seed = 7, velocity_jitter = 0.5 }}
 "#,
-        o = margin + s / 2.0
+        o = margin + s / 2.0,
+        shape_name = match shape {
+            BenchShape::Sphere => "sphere",
+            BenchShape::Polyhedron => "hexagonal_prism",
+        }
     )
 }
 
@@ -84,16 +102,32 @@ pub fn default_steps(n: usize) -> u64 {
 }
 
 pub fn bench_model(n: usize) -> Result<Model> {
-    parse_scene(&packing_scene(n), &format!("<bench:packing-{n}>"), &LoadOptions::default())
+    bench_model_of(n, BenchShape::Sphere)
+}
+
+pub fn bench_model_of(n: usize, shape: BenchShape) -> Result<Model> {
+    parse_scene(&packing_scene_of(n, shape), &format!("<bench:packing-{n}>"), &LoadOptions::default())
 }
 
 /// Runs `warmup` untimed steps, then `steps` timed ones. On the GPU the
 /// timed steps are measured with device events and replay CUDA graphs; the
 /// phase shares come from further steps launched one by one with an event
 /// between phases.
-pub fn run_bench(n: usize, steps: u64, warmup: u64, device: Device, precision: Precision) -> Result<BenchResult> {
-    let model = bench_model(n)?;
-    let on_gpu = device == Device::Gpu || (device == Device::Auto && precision == Precision::F32 && gpu_available());
+pub fn run_bench(
+    n: usize,
+    steps: u64,
+    warmup: u64,
+    device: Device,
+    precision: Precision,
+    shape: BenchShape,
+) -> Result<BenchResult> {
+    let model = bench_model_of(n, shape)?;
+    let scene_name = match shape {
+        BenchShape::Sphere => "gravity packing, spheres",
+        BenchShape::Polyhedron => "gravity packing, 8-face polyhedra",
+    };
+    let on_gpu = device == Device::Gpu
+        || (device == Device::Auto && precision == Precision::F32 && shape == BenchShape::Sphere && gpu_available());
     if on_gpu {
         if precision != Precision::F32 {
             return Err(crate::Error::BadOption {
@@ -114,7 +148,7 @@ pub fn run_bench(n: usize, steps: u64, warmup: u64, device: Device, precision: P
         b.stats()?;
         return Ok(BenchResult {
             device: b.describe(),
-            scene: "gravity packing, spheres".into(),
+            scene: scene_name.into(),
             n,
             steps,
             wall_s: wall,
