@@ -11,11 +11,11 @@ G=.gpu
 declare -a rows
 run() { # name, command...
   local name="$1"; shift
-  local t0=$(date +%s.%N)
+  local t0=$(date +%s%N)
   "$@" >"$OUT/$name.log" 2>&1
   local rc=$?
-  local t1=$(date +%s.%N)
-  rows+=("$(printf '%-28s %-5s %7.1f s' "$name" "$([ $rc = 0 ] && echo ok || echo FAIL)" "$(echo "$t1 - $t0" | bc)")")
+  local ms=$(( ($(date +%s%N) - t0) / 1000000 ))
+  rows+=("$(printf '%-28s %-5s %6d.%03d s' "$name" "$([ $rc = 0 ] && echo ok || echo FAIL)" $((ms / 1000)) $((ms % 1000)))")
   echo "== $name: rc=$rc"; tail -n 25 "$OUT/$name.log"
 }
 nvidia-smi -L

@@ -8,8 +8,12 @@ cargo build --release -q
 mkdir -p .gpu
 cp target/release/blaze .gpu/blaze
 for t in validate physics agreement ptx; do
-  exe=$(cargo test --release --no-run --test "$t" --message-format=json 2>/dev/null \
-    | grep -o '"executable":"[^"]*"' | sed 's/"executable":"//; s/"$//' | tail -n 1)
+  exe=$(cargo test --release --no-run --test "$t" --message-format=json 2>/dev/null | python3 -c '
+import json, sys
+for line in sys.stdin:
+    m = json.loads(line)
+    if m.get("reason") == "compiler-artifact" and m.get("executable") and "test" in m["target"]["kind"]:
+        print(m["executable"])' | tail -n 1)
   cp "$exe" ".gpu/test-$t"
 done
 strip --strip-debug .gpu/*
