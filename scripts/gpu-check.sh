@@ -24,12 +24,14 @@ run test-ptx $G/test-ptx
 run test-validate-gpu $G/test-validate --ignored --test-threads=1
 run test-physics-gpu $G/test-physics --ignored --test-threads=1
 run test-agreement $G/test-agreement --ignored --test-threads=1 --nocapture
+run test-polyhedra-gpu $G/test-polyhedra --ignored --test-threads=1
 run validate-gpu $G/blaze validate --device gpu
 if [ "$mode" = full ]; then
   run memcheck compute-sanitizer --tool memcheck --error-exitcode 1 $G/blaze run scenes/sanitizer.toml --out "$OUT/san1" --device gpu --quiet
   run racecheck compute-sanitizer --tool racecheck --error-exitcode 1 $G/blaze run scenes/sanitizer.toml --out "$OUT/san2" --device gpu --quiet
   run bench $G/blaze bench --device gpu --n 10000,100000,1000000,10000000 --warmup 10 --json "$OUT/bench.json"
   run ablations $G/blaze bench --device gpu --n 100000,1000000 --warmup 10 --ablations --json "$OUT/ablations.json"
+  run bench-polyhedra $G/blaze bench --device gpu --shape polyhedron --n 10000,100000,1000000 --warmup 200 --steps 200 --json "$OUT/bench-poly.json"
   run packing-gpu $G/blaze run scenes/packing.toml --out "$OUT/packing" --device gpu --quiet
 else
   run bench $G/blaze bench --device gpu --n 10000,1000000 --warmup 5
@@ -39,3 +41,4 @@ echo "== summary"
 printf '%s\n' "${rows[@]}"
 [ -f "$OUT/bench.log" ] && cat "$OUT/bench.log"
 [ -f "$OUT/ablations.log" ] && cat "$OUT/ablations.log"
+[ -f "$OUT/bench-polyhedra.log" ] && cat "$OUT/bench-polyhedra.log"

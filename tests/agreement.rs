@@ -137,3 +137,12 @@ fn gpu_runs_are_bit_identical() {
         }
     }
 }
+
+/// Polyhedra too: the mixed packing (beads and 8-face prisms) for 300 steps,
+/// per particle, against the same yardstick.
+#[test]
+#[ignore = "needs a CUDA GPU"]
+fn mixed_polyhedra_agree() {
+    let model = parse_scene(include_str!("../scenes/mixed-packing.toml"), "mixed", &LoadOptions::default()).unwrap();
+    agree_per_particle(&model, 300, 1e-7, 1e-6);
+}

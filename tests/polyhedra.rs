@@ -7,27 +7,26 @@ use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::sim::{build_backend, Device, Precision};
 use blaze_host::validate::{run_case, Check};
 
-fn assert_case(name: &str) {
-    let checks: Vec<Check> = run_case(name, Device::Cpu).expect("case runs");
+fn assert_case(name: &str, device: Device) {
+    let checks: Vec<Check> = run_case(name, device).expect("case runs");
     let failed: Vec<String> = checks.iter().filter(|c| !c.pass()).map(|c| format!("{}: {:e}", c.quantity, c.measured)).collect();
     assert!(failed.is_empty(), "{name}: {failed:?}");
 }
 
-#[test]
-fn cube_comes_to_rest_flat() {
-    assert_case("cube-at-rest");
+fn cube_comes_to_rest_flat(d: Device) {
+    assert_case("cube-at-rest", d);
 }
+test_device!(rest, cube_comes_to_rest_flat);
 
-#[test]
-fn cube_slides_only_above_the_friction_angle() {
-    assert_case("cube-on-incline");
+fn cube_slides_only_above_the_friction_angle(d: Device) {
+    assert_case("cube-on-incline", d);
 }
+test_device!(incline, cube_slides_only_above_the_friction_angle);
 
 /// A cube dropped onto one corner, its centre of mass a little to +x of
 /// that corner, topples towards +x: gravity's moment about the corner,
 /// (+x) x (-z m g), points along +y, so w_y grows positive.
-#[test]
-fn cube_dropped_on_its_corner_rotates_the_right_way() {
+fn cube_dropped_on_its_corner_rotates_the_right_way(device: Device) {
     let q = glam::DQuat::from_rotation_y(0.15) * glam::DQuat::from_rotation_arc(glam::DVec3::ONE.normalize(), -glam::DVec3::Z);
     let text = format!(
         r#"
@@ -62,7 +61,7 @@ list = [{{ position = [0.0, 0.0, 0.0175], orientation = [{}, {}, {}, {}] }}]
     // The lowest corner lies to -x of the centre.
     let lowest = model.shapes[0].vertices.iter().map(|v| q * glam::DVec3::from_array(*v)).min_by(|a, b| a.z.partial_cmp(&b.z).unwrap()).unwrap();
     assert!(lowest.x < -1e-3, "set-up: the corner must lie to -x of the centre ({lowest:?})");
-    let mut b = build_backend(&model, Device::Cpu, Precision::F64).unwrap();
+    let mut b = build_backend(&model, device, common::best_precision(device)).unwrap();
     let mut touched = false;
     for _ in 0..model.steps {
         b.step().unwrap();
@@ -72,13 +71,13 @@ list = [{{ position = [0.0, 0.0, 0.0175], orientation = [{}, {}, {}, {}] }}]
     assert!(touched, "the cube never reached the floor");
     assert!(r.angvel[1] > 1.0, "w_y = {} rad/s: it should topple towards +x", r.angvel[1]);
 }
+test_device!(corner, cube_dropped_on_its_corner_rotates_the_right_way);
 
 /// Mixed spheres and polyhedra settle in a box, the scene file's packing.
-#[test]
-fn mixed_packing_settles() {
+fn mixed_packing_settles(device: Device) {
     let model = parse_scene(include_str!("../scenes/mixed-packing.toml"), "mixed", &LoadOptions::default()).unwrap();
     assert!(model.flags.polyhedra && model.types.len() == 2);
-    let mut b = build_backend(&model, Device::Cpu, Precision::F32).unwrap();
+    let mut b = build_backend(&model, device, Precision::F32).unwrap();
     let s0 = b.stats().unwrap();
     for _ in 0..model.steps {
         b.step().unwrap();
@@ -88,6 +87,7 @@ fn mixed_packing_settles() {
     assert!(released > 0.0 && s.ke_trans + s.ke_rot < 0.02 * released, "ke {} of {released} J", s.ke_trans + s.ke_rot);
     assert!(s.max_overlap_ratio < 0.1, "overlap/radius {}", s.max_overlap_ratio);
 }
+test_device!(mixed, mixed_packing_settles);
 
 fn err_of(text: &str) -> String {
     parse_scene(text, "bad.toml", &LoadOptions::default()).unwrap_err().to_string()

@@ -29,7 +29,7 @@ pub enum BenchShape {
 }
 
 /// The benchmark packing with spheres or with 8-face polyhedra of the same
-/// bounding radius (CPU only for polyhedra in this build).
+/// bounding radius.
 pub fn packing_scene_of(n: usize, shape: BenchShape) -> String {
     let nx = ((n as f64 / 2.0).cbrt().ceil() as usize).max(1);
     let nz = n.div_ceil(nx * nx);
@@ -126,8 +126,7 @@ pub fn run_bench(
         BenchShape::Sphere => "gravity packing, spheres",
         BenchShape::Polyhedron => "gravity packing, 8-face polyhedra",
     };
-    let on_gpu = device == Device::Gpu
-        || (device == Device::Auto && precision == Precision::F32 && shape == BenchShape::Sphere && gpu_available());
+    let on_gpu = device == Device::Gpu || (device == Device::Auto && precision == Precision::F32 && gpu_available());
     if on_gpu {
         if precision != Precision::F32 {
             return Err(crate::Error::BadOption {

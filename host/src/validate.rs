@@ -545,7 +545,13 @@ pub fn cube_at_rest(device: Device) -> Result<Vec<Check>> {
     let delta = m * g / (4.0 * CUBE_K);
     let text = cube_scene([0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, CUBE_HALF + 1e-4], 0.5, 100_000);
     let model = scene(&text, CASE)?;
-    let mut b = build_backend(&model, device, Precision::F64)?;
+    let precision = precisions(device)[0];
+    // f64: truncation-level bounds. f32: the height is read from a position
+    // near 1e-2 m (ulp 9e-10 m, 2e-4 of the depth; 1e-3 allowed), and the
+    // balance m g = 4 K delta leaves a residual acceleration of an ulp of g
+    // (1e-6 m/s^2) each step, so speeds of 1e-6 m/s.
+    let (depth_bound, still_bound) = if precision == Precision::F64 { (1e-6, 1e-9) } else { (1e-3, 1e-6) };
+    let mut b = build_backend(&model, device, precision)?;
     let mut max_speed = 0.0f64;
     for k in 0..model.steps {
         b.step()?;
@@ -562,31 +568,31 @@ pub fn cube_at_rest(device: Device) -> Result<Vec<Check>> {
     Ok(vec![
         Check {
             case: CASE.into(),
-            quantity: "rest penetration (m), f64".into(),
+            quantity: format!("rest penetration (m), {}", precision_name(precision)),
             measured: CUBE_HALF - r.pos[2],
             expected: delta,
-            criterion: Criterion::RelErr(1e-6),
+            criterion: Criterion::RelErr(depth_bound),
         },
         Check {
             case: CASE.into(),
             quantity: "tilt after 1e5 steps (rad)".into(),
             measured: tilt,
             expected: 0.0,
-            criterion: Criterion::AbsErr(1e-9),
+            criterion: Criterion::AbsErr(still_bound),
         },
         Check {
             case: CASE.into(),
             quantity: "horizontal drift (m)".into(),
             measured: drift,
             expected: 0.0,
-            criterion: Criterion::AbsErr(1e-9),
+            criterion: Criterion::AbsErr(still_bound),
         },
         Check {
             case: CASE.into(),
             quantity: "max point speed, last 1e4 steps (m/s)".into(),
             measured: max_speed,
             expected: 0.0,
-            criterion: Criterion::AbsErr(1e-9),
+            criterion: Criterion::AbsErr(still_bound),
         },
     ])
 }
@@ -612,7 +618,7 @@ pub fn cube_on_incline(device: Device) -> Result<Vec<Check>> {
         let text = cube_scene(n, q, [n[0] * lift, 0.0, n[2] * lift], mu, 1);
         let mut model = scene(&text, CASE)?;
         let (t1, t2) = (0.2, 0.4);
-        let mut b = build_backend(&model, device, Precision::F64)?;
+        let mut b = build_backend(&model, device, precisions(device)[0])?;
         let downhill = [-th.cos(), 0.0, -th.sin()];
         let speed = |b: &mut Box<dyn crate::backend::Backend>| -> Result<f64> {
             let r = b.snapshot()?[0];

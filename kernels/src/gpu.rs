@@ -14,6 +14,7 @@ use crate::forces::{particle_contacts, world_contacts, ContactSum, PairInputs, P
 use crate::grid::hash_position;
 use crate::integrate::{drift, kick_particle};
 use crate::params::{ContactParams, GridParams, ParticleType, Plane};
+use crate::shape::ConvexShape;
 use crate::sort::{chunk_scan, chunk_sum, insertion_sort};
 use crate::stats::{chunk_partial, StatsInputs, StatsPartial};
 
@@ -239,6 +240,51 @@ macro_rules! contacts_entry {
 contacts_entry!(blaze_contacts, false);
 contacts_entry!(blaze_contacts_friction, true);
 
+/// Contacts in a scene with polyhedra: orientations and the shape table too.
+macro_rules! contacts_poly_entry {
+    ($name:ident, $friction:literal) => {
+        #[no_mangle]
+        pub unsafe extern "ptx-kernel" fn $name(
+            n: u32,
+            pos: *const Vec3,
+            vel: *const Vec3,
+            acc: *const Vec3,
+            angvel: *const Vec3,
+            ptype: *const u32,
+            quat: *const Quat,
+            cell_start: *const u32,
+            cell_end: *const u32,
+            n_cells: u32,
+            grid: GridParams<f32>,
+            types: *const ParticleType<f32>,
+            n_types: u32,
+            pairs: *const ContactParams<f32>,
+            shapes: *const ConvexShape<f32>,
+            n_shapes: u32,
+            dt: f32,
+            out: *mut ContactSum<f32>,
+        ) {
+            let i = index();
+            if i >= n as usize {
+                return;
+            }
+            let view = StateView {
+                pos: s(pos, n),
+                vel: s(vel, n),
+                acc: s(acc, n),
+                angvel: s(angvel, n),
+                ptype: s(ptype, n),
+                quat: s(quat, n),
+            };
+            let mut inp = pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
+            inp.shapes = s(shapes, n_shapes);
+            *out.add(i) = particle_contacts::<f32, _, $friction, true>(i, &view, &inp);
+        }
+    };
+}
+contacts_poly_entry!(blaze_contacts_poly, false);
+contacts_poly_entry!(blaze_contacts_poly_friction, true);
+
 /// Frictionless contacts with the state left in scene order: thread `i`
 /// is particle `i`, neighbours are reached through the sort permutation.
 #[no_mangle]
@@ -313,7 +359,7 @@ pub unsafe extern "ptx-kernel" fn blaze_pack_aos(
 }
 
 macro_rules! world_entry {
-    ($name:ident, $friction:literal, $drag:literal) => {
+    ($name:ident, $friction:literal, $drag:literal, $poly:literal) => {
         #[no_mangle]
         pub unsafe extern "ptx-kernel" fn $name(
             n: u32,
@@ -322,11 +368,14 @@ macro_rules! world_entry {
             acc: *const Vec3,
             angvel: *const Vec3,
             ptype: *const u32,
+            quat: *const Quat,
             types: *const ParticleType<f32>,
             n_types: u32,
             planes: *const Plane<f32>,
             n_planes: u32,
             wall_params: *const ContactParams<f32>,
+            shapes: *const ConvexShape<f32>,
+            n_shapes: u32,
             drag: f32,
             dt: f32,
             sums: *mut ContactSum<f32>,
@@ -342,28 +391,32 @@ macro_rules! world_entry {
                     acc: s(acc, n),
                     angvel: s(angvel, n),
                     ptype: s(ptype, n),
-                    quat: &[],
+                    quat: s(quat, n),
                 },
-                shapes: &[],
                 types: s(types, n_types),
                 planes: s(planes, n_planes),
                 wall_params: s(wall_params, n_planes * n_types),
+                shapes: s(shapes, n_shapes),
                 n_types,
                 drag,
                 dt,
             };
             let out = sums.add(i);
-            *out = world_contacts::<f32, $friction, $drag, false>(i, *out, &inp);
+            *out = world_contacts::<f32, $friction, $drag, $poly>(i, *out, &inp);
         }
     };
 }
-world_entry!(blaze_world, false, false);
-world_entry!(blaze_world_friction, true, false);
-world_entry!(blaze_world_drag, false, true);
-world_entry!(blaze_world_friction_drag, true, true);
+world_entry!(blaze_world, false, false, false);
+world_entry!(blaze_world_friction, true, false, false);
+world_entry!(blaze_world_drag, false, true, false);
+world_entry!(blaze_world_friction_drag, true, true, false);
+world_entry!(blaze_world_poly, false, false, true);
+world_entry!(blaze_world_poly_friction, true, false, true);
+world_entry!(blaze_world_poly_drag, false, true, true);
+world_entry!(blaze_world_poly_friction_drag, true, true, true);
 
 macro_rules! kick_entry {
-    ($name:ident, $rotation:literal) => {
+    ($name:ident, $rotation:literal, $isotropic:literal) => {
         #[no_mangle]
         pub unsafe extern "ptx-kernel" fn $name(
             n: u32,
@@ -384,7 +437,7 @@ macro_rules! kick_entry {
             }
             let Some(ty) = s(types, n_types).get(*ptype.add(i) as usize) else { return };
             let sum = *sums.add(i);
-            kick_particle::<f32, $rotation, true>(
+            kick_particle::<f32, $rotation, $isotropic>(
                 &mut *vel.add(i),
                 &mut *acc.add(i),
                 &mut *angvel.add(i),
@@ -398,8 +451,9 @@ macro_rules! kick_entry {
         }
     };
 }
-kick_entry!(blaze_kick, false);
-kick_entry!(blaze_kick_rotation, true);
+kick_entry!(blaze_kick, false, true);
+kick_entry!(blaze_kick_rotation, true, true);
+kick_entry!(blaze_kick_general, true, false);
 
 #[no_mangle]
 pub unsafe extern "ptx-kernel" fn blaze_stats_partials(

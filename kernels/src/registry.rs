@@ -25,10 +25,17 @@ pub enum Kernel {
     KickRotation,
     StatsPartials,
     PackAos,
+    ContactsPoly,
+    ContactsPolyFriction,
+    WorldPoly,
+    WorldPolyFriction,
+    WorldPolyDrag,
+    WorldPolyFrictionDrag,
+    KickGeneral,
 }
 
 impl Kernel {
-    pub const ALL: [Kernel; 20] = [
+    pub const ALL: [Kernel; 27] = [
         Kernel::Drift,
         Kernel::HashCount,
         Kernel::ScanReduce,
@@ -49,6 +56,13 @@ impl Kernel {
         Kernel::KickRotation,
         Kernel::StatsPartials,
         Kernel::PackAos,
+        Kernel::ContactsPoly,
+        Kernel::ContactsPolyFriction,
+        Kernel::WorldPoly,
+        Kernel::WorldPolyFriction,
+        Kernel::WorldPolyDrag,
+        Kernel::WorldPolyFrictionDrag,
+        Kernel::KickGeneral,
     ];
 
     /// The PTX symbol.
@@ -74,6 +88,13 @@ impl Kernel {
             Kernel::KickRotation => "blaze_kick_rotation",
             Kernel::StatsPartials => "blaze_stats_partials",
             Kernel::PackAos => "blaze_pack_aos",
+            Kernel::ContactsPoly => "blaze_contacts_poly",
+            Kernel::ContactsPolyFriction => "blaze_contacts_poly_friction",
+            Kernel::WorldPoly => "blaze_world_poly",
+            Kernel::WorldPolyFriction => "blaze_world_poly_friction",
+            Kernel::WorldPolyDrag => "blaze_world_poly_drag",
+            Kernel::WorldPolyFrictionDrag => "blaze_world_poly_friction_drag",
+            Kernel::KickGeneral => "blaze_kick_general",
         }
     }
 }

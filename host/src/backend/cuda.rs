@@ -20,6 +20,7 @@ use std::time::Duration;
 use blaze_kernels::forces::ContactSum;
 use blaze_kernels::params::{ContactParams, GridParams, ParticleType, Plane};
 use blaze_kernels::registry::Kernel;
+use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::StatsPartial;
 use cudarc::driver::{
     sys, CudaContext, CudaEvent, CudaFunction, CudaGraph, CudaModule, CudaSlice, CudaStream, DeviceRepr, LaunchConfig,
@@ -148,8 +149,10 @@ pub struct CudaBackend {
     pairs: CudaSlice<u8>,
     planes: CudaSlice<u8>,
     wall_params: CudaSlice<u8>,
+    shapes: CudaSlice<u8>,
     n_types: u32,
     n_planes: u32,
+    n_shapes: u32,
     gravity: [f32; 3],
     drag: f32,
     dt: f32,
@@ -216,11 +219,12 @@ impl CudaBackend {
             funcs.insert(k, f);
         }
         if model.flags.polyhedra {
-            return Err(Error::Backend(
-                "polyhedral particles run on the CPU backend in this build (--device cpu)".into(),
-            ));
+            // The polyhedron narrow phase keeps two vertex sets and two
+            // clipping buffers per thread (about 2.3 KB) in calls that are not
+            // all inlined: give each thread a stack that holds them.
+            ctx.set_limit(sys::CUlimit::CU_LIMIT_STACK_SIZE, 8192).map_err(be("raising the stack size"))?;
         }
-        if layout == Layout::Unsorted && model.flags.friction {
+        if layout == Layout::Unsorted && (model.flags.friction || model.flags.polyhedra) {
             return Err(Error::Backend("the unsorted layout is only built for frictionless scenes".into()));
         }
 
@@ -264,6 +268,7 @@ impl CudaBackend {
         let pairs: Vec<ContactParams<f32>> = model.pair_params.iter().map(conv).collect();
         let wall_params: Vec<ContactParams<f32>> = model.wall_params.iter().map(conv).collect();
         let planes: Vec<Plane<f32>> = model.walls.iter().map(|w| w.to_kernel()).collect();
+        let shapes: Vec<ConvexShape<f32>> = model.shapes.iter().map(|h| h.to_kernel()).collect();
 
         let mut sizes = vec![n_cells];
         while *sizes.last().unwrap_or(&0) > SCAN_CHUNK {
@@ -288,8 +293,10 @@ impl CudaBackend {
             pairs: up_b(bytemuck::cast_slice(&pairs), "the contact table")?,
             planes: up_b(bytemuck::cast_slice(&planes), "the walls")?,
             wall_params: up_b(bytemuck::cast_slice(&wall_params), "the wall table")?,
+            shapes: up_b(bytemuck::cast_slice(&shapes), "the shape table")?,
             n_types: types.len() as u32,
             n_planes: planes.len() as u32,
+            n_shapes: shapes.len() as u32,
             gravity: model.gravity.map(|g| g as f32),
             drag: model.drag as f32,
             dt: model.dt as f32,
@@ -477,6 +484,30 @@ impl CudaBackend {
         let g = ByValue(self.grid);
         let s = &self.state;
         match self.layout {
+            Layout::Sorted if self.flags.polyhedra => {
+                let k = if self.flags.friction { Kernel::ContactsPolyFriction } else { Kernel::ContactsPoly };
+                let f = self.f(k)?.clone();
+                let mut l = self.stream.launch_builder(&f);
+                l.arg(&n)
+                    .arg(&s.pos)
+                    .arg(&s.vel)
+                    .arg(&s.acc)
+                    .arg(&s.angvel)
+                    .arg(&s.ptype)
+                    .arg(&s.quat)
+                    .arg(&self.cell_start)
+                    .arg(&self.cell_end)
+                    .arg(&nc)
+                    .arg(&g)
+                    .arg(&self.types)
+                    .arg(&self.n_types)
+                    .arg(&self.pairs)
+                    .arg(&self.shapes)
+                    .arg(&self.n_shapes)
+                    .arg(&self.dt)
+                    .arg(&self.sums);
+                unsafe { l.launch(grid_for(self.n)) }?;
+            }
             Layout::Sorted => {
                 let k = if self.flags.friction { Kernel::ContactsSoaFriction } else { Kernel::ContactsSoa };
                 let f = self.f(k)?.clone();
@@ -527,11 +558,15 @@ impl CudaBackend {
         if self.n_planes == 0 && !self.flags.drag {
             return Ok(());
         }
-        let k = match (self.flags.friction, self.flags.drag) {
-            (false, false) => Kernel::World,
-            (true, false) => Kernel::WorldFriction,
-            (false, true) => Kernel::WorldDrag,
-            (true, true) => Kernel::WorldFrictionDrag,
+        let k = match (self.flags.friction, self.flags.drag, self.flags.polyhedra) {
+            (false, false, false) => Kernel::World,
+            (true, false, false) => Kernel::WorldFriction,
+            (false, true, false) => Kernel::WorldDrag,
+            (true, true, false) => Kernel::WorldFrictionDrag,
+            (false, false, true) => Kernel::WorldPoly,
+            (true, false, true) => Kernel::WorldPolyFriction,
+            (false, true, true) => Kernel::WorldPolyDrag,
+            (true, true, true) => Kernel::WorldPolyFrictionDrag,
         };
         let f = self.f(k)?.clone();
         let n = self.n as u32;
@@ -543,11 +578,14 @@ impl CudaBackend {
             .arg(&s.acc)
             .arg(&s.angvel)
             .arg(&s.ptype)
+            .arg(&s.quat)
             .arg(&self.types)
             .arg(&self.n_types)
             .arg(&self.planes)
             .arg(&self.n_planes)
             .arg(&self.wall_params)
+            .arg(&self.shapes)
+            .arg(&self.n_shapes)
             .arg(&self.drag)
             .arg(&self.dt)
             .arg(&self.sums);
@@ -560,7 +598,11 @@ impl CudaBackend {
     }
 
     fn kick_with_dt(&mut self, dt: f32, rotation: bool) -> std::result::Result<(), cudarc::driver::DriverError> {
-        let k = if rotation { Kernel::KickRotation } else { Kernel::Kick };
+        let k = match (rotation, self.flags.polyhedra) {
+            (false, _) => Kernel::Kick,
+            (true, false) => Kernel::KickRotation,
+            (true, true) => Kernel::KickGeneral,
+        };
         let f = self.f(k)?.clone();
         let n = self.n as u32;
         let gravity = ByValue(self.gravity);
