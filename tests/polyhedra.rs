@@ -23,6 +23,15 @@ fn cube_slides_only_above_the_friction_angle(d: Device) {
 }
 test_device!(incline, cube_slides_only_above_the_friction_angle);
 
+/// The GPU runs f32: the same case in f32 on the CPU, which the GPU matches
+/// bit for bit, checks the f32 bounds here too.
+#[test]
+fn cube_on_incline_in_f32() {
+    let checks = blaze_host::validate::cube_on_incline_with(Device::Cpu, Precision::F32).unwrap();
+    let failed: Vec<String> = checks.iter().filter(|c| !c.pass()).map(|c| format!("{}: {:e} ({})", c.quantity, c.measured, c.bound_text())).collect();
+    assert!(failed.is_empty(), "{failed:?}");
+}
+
 /// A cube dropped onto one corner, its centre of mass a little to +x of
 /// that corner, topples towards +x: gravity's moment about the corner,
 /// (+x) x (-z m g), points along +y, so w_y grows positive.

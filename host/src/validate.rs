@@ -604,6 +604,11 @@ pub fn cube_at_rest(device: Device) -> Result<Vec<Check>> {
 /// but creeps at the speed where the viscous branch balances gravity,
 /// between `m g sin theta / (4 gamma)` and twice that.
 pub fn cube_on_incline(device: Device) -> Result<Vec<Check>> {
+    cube_on_incline_with(device, precisions(device)[0])
+}
+
+/// [`cube_on_incline`] in a chosen precision.
+pub fn cube_on_incline_with(device: Device, precision: Precision) -> Result<Vec<Check>> {
     const CASE: &str = "cube-on-incline";
     let (g, mu) = (9.81, 0.5);
     let m = 2500.0 * (2.0 * CUBE_HALF).powi(3);
@@ -618,7 +623,7 @@ pub fn cube_on_incline(device: Device) -> Result<Vec<Check>> {
         let text = cube_scene(n, q, [n[0] * lift, 0.0, n[2] * lift], mu, 1);
         let mut model = scene(&text, CASE)?;
         let (t1, t2) = (0.2, 0.4);
-        let mut b = build_backend(&model, device, precisions(device)[0])?;
+        let mut b = build_backend(&model, device, precision)?;
         let downhill = [-th.cos(), 0.0, -th.sin()];
         let speed = |b: &mut Box<dyn crate::backend::Backend>| -> Result<f64> {
             let r = b.snapshot()?[0];
@@ -633,14 +638,29 @@ pub fn cube_on_incline(device: Device) -> Result<Vec<Check>> {
             b.step()?;
         }
         let v2 = speed(&mut b)?;
-        let tag = format!("theta={theta_deg} deg");
+        let tag = format!("theta={theta_deg} deg, {}", precision_name(precision));
         if th.tan() > mu {
+            let a = g * (th.sin() - mu * th.cos());
+            // f64: 1e-3. f32 adds the depth's resolution: the vertex depths
+            // (about m g cos / 4 K = 5e-6 m) are differences of positions
+            // of size |x|, known to |x| 2^-24 each, and friction is
+            // mu K delta, so the sliding resistance mu g cos may be off by
+            // that fraction of delta.
+            let bound = match precision {
+                Precision::F64 => 1e-3,
+                Precision::F32 => {
+                    let r = b.snapshot()?[0];
+                    let x = r.pos.iter().map(|c| c.abs()).fold(0.0, f64::max) + CUBE_HALF;
+                    let delta = m * g * th.cos() / (4.0 * CUBE_K);
+                    1e-3 + mu * g * th.cos() * (x * 2f64.powi(-24) * 2.0 / delta) / a
+                }
+            };
             checks.push(Check {
                 case: CASE.into(),
                 quantity: format!("sliding acceleration (m/s^2), {tag}"),
                 measured: (v2 - v1) / (t2 - t1),
-                expected: g * (th.sin() - mu * th.cos()),
-                criterion: Criterion::RelErr(1e-3),
+                expected: a,
+                criterion: Criterion::RelErr(bound),
             });
         } else {
             // No acceleration: it holds (up to creep).
