@@ -37,7 +37,8 @@ fn main() {
     let committed = root.join("kernels/ptx");
     let check = std::env::var("BLAZE_PTX_CHECK").is_ok_and(|v| v == "1");
     let update = std::env::var("BLAZE_PTX_UPDATE").is_ok_and(|v| v == "1");
-    let toolchain = if std::env::var("BLAZE_PTX").is_ok_and(|v| v == "committed") { None } else { find_toolchain() };
+    let forced = std::env::var("BLAZE_PTX").is_ok_and(|v| v == "committed");
+    let toolchain = if forced { None } else { find_toolchain() };
 
     let mut source = String::from("committed");
     match toolchain {
@@ -64,10 +65,8 @@ fn main() {
             if check {
                 panic!("BLAZE_PTX_CHECK=1 but no PTX toolchain was found (run scripts/install-ptx-toolchain.sh)");
             }
-            println!(
-                "cargo:warning=no PTX toolchain found (see scripts/install-ptx-toolchain.sh): \
-                 embedding the committed PTX from kernels/ptx/"
-            );
+            let why = if forced { "BLAZE_PTX=committed" } else { "no PTX toolchain found (see scripts/install-ptx-toolchain.sh)" };
+            println!("cargo:warning={why}: embedding the committed PTX from kernels/ptx/");
             for (name, _) in TARGETS {
                 let file = format!("blaze_kernels.{name}.ptx");
                 let text = std::fs::read_to_string(committed.join(&file))
