@@ -17,7 +17,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, OnceLock};
 use std::time::Duration;
 
-use blaze_kernels::forces::ContactSum;
+use blaze_kernels::forces::{ContactSum, ParticleAos};
 use blaze_kernels::params::{ContactParams, GridParams, ParticleType, Plane};
 use blaze_kernels::registry::Kernel;
 use blaze_kernels::shape::ConvexShape;
@@ -732,41 +732,28 @@ impl CudaBackend {
 
     /// Runs the sorted-layout contact kernel and the array-of-structures one
     /// `reps` times each on the current state and returns their device times
-    /// (the paper's AoS ablation, frictionless kernels).
+    /// (the paper's AoS ablation, frictionless sphere kernels).
     pub fn time_contact_layouts(&mut self, reps: usize) -> Result<(Duration, Duration)> {
+        if self.flags.friction || self.flags.polyhedra || self.layout != Layout::Sorted {
+            return Err(Error::Backend("the layout ablation runs frictionless spheres in the sorted layout".into()));
+        }
         let inner = |b: &mut Self| -> std::result::Result<(Duration, Duration), cudarc::driver::DriverError> {
             let n = b.n as u32;
             let nc = b.n_cells as u32;
             let g = ByValue(b.grid);
-            let mut aos = b.stream.alloc_zeros::<u8>(52 * b.n.max(1))?;
+            let mut aos = b.stream.alloc_zeros::<u8>(std::mem::size_of::<ParticleAos<f32>>() * b.n.max(1))?;
             let f = b.f(Kernel::PackAos)?.clone();
             let s = &b.state;
             let mut l = b.stream.launch_builder(&f);
             l.arg(&n).arg(&s.pos).arg(&s.vel).arg(&s.acc).arg(&s.angvel).arg(&s.ptype).arg(&mut aos);
             unsafe { l.launch(grid_for(b.n)) }?;
             let ev = |st: &Arc<CudaStream>| st.record_event(Some(sys::CUevent_flags::CU_EVENT_DEFAULT));
-            let fs = b.f(Kernel::ContactsSoa)?.clone();
             let fa = b.f(Kernel::ContactsAos)?.clone();
             let e0 = ev(&b.stream)?;
             for _ in 0..reps {
-                let s = &b.state;
-                let mut l = b.stream.launch_builder(&fs);
-                l.arg(&n)
-                    .arg(&s.pos)
-                    .arg(&s.vel)
-                    .arg(&s.acc)
-                    .arg(&s.angvel)
-                    .arg(&s.ptype)
-                    .arg(&b.cell_start)
-                    .arg(&b.cell_end)
-                    .arg(&nc)
-                    .arg(&g)
-                    .arg(&b.types)
-                    .arg(&b.n_types)
-                    .arg(&b.pairs)
-                    .arg(&b.dt)
-                    .arg(&b.sums);
-                unsafe { l.launch(grid_for(b.n)) }?;
+                // The ablation scene is frictionless spheres: the engine's
+                // own SoA contact launch.
+                b.contacts()?;
             }
             let e1 = ev(&b.stream)?;
             for _ in 0..reps {
