@@ -6,6 +6,7 @@ pub mod backend;
 pub mod bench;
 pub mod error;
 pub mod grid;
+pub mod guard;
 pub mod meshio;
 pub mod model;
 pub mod output;

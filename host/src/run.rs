@@ -3,8 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use crate::backend::Backend;
+use crate::backend::{Backend, StepStats};
 use crate::error::{Error, Result};
+use crate::guard::{Guard, GUARD_INTERVAL};
 use crate::model::Model;
 use crate::output::{particle_line, stats_header, stats_line, write_atomic, AtomicFile, PARTICLE_HEADER};
 use crate::sim::{build_backend, Device, Precision};
@@ -52,7 +53,7 @@ pub fn run_model(model: &Model, opts: &RunOptions, progress: &mut dyn FnMut(Prog
         t.write_line(&format!("step,time_s,{PARTICLE_HEADER}"))?;
         Some(t)
     };
-    let record = |b: &mut dyn Backend, stats: &mut AtomicFile, trace: &mut Option<AtomicFile>| -> Result<()> {
+    let record = |b: &mut dyn Backend, stats: &mut AtomicFile, trace: &mut Option<AtomicFile>| -> Result<StepStats> {
         let s = b.stats()?;
         stats.write_line(&stats_line(&s, &model.stats))?;
         if let Some(t) = trace.as_mut() {
@@ -60,17 +61,28 @@ pub fn run_model(model: &Model, opts: &RunOptions, progress: &mut dyn FnMut(Prog
                 t.write_line(&format!("{},{:.9e},{}", s.step, s.time, particle_line(&row)))?;
             }
         }
-        Ok(())
+        Ok(s)
     };
-    record(backend.as_mut(), &mut stats, &mut trace)?;
+    let initial = record(backend.as_mut(), &mut stats, &mut trace)?;
+    let guard = Guard::new(model, &initial);
+    guard.check(&initial, backend.as_mut())?;
 
     let start = Instant::now();
     let mut last_report = start;
     let n = model.n_particles() as f64;
     for step in 1..=model.steps {
         backend.step()?;
-        if step % model.stats_interval == 0 || step == model.steps {
-            record(backend.as_mut(), &mut stats, &mut trace)?;
+        let recorded = if step % model.stats_interval == 0 || step == model.steps {
+            Some(record(backend.as_mut(), &mut stats, &mut trace)?)
+        } else {
+            None
+        };
+        if step % GUARD_INTERVAL == 0 || recorded.is_some() {
+            let s = match recorded {
+                Some(s) => s,
+                None => backend.stats()?,
+            };
+            guard.check(&s, backend.as_mut())?;
         }
         let now = Instant::now();
         if now - last_report >= Duration::from_millis(100) || step == model.steps {

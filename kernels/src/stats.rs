@@ -53,6 +53,10 @@ pub struct StatsPartial {
     pub wall_contacts: u64,
     /// Particles with a non-finite position or velocity.
     pub non_finite: u64,
+    /// Slot of the fastest particle, and of the one with the deepest
+    /// overlap for its radius (for messages naming them).
+    pub fastest_slot: u64,
+    pub deepest_slot: u64,
 }
 
 // SAFETY: repr(C) of 8-byte fields only: no padding.
@@ -102,6 +106,7 @@ pub fn chunk_partial<R: Scalar>(start: usize, end: usize, inp: &StatsInputs<'_, 
         let speed = e.speed.to_f64();
         if speed > p.max_speed {
             p.max_speed = speed;
+            p.fastest_slot = k as u64;
         }
         let d = sum.max_overlap.to_f64();
         if d > p.max_overlap {
@@ -110,6 +115,7 @@ pub fn chunk_partial<R: Scalar>(start: usize, end: usize, inp: &StatsInputs<'_, 
         let ratio = d / ty.radius.to_f64();
         if ratio > p.max_overlap_ratio {
             p.max_overlap_ratio = ratio;
+            p.deepest_slot = k as u64;
         }
         p.contacts += sum.contacts as u64;
         p.wall_contacts += sum.wall_contacts as u64;
@@ -129,8 +135,14 @@ pub fn merge_partial(a: &mut StatsPartial, b: &StatsPartial) {
     a.ke_rot += b.ke_rot;
     a.pe_grav += b.pe_grav;
     a.max_overlap = if b.max_overlap > a.max_overlap { b.max_overlap } else { a.max_overlap };
-    a.max_overlap_ratio = if b.max_overlap_ratio > a.max_overlap_ratio { b.max_overlap_ratio } else { a.max_overlap_ratio };
-    a.max_speed = if b.max_speed > a.max_speed { b.max_speed } else { a.max_speed };
+    if b.max_overlap_ratio > a.max_overlap_ratio {
+        a.max_overlap_ratio = b.max_overlap_ratio;
+        a.deepest_slot = b.deepest_slot;
+    }
+    if b.max_speed > a.max_speed {
+        a.max_speed = b.max_speed;
+        a.fastest_slot = b.fastest_slot;
+    }
     a.mass += b.mass;
     a.moment[0] += b.moment[0];
     a.moment[1] += b.moment[1];

@@ -301,6 +301,14 @@ impl<R: Scalar> Backend for CpuBackend<R> {
             .collect()
     }
 
+    fn row_at_slot(&mut self, slot: u64) -> Result<ParticleRow> {
+        if (slot as usize) < self.state.len() {
+            Ok(self.row(slot as usize))
+        } else {
+            Err(Error::Simulation { step: self.steps, reason: format!("no particle in slot {slot}") })
+        }
+    }
+
     fn phase_times(&self) -> PhaseTimes {
         self.times
     }

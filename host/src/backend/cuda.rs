@@ -886,6 +886,14 @@ impl Backend for CudaBackend {
             .collect()
     }
 
+    fn row_at_slot(&mut self, slot: u64) -> Result<ParticleRow> {
+        let steps = self.steps;
+        self.download_rows()?
+            .get(slot as usize)
+            .copied()
+            .ok_or_else(|| Error::Simulation { step: steps, reason: format!("no particle in slot {slot}") })
+    }
+
     fn phase_times(&self) -> PhaseTimes {
         self.times
     }

@@ -41,6 +41,10 @@ pub struct StepStats {
     pub max_overlap_ratio: f64,
     pub max_speed: f64,
     pub com: [f64; 3],
+    /// Slots (not ids) of the fastest and the most deeply overlapped
+    /// particle; [`Backend::row_at_slot`] names them.
+    pub fastest_slot: u64,
+    pub deepest_slot: u64,
 }
 
 /// Wall time spent in each phase of the step.
@@ -90,6 +94,8 @@ pub fn step_stats(t: &StatsPartial, n: usize, step: u64, dt: f64) -> StepStats {
         max_overlap_ratio: t.max_overlap_ratio,
         max_speed: t.max_speed,
         com: if t.mass > 0.0 { t.moment.map(|x| x / t.mass) } else { [0.0; 3] },
+        fastest_slot: t.fastest_slot,
+        deepest_slot: t.deepest_slot,
     }
 }
 
@@ -107,6 +113,8 @@ pub trait Backend {
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>>;
     /// The given particles, in the order given.
     fn trace(&mut self, ids: &[u32]) -> Result<Vec<ParticleRow>>;
+    /// The particle in a state slot (as [`StepStats`] reports them).
+    fn row_at_slot(&mut self, slot: u64) -> Result<ParticleRow>;
     fn phase_times(&self) -> PhaseTimes;
     fn reset_phase_times(&mut self);
 }

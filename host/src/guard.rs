@@ -1,0 +1,94 @@
+//! Run-time guards: the failures an explicit DEM step can run into, each
+//! detected from the statistics and reported with its cause, the step and
+//! the particle, instead of passing silently.
+//!
+//! - Energy blow-up (a time step above the stable one, forced past the
+//!   load-time check): no source in a scene adds energy (walls are fixed,
+//!   gravity is conservative, damping, friction and drag dissipate), so the
+//!   kinetic energy can never exceed the initial kinetic energy plus the
+//!   potential energy released. An unstable scheme breaks that bound.
+//! - Tunnelling: a particle moving more than half the smallest radius in
+//!   one step can pass through a wall or another particle between steps.
+//! - Overlaps so deep that the binary-contact model breaks.
+//! - NaN or Inf in the state (reported by the backend's statistics).
+
+use crate::backend::{Backend, StepStats};
+use crate::error::{Error, Result};
+use crate::model::Model;
+
+/// Steps between guard checks (besides the initial state and every stats
+/// row): a lasting failure is reported at most this many steps after it
+/// appears. The checks sample the state, so a burst of speed shorter than
+/// this (a particle flung and stopped within 10 steps) can pass between
+/// them.
+pub const GUARD_INTERVAL: u64 = 10;
+/// Slack on the energy bound: velocity Verlet's energy oscillates by about
+/// (w dt)^2 / 4 inside contacts, 1 % at the default step.
+pub const ENERGY_SLACK: f64 = 0.1;
+/// Largest step-wise travel, as a fraction of the smallest radius.
+pub const TRAVEL_LIMIT: f64 = 0.5;
+/// Deepest overlap, as a fraction of the radius, before the contact model
+/// is no longer a binary contact of two slightly deformed bodies.
+pub const OVERLAP_LIMIT: f64 = 0.25;
+
+pub struct Guard {
+    ke0: f64,
+    pe0: f64,
+    scale: f64,
+    dt: f64,
+    min_radius: f64,
+}
+
+impl Guard {
+    pub fn new(model: &Model, initial: &StepStats) -> Self {
+        let ke0 = initial.ke_trans + initial.ke_rot;
+        Guard {
+            ke0,
+            pe0: initial.pe_grav,
+            scale: ke0 + initial.pe_grav.abs(),
+            dt: model.dt,
+            min_radius: model.types.iter().map(|t| t.radius).fold(f64::INFINITY, f64::min),
+        }
+    }
+
+    /// Checks the statistics of the current step.
+    pub fn check(&self, s: &StepStats, b: &mut dyn Backend) -> Result<()> {
+        let ke = s.ke_trans + s.ke_rot;
+        let available = self.ke0 + (self.pe0 - s.pe_grav);
+        if ke > (1.0 + ENERGY_SLACK) * available + 1e-9 * self.scale {
+            let r = b.row_at_slot(s.fastest_slot)?;
+            return Err(Error::Simulation {
+                step: s.step,
+                reason: format!(
+                    "energy blow-up: kinetic energy {ke:.4e} J exceeds the {available:.4e} J the scene can have \
+                     released; the time step {:.3e} s is unstable (fastest: particle {} at {:.3e} m/s, position {:?})",
+                    self.dt, r.id, s.max_speed, r.pos
+                ),
+            });
+        }
+        let travel = s.max_speed * self.dt;
+        if travel > TRAVEL_LIMIT * self.min_radius {
+            let r = b.row_at_slot(s.fastest_slot)?;
+            return Err(Error::Simulation {
+                step: s.step,
+                reason: format!(
+                    "tunnelling: particle {} moves {travel:.3e} m per step ({:.3e} m/s), more than {TRAVEL_LIMIT} of the \
+                     smallest radius {:.3e} m; it can pass through walls and particles. Reduce dt",
+                    r.id, s.max_speed, self.min_radius
+                ),
+            });
+        }
+        if s.max_overlap_ratio > OVERLAP_LIMIT {
+            let r = b.row_at_slot(s.deepest_slot)?;
+            return Err(Error::Simulation {
+                step: s.step,
+                reason: format!(
+                    "overlap too deep: particle {} overlaps by {:.3} of its radius (limit {OVERLAP_LIMIT}); the \
+                     binary-contact model no longer holds. Stiffen the contacts or reduce the load",
+                    r.id, s.max_overlap_ratio
+                ),
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,102 @@
+//! Each method driven past its limit is caught, with its cause, step and
+//! particle named, within a stated number of steps: guards run every
+//! `GUARD_INTERVAL` (10) steps, so a failure that appears at step k is
+//! reported by step k + 10.
+
+mod common;
+
+use blaze_host::error::Error;
+use blaze_host::guard::GUARD_INTERVAL;
+use blaze_host::run::{run_model, RunOptions};
+use blaze_host::scene::{parse_scene, LoadOptions};
+use blaze_host::sim::{Device, Precision};
+
+fn one_bead(extra_sim: &str, kn: f64, velocity: [f64; 3], wall: bool) -> String {
+    let wall = if wall {
+        "[[wall]]\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = \"m\"\n"
+    } else {
+        ""
+    };
+    format!(
+        r#"
+[simulation]
+{extra_sim}
+[output]
+stats_interval = 1000
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = {kn:e}
+restitution = 0.5
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = 0.005
+density = 2500.0
+material = "m"
+{wall}
+[[particles]]
+type = "bead"
+list = [{{ position = [0.0, 0.0, 0.02], velocity = [{:e}, {:e}, {:e}] }}]
+"#,
+        velocity[0], velocity[1], velocity[2]
+    )
+}
+
+/// Runs a scene and returns the failure's step and message.
+fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
+    let model = parse_scene(text, name, &LoadOptions { force_dt, trace: vec![] }).expect("scene loads");
+    let out = common::scratch_dir(name);
+    let opts = RunOptions { out_dir: out.join("o"), device: Device::Cpu, precision: Precision::F32 };
+    match run_model(&model, &opts, &mut |_| {}) {
+        Err(Error::Simulation { step, reason }) => (step, reason),
+        other => panic!("{name}: expected a detected failure, got {other:?}"),
+    }
+}
+
+#[test]
+fn time_step_beyond_critical_blows_up_and_is_caught() {
+    // The benchmark packing (beads colliding from the first step) at 3x
+    // the critical step, forced past the load-time refusal.
+    let text = blaze_host::bench::packing_scene(500).replace("dt = \"auto\"", "dt = 1.25e-3");
+    let model = parse_scene(&text, "unstable", &LoadOptions { force_dt: true, trace: vec![] }).unwrap();
+    assert!(model.dt > 3.0 * model.dt_critical, "set-up: dt {} vs critical {}", model.dt, model.dt_critical);
+    let (step, msg) = failure("unstable", &text, true);
+    assert!(msg.contains("energy blow-up") && msg.contains("unstable") && msg.contains("particle"), "{msg}");
+    assert!(step <= 100, "caught only at step {step}");
+}
+
+#[test]
+fn tunnelling_is_caught() {
+    // Under 500 m/s^2 from 10 cm up at dt = 4e-4 s, the bead passes the
+    // limit speed 0.5 r / dt = 6.25 m/s at step 31, before it reaches the
+    // floor (step 49).
+    let text = one_bead("dt = 4e-4\nsteps = 100\ngravity = [0.0, 0.0, -500.0]", 1e4, [0.0; 3], true)
+        .replace("0.0, 0.0, 0.02", "0.0, 0.0, 0.1");
+    let (step, msg) = failure("tunnel", &text, false);
+    assert!(msg.contains("tunnelling") && msg.contains("particle 0"), "{msg}");
+    assert!((31..=31 + GUARD_INTERVAL).contains(&step), "caught at step {step}");
+}
+
+#[test]
+fn overlap_too_deep_is_caught() {
+    // A spring of 1 N/m cannot hold a 1.3 g bead: it sinks past a quarter
+    // of its radius into the floor.
+    let text = one_bead("dt = \"auto\"\nduration = 1.0", 1.0, [0.0; 3], true).replace("0.0, 0.0, 0.02", "0.0, 0.0, 0.00501");
+    let (step, msg) = failure("deep", &text, false);
+    assert!(msg.contains("overlap too deep") && msg.contains("particle 0"), "{msg}");
+    // The bead reaches 0.25 r = 1.25 mm depth after about sqrt(2 * 1.25e-3 / g)
+    // = 16 ms of near-free fall; dt here is 7.3e-3 s.
+    assert!(step <= 4 + GUARD_INTERVAL, "caught only at step {step}");
+}
+
+#[test]
+fn non_finite_state_is_caught() {
+    // Drag of 100 kg/m on a 1.3 g bead at dt = 1e-4 overshoots by a factor
+    // of 8 a step and overflows f32 within six steps.
+    let text = one_bead("dt = 1e-4\nsteps = 1000\ndrag = 100.0\ngravity = [0.0, 0.0, 0.0]", 1e4, [1.0, 0.0, 0.0], false);
+    let (step, msg) = failure("nan", &text, false);
+    assert!(msg.contains("non-finite") && msg.contains("particle 0"), "{msg}");
+    assert!(step <= GUARD_INTERVAL, "caught only at step {step}");
+}
