@@ -130,6 +130,9 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 model.dt_critical,
                 model.cell_size
             );
+            if let Some(note) = size_ratio_note(&model) {
+                eprintln!("{note}");
+            }
             let bar = if quiet || !std::io::stderr().is_terminal() {
                 indicatif::ProgressBar::hidden()
             } else {
@@ -194,6 +197,9 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                     value: format!("particles {a} and {b}"),
                     reason: format!("overlap by {d:.4e} m at the start"),
                 });
+            }
+            if let Some(note) = size_ratio_note(&model) {
+                println!("{note}");
             }
             println!(
                 "{}: ok: {} particles of {} types, {} wall planes, dt {:.4e} s ({:.1}% of critical), {} steps",
@@ -309,6 +315,20 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Bounding radii more than 2x apart (the paper's limit) still find every
+/// contact, but small particles crowd the cells sized for the large ones.
+fn size_ratio_note(model: &blaze_host::model::Model) -> Option<String> {
+    let (lo, hi) = model.types.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), t| (lo.min(t.radius), hi.max(t.radius)));
+    (hi > 2.0 * lo).then(|| {
+        format!(
+            "note: bounding radii differ by {:.1}x (over the paper's 2x): every contact is still found, but cells \
+             sized for the largest ({:.3e} m) hold many small particles, which costs time",
+            hi / lo,
+            2.0 * hi
+        )
+    })
 }
 
 fn shares(p: &PhaseTimes) -> [f64; 4] {

@@ -170,3 +170,16 @@ fn gpu_request_without_backend_fails_clearly() {
     assert!(err.contains("gpu"), "{err}");
     assert!(!out.exists());
 }
+
+#[test]
+fn size_ratio_beyond_two_is_reported() {
+    let dir = common::scratch_dir("ratio");
+    let text = BASE.replace(
+        "[[wall]]",
+        "[[particle_type]]\nname = \"boulder\"\nshape = \"sphere\"\nradius = 0.02\ndensity = 2500.0\nmaterial = \"glass\"\n[[wall]]",
+    );
+    let scene = write_scene(&dir, "ratio.toml", &text);
+    let (code, out, err) = blaze(&["check", scene.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("differ by 4.0x"), "{out}");
+}
