@@ -68,6 +68,20 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: String,
     },
+    /// Run a scene over a sweep and chart accuracy against cost.
+    Study {
+        scene: PathBuf,
+        /// A setting and its values, e.g. dt=1e-4,5e-5 (repeatable;
+        /// dt, precision, sort_interval).
+        #[arg(long, required = true)]
+        vary: Vec<String>,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        #[arg(long)]
+        force_dt: bool,
+    },
     /// Benchmark the sphere gravity packing.
     Bench {
         /// Particle counts, comma-separated.
@@ -157,6 +171,20 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 summary.particle_steps_per_s,
                 out.display()
             );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Study { scene, vary, out, device, force_dt } => {
+            let device: Device = device.parse()?;
+            let model = load_scene(&scene, &LoadOptions { force_dt, trace: vec![] })?;
+            let axes = vary.iter().map(|v| blaze_host::study::parse_vary(v)).collect::<Result<Vec<_>, _>>()?;
+            let report = blaze_host::study::run_study(&model, &axes, device)?;
+            blaze_host::study::write_report(&report, &out)?;
+            println!("{:>44} {:>10} {:>12} {:>12}  pareto   ({})", "settings", "wall s", "p-steps/s", "error", report.metric);
+            for p in &report.points {
+                let s: Vec<String> = p.settings.iter().map(|s| format!("{s:?}")).collect();
+                println!("{:>44} {:>10.3e} {:>12.3e} {:>12.3e}  {}", s.join(" "), p.wall_s, p.particle_steps_per_s, p.error, if p.pareto { "*" } else { "" });
+            }
+            println!("wrote {} and {}", out.join("study.csv").display(), out.join("study.svg").display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Info => {

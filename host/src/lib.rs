@@ -15,6 +15,7 @@ pub mod scene;
 pub mod shapes;
 pub mod sim;
 pub mod state;
+pub mod study;
 pub mod validate;
 
 pub use error::{Error, Result};
