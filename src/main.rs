@@ -82,6 +82,11 @@ enum Command {
         #[arg(long)]
         force_dt: bool,
     },
+    /// Measure the largest stable time step against the damping ratio.
+    Stability {
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Benchmark the sphere gravity packing.
     Bench {
         /// Particle counts, comma-separated.
@@ -185,6 +190,17 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 println!("{:>44} {:>10.3e} {:>12.3e} {:>12.3e}  {}", s.join(" "), p.wall_s, p.particle_steps_per_s, p.error, if p.pareto { "*" } else { "" });
             }
             println!("wrote {} and {}", out.join("study.csv").display(), out.join("study.svg").display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Stability { out } => {
+            let zetas: Vec<f64> = (0..10).map(|k| k as f64 * 0.1).collect();
+            let map = blaze_host::stability::stability_map(&zetas)?;
+            blaze_host::stability::write_map(&map, &out)?;
+            println!("{:>6} {:>10} {:>10}", "zeta", "measured", "theory");
+            for p in &map {
+                println!("{:>6.2} {:>10.4} {:>10.4}", p.zeta, p.measured, p.theory);
+            }
+            println!("(dt / 2 sqrt(m/k)); wrote {}", out.join("stability.svg").display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Info => {

@@ -14,6 +14,7 @@ pub mod run;
 pub mod scene;
 pub mod shapes;
 pub mod sim;
+pub mod stability;
 pub mod state;
 pub mod study;
 pub mod validate;
