@@ -234,14 +234,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
         }
         Command::Check { scene, force_dt } => {
             let model = load_scene(&scene, &LoadOptions { force_dt, trace: vec![] })?;
-            if let Some((a, b, d)) = blaze_host::sim::find_initial_overlap(&model) {
-                anyhow::bail!(blaze_host::Error::SceneValue {
-                    file: scene.display().to_string(),
-                    field: "particles".into(),
-                    value: format!("particles {a} and {b}"),
-                    reason: format!("overlap by {d:.4e} m at the start"),
-                });
-            }
+            blaze_host::sim::check_initial_overlaps(&model)?;
             if let Some(note) = size_ratio_note(&model) {
                 println!("{note}");
             }

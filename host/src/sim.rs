@@ -129,7 +129,9 @@ pub fn find_initial_overlap(model: &Model) -> Option<(u32, u32, f64)> {
     None
 }
 
-fn check_initial_overlaps(model: &Model) -> Result<()> {
+/// Fails, naming both particles and their positions, when the initial
+/// state has an overlapping pair.
+pub fn check_initial_overlaps(model: &Model) -> Result<()> {
     if let Some((a, b, depth)) = find_initial_overlap(model) {
         let p = |id: u32| model.particles[id as usize].pos;
         return Err(Error::SceneValue {

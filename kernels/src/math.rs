@@ -124,7 +124,6 @@ pub trait Vector3<R>:
     fn length_squared(self) -> R;
     fn length(self) -> R;
     fn is_finite(self) -> bool;
-    fn max_element(self) -> R;
 }
 
 /// Unit quaternions as rotations. Component order follows the output files:
@@ -238,10 +237,6 @@ macro_rules! impl_scalar {
             #[inline(always)]
             fn is_finite(self) -> bool {
                 self.x.is_finite() && self.y.is_finite() && self.z.is_finite()
-            }
-            #[inline(always)]
-            fn max_element(self) -> $r {
-                Scalar::max(Scalar::max(self.x, self.y), self.z)
             }
         }
 

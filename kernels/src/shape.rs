@@ -5,7 +5,7 @@
 //! the table is `Pod` and fits GPU constant memory: 32 vertices, 32 faces,
 //! 64 edges, 128 face-vertex slots (the paper caps shapes at 16 and 16).
 
-use crate::math::{Scalar, Vector3, V3};
+use crate::math::{Scalar, V3};
 
 pub const MAX_VERTICES: usize = 32;
 pub const MAX_FACES: usize = 32;
@@ -71,24 +71,5 @@ impl<R: Scalar> ConvexShape<R> {
     #[inline(always)]
     pub fn face_len(&self, k: usize) -> usize {
         self.face_len.get(k).copied().unwrap_or(0) as usize
-    }
-
-    /// The vertex furthest along `dir` (support point).
-    #[inline(always)]
-    pub fn support(&self, dir: V3<R>) -> V3<R> {
-        let mut best = V3::<R>::ZERO;
-        let mut best_d = -R::MAX;
-        let mut k = 0;
-        while k < self.n_vertices as usize {
-            if let Some(v) = self.vertices.get(k) {
-                let d = v.dot(dir);
-                if d > best_d {
-                    best_d = d;
-                    best = *v;
-                }
-            }
-            k += 1;
-        }
-        best
     }
 }

@@ -339,10 +339,6 @@ impl CudaBackend {
         Ok(b)
     }
 
-    pub fn device_name(&self) -> &str {
-        &self.device
-    }
-
     pub fn ptx_target(&self) -> u32 {
         self.ptx_target
     }
