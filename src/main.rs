@@ -20,7 +20,11 @@ mod ptx {
 }
 
 #[derive(Parser)]
-#[command(name = "blaze", version, about = "Discrete element method for granular media")]
+#[command(
+    name = "blaze",
+    version,
+    about = "Discrete element method for granular media"
+)]
 struct Cli {
     /// Worker threads of the CPU backend (default: all cores).
     #[arg(long, global = true)]
@@ -70,11 +74,17 @@ enum Command {
     },
     /// Run a scene over a sweep and chart accuracy against cost.
     Study {
-        scene: PathBuf,
+        /// The scene (or --builtin).
+        #[arg(required_unless_present = "builtin")]
+        scene: Option<PathBuf>,
         /// A setting and its values, e.g. dt=1e-4,5e-5 (repeatable;
         /// dt, precision, sort_interval).
-        #[arg(long, required = true)]
+        #[arg(long, required_unless_present = "builtin")]
         vary: Vec<String>,
+        /// A built-in study (free-fall-drag, impact, packing,
+        /// sort-interval) or all; each writes into OUT/NAME.
+        #[arg(long, conflicts_with_all = ["scene", "vary"])]
+        builtin: Option<String>,
         #[arg(long)]
         out: PathBuf,
         #[arg(long, default_value = "cpu")]
@@ -119,7 +129,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     blaze_host::backend::cuda::register_ptx(ptx::PTX);
     if let Some(t) = cli.threads {
-        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(t).build_global() {
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+        {
             eprintln!("error: --threads {t}: {e}");
             return ExitCode::from(2);
         }
@@ -127,7 +140,9 @@ fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(code) => code,
         Err(e) => {
-            let input = e.downcast_ref::<blaze_host::Error>().is_some_and(|e| e.is_input_error());
+            let input = e
+                .downcast_ref::<blaze_host::Error>()
+                .is_some_and(|e| e.is_input_error());
             eprintln!("error: {e:#}");
             ExitCode::from(if input { 2 } else { 1 })
         }
@@ -136,7 +151,15 @@ fn main() -> ExitCode {
 
 fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
     match cmd {
-        Command::Run { scene, out, device, precision, trace, force_dt, quiet } => {
+        Command::Run {
+            scene,
+            out,
+            device,
+            precision,
+            trace,
+            force_dt,
+            quiet,
+        } => {
             let device: Device = device.parse()?;
             let precision: Precision = precision.parse()?;
             let model = load_scene(&scene, &LoadOptions { force_dt, trace })?;
@@ -157,17 +180,26 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             } else {
                 let b = indicatif::ProgressBar::new(model.steps);
                 b.set_style(
-                    indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {msg}  eta {eta}")
-                        .context("progress template")?,
+                    indicatif::ProgressStyle::with_template(
+                        "{bar:40} {pos}/{len} steps  {msg}  eta {eta}",
+                    )
+                    .context("progress template")?,
                 );
                 b
             };
-            let opts = RunOptions { out_dir: out.clone(), device, precision };
+            let opts = RunOptions {
+                out_dir: out.clone(),
+                device,
+                precision,
+            };
             let summary = run_model(&model, &opts, &mut |p| {
                 bar.set_position(p.steps_done);
                 bar.set_message(format!("{:.3e} particle-steps/s", p.particle_steps_per_s));
             })?;
             bar.finish_and_clear();
+            for w in &summary.warnings {
+                eprintln!("warning: {w}");
+            }
             eprintln!(
                 "done: {} steps in {:.2} s on {}, {:.3e} particle-steps/s; outputs in {}",
                 summary.steps,
@@ -178,18 +210,81 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        Command::Study { scene, vary, out, device, force_dt } => {
+        Command::Study {
+            scene,
+            vary,
+            builtin,
+            out,
+            device,
+            force_dt,
+        } => {
+            use blaze_host::study;
             let device: Device = device.parse()?;
-            let model = load_scene(&scene, &LoadOptions { force_dt, trace: vec![] })?;
-            let axes = vary.iter().map(|v| blaze_host::study::parse_vary(v)).collect::<Result<Vec<_>, _>>()?;
-            let report = blaze_host::study::run_study(&model, &axes, device)?;
-            blaze_host::study::write_report(&report, &out)?;
-            println!("{:>44} {:>10} {:>12} {:>12}  pareto   ({})", "settings", "wall s", "p-steps/s", "error", report.metric);
-            for p in &report.points {
-                let s: Vec<String> = p.settings.iter().map(|s| format!("{s:?}")).collect();
-                println!("{:>44} {:>10.3e} {:>12.3e} {:>12.3e}  {}", s.join(" "), p.wall_s, p.particle_steps_per_s, p.error, if p.pareto { "*" } else { "" });
+            let mut jobs = Vec::new();
+            match (builtin, scene) {
+                (Some(b), _) => {
+                    let names: Vec<&str> = if b == "all" {
+                        study::BUILTINS.to_vec()
+                    } else {
+                        vec![b.as_str()]
+                    };
+                    for name in names {
+                        let (model, axes) = study::builtin(name)?;
+                        jobs.push((model, axes, out.join(name)));
+                    }
+                }
+                (None, Some(scene)) => {
+                    let model = load_scene(
+                        &scene,
+                        &LoadOptions {
+                            force_dt,
+                            trace: vec![],
+                        },
+                    )?;
+                    let axes = vary
+                        .iter()
+                        .map(|v| study::parse_vary(v))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    jobs.push((model, axes, out.clone()));
+                }
+                (None, None) => unreachable!("clap requires a scene or --builtin"),
             }
-            println!("wrote {} and {}", out.join("study.csv").display(), out.join("study.svg").display());
+            for (model, axes, dir) in jobs {
+                let report = study::run_study(&model, &axes, device)?;
+                study::write_report(&report, &dir)?;
+                println!(
+                    "{}: {} against {}",
+                    model.name, report.metric, report.reference
+                );
+                println!(
+                    "{:>36} {:>10} {:>12} {:>12} {:>8}  pareto",
+                    "settings", "wall s", "p-steps/s", "error", "missed"
+                );
+                for p in &report.points {
+                    let s: Vec<String> = p
+                        .settings
+                        .iter()
+                        .map(|s| {
+                            let (k, v) = study::setting_text(s);
+                            format!("{k}={v}")
+                        })
+                        .collect();
+                    println!(
+                        "{:>36} {:>10.3e} {:>12.3e} {:>12.3e} {:>8.2e}  {}",
+                        s.join(" "),
+                        p.wall_s,
+                        p.particle_steps_per_s,
+                        p.error,
+                        p.missed_contacts,
+                        if p.pareto { "*" } else { "" }
+                    );
+                }
+                println!(
+                    "wrote {} and {}",
+                    dir.join("study.csv").display(),
+                    dir.join("study.svg").display()
+                );
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Stability { out } => {
@@ -200,13 +295,20 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             for p in &map {
                 println!("{:>6.2} {:>10.4} {:>10.4}", p.zeta, p.measured, p.theory);
             }
-            println!("(dt / 2 sqrt(m/k)); wrote {}", out.join("stability.svg").display());
+            println!(
+                "(dt / 2 sqrt(m/k)); wrote {}",
+                out.join("stability.svg").display()
+            );
             Ok(ExitCode::SUCCESS)
         }
         Command::Info => {
             println!("blaze {}", env!("CARGO_PKG_VERSION"));
             let targets: Vec<String> = ptx::PTX.iter().map(|(cc, _)| format!("sm_{cc}")).collect();
-            println!("PTX targets: {} (built by: {})", targets.join(", "), ptx::PTX_SOURCE);
+            println!(
+                "PTX targets: {} (built by: {})",
+                targets.join(", "),
+                ptx::PTX_SOURCE
+            );
             println!("CPU threads: {}", rayon::current_num_threads());
             match blaze_host::backend::cuda::devices() {
                 Err(e) => println!("CUDA: {e}; runs use the CPU backend"),
@@ -233,7 +335,13 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Check { scene, force_dt } => {
-            let model = load_scene(&scene, &LoadOptions { force_dt, trace: vec![] })?;
+            let model = load_scene(
+                &scene,
+                &LoadOptions {
+                    force_dt,
+                    trace: vec![],
+                },
+            )?;
             blaze_host::sim::check_initial_overlaps(&model)?;
             if let Some(note) = size_ratio_note(&model) {
                 println!("{note}");
@@ -285,7 +393,16 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 Ok(ExitCode::SUCCESS)
             }
         }
-        Command::Bench { n, steps, warmup, device, precision, json, ablations, shape } => {
+        Command::Bench {
+            n,
+            steps,
+            warmup,
+            device,
+            precision,
+            json,
+            ablations,
+            shape,
+        } => {
             let device: Device = device.parse()?;
             let shape = match shape.as_str() {
                 "sphere" => BenchShape::Sphere,
@@ -300,7 +417,16 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             let mut results = Vec::new();
             println!(
                 "{:<28} {:>9} {:>6} {:>9} {:>9} {:>12}  {:>5} {:>7} {:>5} {:>9}",
-                "device", "N", "steps", "wall s", "steps/s", "p-steps/s", "sort", "contact", "world", "integrate"
+                "device",
+                "N",
+                "steps",
+                "wall s",
+                "steps/s",
+                "p-steps/s",
+                "sort",
+                "contact",
+                "world",
+                "integrate"
             );
             for &size in &n {
                 if size == 0 {
@@ -310,7 +436,14 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                         reason: "sizes must be at least 1".into()
                     });
                 }
-                let r = run_bench(size, steps.unwrap_or_else(|| default_steps(size)), warmup, device, precision, shape)?;
+                let r = run_bench(
+                    size,
+                    steps.unwrap_or_else(|| default_steps(size)),
+                    warmup,
+                    device,
+                    precision,
+                    shape,
+                )?;
                 let sh = shares(&r.phases);
                 println!(
                     "{:<28} {:>9} {:>6} {:>9.3} {:>9.2} {:>12.3e}  {:>4.0}% {:>6.0}% {:>4.0}% {:>8.0}%",
@@ -321,9 +454,14 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             let mut abl = Vec::new();
             if ablations {
                 println!();
-                println!("{:<26} {:>9} {:>14} {:>12} {:>14} {:>12} {:>7}", "ablation", "N", "baseline", "ms/step", "variant", "ms/step", "ratio");
+                println!(
+                    "{:<26} {:>9} {:>14} {:>12} {:>14} {:>12} {:>7}",
+                    "ablation", "N", "baseline", "ms/step", "variant", "ms/step", "ratio"
+                );
                 for &size in &n {
-                    for a in run_ablations(size, steps.unwrap_or_else(|| default_steps(size)), warmup)? {
+                    for a in
+                        run_ablations(size, steps.unwrap_or_else(|| default_steps(size)), warmup)?
+                    {
                         println!(
                             "{:<26} {:>9} {:>14} {:>12.4} {:>14} {:>12.4} {:>6.2}x",
                             a.name,
@@ -357,7 +495,12 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
 /// Bounding radii more than 2x apart (the paper's limit) still find every
 /// contact, but small particles crowd the cells sized for the large ones.
 fn size_ratio_note(model: &blaze_host::model::Model) -> Option<String> {
-    let (lo, hi) = model.types.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), t| (lo.min(t.radius), hi.max(t.radius)));
+    let (lo, hi) = model
+        .types
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), t| {
+            (lo.min(t.radius), hi.max(t.radius))
+        });
     (hi > 2.0 * lo).then(|| {
         format!(
             "note: bounding radii differ by {:.1}x (over the paper's 2x): every contact is still found, but cells \

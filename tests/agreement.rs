@@ -16,7 +16,13 @@ use blaze_host::model::Model;
 use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::sim::{build_backend, Device, Precision};
 
-fn run(model: &Model, device: Device, precision: Precision, steps: u64, every: u64) -> (Vec<ParticleRow>, Vec<StepStats>) {
+fn run(
+    model: &Model,
+    device: Device,
+    precision: Precision,
+    steps: u64,
+    every: u64,
+) -> (Vec<ParticleRow>, Vec<StepStats>) {
     let mut b = build_backend(model, device, precision).expect("backend");
     let mut stats = vec![b.stats().expect("stats")];
     for k in 1..=steps {
@@ -62,14 +68,27 @@ fn agree_per_particle(model: &Model, steps: u64, pos_floor: f64, vel_floor: f64)
         "{}: gpu-cpu32 position {dp:.3e} m, velocity {dv:.3e} m/s; cpu32-cpu64 {ref_p:.3e} m, {ref_v:.3e} m/s",
         model.name
     );
-    assert!(dp <= bound(ref_p, pos_floor), "position differs by {dp:e} (bound {:e})", bound(ref_p, pos_floor));
-    assert!(dv <= bound(ref_v, vel_floor), "velocity differs by {dv:e} (bound {:e})", bound(ref_v, vel_floor));
+    assert!(
+        dp <= bound(ref_p, pos_floor),
+        "position differs by {dp:e} (bound {:e})",
+        bound(ref_p, pos_floor)
+    );
+    assert!(
+        dv <= bound(ref_v, vel_floor),
+        "velocity differs by {dv:e} (bound {:e})",
+        bound(ref_v, vel_floor)
+    );
 }
 
 #[test]
 #[ignore = "needs a CUDA GPU"]
 fn two_body_impact_agrees() {
-    let model = parse_scene(include_str!("../scenes/impact.toml"), "impact", &LoadOptions::default()).unwrap();
+    let model = parse_scene(
+        include_str!("../scenes/impact.toml"),
+        "impact",
+        &LoadOptions::default(),
+    )
+    .unwrap();
     // Positions near 1e-2 m: a few f32 ulps are 1e-8 m; speeds near 0.5 m/s.
     agree_per_particle(&model, model.steps, 1e-8, 1e-6);
 }
@@ -77,7 +96,12 @@ fn two_body_impact_agrees() {
 #[test]
 #[ignore = "needs a CUDA GPU"]
 fn free_fall_agrees() {
-    let model = parse_scene(include_str!("../scenes/free-fall-drag.toml"), "ff", &LoadOptions::default()).unwrap();
+    let model = parse_scene(
+        include_str!("../scenes/free-fall-drag.toml"),
+        "ff",
+        &LoadOptions::default(),
+    )
+    .unwrap();
     agree_per_particle(&model, model.steps, 1e-5, 1e-6);
 }
 
@@ -109,16 +133,32 @@ fn long_chaotic_statistics_agree() {
     for ((a, b), c) in sg.iter().zip(&s32).zip(&s64) {
         let ke = |s: &StepStats| s.ke_trans + s.ke_rot;
         let (d, r) = (rel(ke(a), ke(b)), rel(ke(c), ke(b)));
-        eprintln!("step {}: KE gpu {:.4e} cpu32 {:.4e} cpu64 {:.4e}", a.step, ke(a), ke(b), ke(c));
-        assert!(d <= 4.0 * r + 0.01 + 1e-3 * s32[0].ke_trans / ke(b).max(1e-30), "step {}: KE differs by {d:e}", a.step);
+        eprintln!(
+            "step {}: KE gpu {:.4e} cpu32 {:.4e} cpu64 {:.4e}",
+            a.step,
+            ke(a),
+            ke(b),
+            ke(c)
+        );
+        assert!(
+            d <= 4.0 * r + 0.01 + 1e-3 * s32[0].ke_trans / ke(b).max(1e-30),
+            "step {}: KE differs by {d:e}",
+            a.step
+        );
     }
     let (a, b, c) = (sg.last().unwrap(), s32.last().unwrap(), s64.last().unwrap());
     let dz = rel(a.com[2], b.com[2]);
     let rz = rel(c.com[2], b.com[2]);
-    assert!(dz <= 4.0 * rz + 0.01, "final centre of mass height differs by {dz:e}");
+    assert!(
+        dz <= 4.0 * rz + 0.01,
+        "final centre of mass height differs by {dz:e}"
+    );
     let dc = rel(a.coordination, b.coordination);
     let rc = rel(c.coordination, b.coordination);
-    assert!(dc <= 4.0 * rc + 0.01, "final coordination differs by {dc:e}");
+    assert!(
+        dc <= 4.0 * rc + 0.01,
+        "final coordination differs by {dc:e}"
+    );
 }
 
 /// The GPU's order inside each cell is restored after the atomic count, so
@@ -143,6 +183,11 @@ fn gpu_runs_are_bit_identical() {
 #[test]
 #[ignore = "needs a CUDA GPU"]
 fn mixed_polyhedra_agree() {
-    let model = parse_scene(include_str!("../scenes/mixed-packing.toml"), "mixed", &LoadOptions::default()).unwrap();
+    let model = parse_scene(
+        include_str!("../scenes/mixed-packing.toml"),
+        "mixed",
+        &LoadOptions::default(),
+    )
+    .unwrap();
     agree_per_particle(&model, 300, 1e-7, 1e-6);
 }

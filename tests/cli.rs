@@ -36,7 +36,10 @@ grid = { origin = [0.01, 0.01, 0.01], spacing = 0.012, counts = [4, 4, 4] }
 "#;
 
 fn blaze(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_blaze")).args(args).output().expect("run blaze");
+    let out = Command::new(env!("CARGO_BIN_EXE_blaze"))
+        .args(args)
+        .output()
+        .expect("run blaze");
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into_owned(),
@@ -56,13 +59,28 @@ fn rejects(test: &str, text: &str, needles: &[&str]) {
     let dir = common::scratch_dir(test);
     let scene = write_scene(&dir, "bad.toml", text);
     let out = dir.join("out");
-    let (code, _, err) = blaze(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let (code, _, err) = blaze(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert_eq!(code, 2, "{test}: exit code {code}, stderr: {err}");
-    assert!(err.contains("bad.toml"), "{test}: error does not name the file: {err}");
+    assert!(
+        err.contains("bad.toml"),
+        "{test}: error does not name the file: {err}"
+    );
     for n in needles {
-        assert!(err.contains(n), "{test}: error does not mention `{n}`: {err}");
+        assert!(
+            err.contains(n),
+            "{test}: error does not mention `{n}`: {err}"
+        );
     }
-    assert!(!out.exists(), "{test}: an output directory was created for bad input");
+    assert!(
+        !out.exists(),
+        "{test}: an output directory was created for bad input"
+    );
 }
 
 #[test]
@@ -70,8 +88,17 @@ fn good_run_writes_every_output() {
     let dir = common::scratch_dir("good");
     let scene = write_scene(&dir, "ok.toml", BASE);
     let out = dir.join("out");
-    let (code, _, err) =
-        blaze(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--trace", "0,5", "--quiet", "--device", "cpu"]);
+    let (code, _, err) = blaze(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--trace",
+        "0,5",
+        "--quiet",
+        "--device",
+        "cpu",
+    ]);
     assert_eq!(code, 0, "{err}");
     let stats = std::fs::read_to_string(out.join("stats.csv")).unwrap();
     let mut lines = stats.lines();
@@ -84,7 +111,10 @@ fn good_run_writes_every_output() {
     assert!(fin.lines().next().unwrap().contains("qw,qx,qy,qz"));
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
     assert_eq!(trace.lines().count(), 1 + 6 * 2);
-    assert_eq!(std::fs::read_to_string(out.join("scene.toml")).unwrap(), BASE);
+    assert_eq!(
+        std::fs::read_to_string(out.join("scene.toml")).unwrap(),
+        BASE
+    );
     let leftovers: Vec<_> = std::fs::read_dir(&out)
         .unwrap()
         .filter_map(|e| e.ok())
@@ -95,22 +125,38 @@ fn good_run_writes_every_output() {
 
 #[test]
 fn unknown_field_is_rejected_with_its_line() {
-    rejects("unknown", &BASE.replace("stiffness = 1.0e4", "stiffness = 1.0e4\nstifness = 3.0"), &["stifness", "line"]);
+    rejects(
+        "unknown",
+        &BASE.replace("stiffness = 1.0e4", "stiffness = 1.0e4\nstifness = 3.0"),
+        &["stifness", "line"],
+    );
 }
 
 #[test]
 fn wrong_type_is_rejected() {
-    rejects("wrongtype", &BASE.replace("radius = 0.005", "radius = \"small\""), &["radius", "line"]);
+    rejects(
+        "wrongtype",
+        &BASE.replace("radius = 0.005", "radius = \"small\""),
+        &["radius", "line"],
+    );
 }
 
 #[test]
 fn negative_radius_is_rejected() {
-    rejects("negradius", &BASE.replace("radius = 0.005", "radius = -0.005"), &["particle_type[0].radius", "-0.005"]);
+    rejects(
+        "negradius",
+        &BASE.replace("radius = 0.005", "radius = -0.005"),
+        &["particle_type[0].radius", "-0.005"],
+    );
 }
 
 #[test]
 fn zero_density_is_rejected() {
-    rejects("zerodensity", &BASE.replace("density = 2500.0", "density = 0.0"), &["particle_type[0].density", "= 0"]);
+    rejects(
+        "zerodensity",
+        &BASE.replace("density = 2500.0", "density = 0.0"),
+        &["particle_type[0].density", "= 0"],
+    );
 }
 
 #[test]
@@ -124,7 +170,11 @@ fn particle_outside_the_world_is_rejected() {
 
 #[test]
 fn overlapping_grid_is_rejected() {
-    rejects("overlap", &BASE.replace("spacing = 0.012", "spacing = 0.009"), &["particles", "overlap"]);
+    rejects(
+        "overlap",
+        &BASE.replace("spacing = 0.012", "spacing = 0.009"),
+        &["particles", "overlap"],
+    );
 }
 
 #[test]
@@ -139,8 +189,15 @@ fn time_step_above_critical_is_refused_unless_forced() {
 
 #[test]
 fn missing_contact_law_is_rejected() {
-    let text = BASE.replace("name = \"glass\"\n[[contact]]", "name = \"glass\"\n[[material]]\nname = \"steel\"\n[[contact]]")
-        .replace("max = [0.1, 0.1, 0.1]\nmaterial = \"glass\"", "max = [0.1, 0.1, 0.1]\nmaterial = \"steel\"");
+    let text = BASE
+        .replace(
+            "name = \"glass\"\n[[contact]]",
+            "name = \"glass\"\n[[material]]\nname = \"steel\"\n[[contact]]",
+        )
+        .replace(
+            "max = [0.1, 0.1, 0.1]\nmaterial = \"glass\"",
+            "max = [0.1, 0.1, 0.1]\nmaterial = \"steel\"",
+        );
     rejects("nolaw", &text, &["wall[0]", "steel", "no [[contact]]"]);
 }
 
@@ -148,7 +205,14 @@ fn missing_contact_law_is_rejected() {
 fn bad_flag_exits_2() {
     let dir = common::scratch_dir("badflag");
     let scene = write_scene(&dir, "ok.toml", BASE);
-    let (code, _, err) = blaze(&["run", scene.to_str().unwrap(), "--out", "/nonexistent/x", "--device", "tpu"]);
+    let (code, _, err) = blaze(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        "/nonexistent/x",
+        "--device",
+        "tpu",
+    ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--device") && err.contains("tpu"), "{err}");
 }
@@ -165,7 +229,14 @@ fn gpu_request_without_backend_fails_clearly() {
     let dir = common::scratch_dir("gpu");
     let scene = write_scene(&dir, "ok.toml", BASE);
     let out = dir.join("out");
-    let (code, _, err) = blaze(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--device", "gpu"]);
+    let (code, _, err) = blaze(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--device",
+        "gpu",
+    ]);
     assert_ne!(code, 0);
     assert!(err.contains("gpu"), "{err}");
     assert!(!out.exists());

@@ -46,9 +46,21 @@ list = [{{ position = [0.0, 0.0, 0.02], velocity = [{:e}, {:e}, {:e}] }}]
 
 /// Runs a scene and returns the failure's step and message.
 fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
-    let model = parse_scene(text, name, &LoadOptions { force_dt, trace: vec![] }).expect("scene loads");
+    let model = parse_scene(
+        text,
+        name,
+        &LoadOptions {
+            force_dt,
+            trace: vec![],
+        },
+    )
+    .expect("scene loads");
     let out = common::scratch_dir(name);
-    let opts = RunOptions { out_dir: out.join("o"), device: Device::Cpu, precision: Precision::F32 };
+    let opts = RunOptions {
+        out_dir: out.join("o"),
+        device: Device::Cpu,
+        precision: Precision::F32,
+    };
     match run_model(&model, &opts, &mut |_| {}) {
         Err(Error::Simulation { step, reason }) => (step, reason),
         other => panic!("{name}: expected a detected failure, got {other:?}"),
@@ -60,10 +72,26 @@ fn time_step_beyond_critical_blows_up_and_is_caught() {
     // The benchmark packing (beads colliding from the first step) at 3x
     // the critical step, forced past the load-time refusal.
     let text = blaze_host::bench::packing_scene(500).replace("dt = \"auto\"", "dt = 1.25e-3");
-    let model = parse_scene(&text, "unstable", &LoadOptions { force_dt: true, trace: vec![] }).unwrap();
-    assert!(model.dt > 3.0 * model.dt_critical, "set-up: dt {} vs critical {}", model.dt, model.dt_critical);
+    let model = parse_scene(
+        &text,
+        "unstable",
+        &LoadOptions {
+            force_dt: true,
+            trace: vec![],
+        },
+    )
+    .unwrap();
+    assert!(
+        model.dt > 3.0 * model.dt_critical,
+        "set-up: dt {} vs critical {}",
+        model.dt,
+        model.dt_critical
+    );
     let (step, msg) = failure("unstable", &text, true);
-    assert!(msg.contains("energy blow-up") && msg.contains("unstable") && msg.contains("particle"), "{msg}");
+    assert!(
+        msg.contains("energy blow-up") && msg.contains("unstable") && msg.contains("particle"),
+        "{msg}"
+    );
     assert!(step <= 100, "caught only at step {step}");
 }
 
@@ -72,20 +100,35 @@ fn tunnelling_is_caught() {
     // Under 500 m/s^2 from 10 cm up at dt = 4e-4 s, the bead passes the
     // limit speed 0.5 r / dt = 6.25 m/s at step 31, before it reaches the
     // floor (step 49).
-    let text = one_bead("dt = 4e-4\nsteps = 100\ngravity = [0.0, 0.0, -500.0]", 1e4, [0.0; 3], true)
-        .replace("0.0, 0.0, 0.02", "0.0, 0.0, 0.1");
+    let text = one_bead(
+        "dt = 4e-4\nsteps = 100\ngravity = [0.0, 0.0, -500.0]",
+        1e4,
+        [0.0; 3],
+        true,
+    )
+    .replace("0.0, 0.0, 0.02", "0.0, 0.0, 0.1");
     let (step, msg) = failure("tunnel", &text, false);
-    assert!(msg.contains("tunnelling") && msg.contains("particle 0"), "{msg}");
-    assert!((31..=31 + GUARD_INTERVAL).contains(&step), "caught at step {step}");
+    assert!(
+        msg.contains("tunnelling") && msg.contains("particle 0"),
+        "{msg}"
+    );
+    assert!(
+        (31..=31 + GUARD_INTERVAL).contains(&step),
+        "caught at step {step}"
+    );
 }
 
 #[test]
 fn overlap_too_deep_is_caught() {
     // A spring of 1 N/m cannot hold a 1.3 g bead: it sinks past a quarter
     // of its radius into the floor.
-    let text = one_bead("dt = \"auto\"\nduration = 1.0", 1.0, [0.0; 3], true).replace("0.0, 0.0, 0.02", "0.0, 0.0, 0.00501");
+    let text = one_bead("dt = \"auto\"\nduration = 1.0", 1.0, [0.0; 3], true)
+        .replace("0.0, 0.0, 0.02", "0.0, 0.0, 0.00501");
     let (step, msg) = failure("deep", &text, false);
-    assert!(msg.contains("overlap too deep") && msg.contains("particle 0"), "{msg}");
+    assert!(
+        msg.contains("overlap too deep") && msg.contains("particle 0"),
+        "{msg}"
+    );
     // The bead reaches 0.25 r = 1.25 mm depth after about sqrt(2 * 1.25e-3 / g)
     // = 16 ms of near-free fall; dt here is 7.3e-3 s.
     assert!(step <= 4 + GUARD_INTERVAL, "caught only at step {step}");
@@ -95,8 +138,112 @@ fn overlap_too_deep_is_caught() {
 fn non_finite_state_is_caught() {
     // Drag of 100 kg/m on a 1.3 g bead at dt = 1e-4 overshoots by a factor
     // of 8 a step and overflows f32 within six steps.
-    let text = one_bead("dt = 1e-4\nsteps = 1000\ndrag = 100.0\ngravity = [0.0, 0.0, 0.0]", 1e4, [1.0, 0.0, 0.0], false);
+    let text = one_bead(
+        "dt = 1e-4\nsteps = 1000\ndrag = 100.0\ngravity = [0.0, 0.0, 0.0]",
+        1e4,
+        [1.0, 0.0, 0.0],
+        false,
+    );
     let (step, msg) = failure("nan", &text, false);
-    assert!(msg.contains("non-finite") && msg.contains("particle 0"), "{msg}");
+    assert!(
+        msg.contains("non-finite") && msg.contains("particle 0"),
+        "{msg}"
+    );
     assert!(step <= GUARD_INTERVAL, "caught only at step {step}");
+}
+
+/// Two cubes (half-edge 1 cm) standing on edge, rotated 45 degrees about x,
+/// one above the other, their edges 0.1 mm apart, closing at 5 cm/s and
+/// crossing at `angle_deg` about z. No gravity. Returns the warnings and
+/// the step at which the edges touch, after checking that they did: the
+/// lower cube ends up moving down.
+fn edge_on_edge(angle_deg: f64) -> (Vec<String>, u64) {
+    use glam::DQuat;
+    let tilt = DQuat::from_rotation_x(std::f64::consts::FRAC_PI_4);
+    let upper = DQuat::from_rotation_z(angle_deg.to_radians()) * tilt;
+    let (gap, speed) = (1e-4, 0.05);
+    let z = 2.0 * 0.01 * std::f64::consts::SQRT_2 + gap;
+    let q = |q: DQuat| format!("[{:e}, {:e}, {:e}, {:e}]", q.w, q.x, q.y, q.z);
+    let text = format!(
+        r#"
+[simulation]
+dt = "auto"
+duration = 0.004
+gravity = [0.0, 0.0, 0.0]
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = 1.0e4
+restitution = 0.5
+[[particle_type]]
+name = "cube"
+shape = "box"
+half_extents = [0.01, 0.01, 0.01]
+density = 2500.0
+material = "m"
+[[particles]]
+type = "cube"
+list = [{{ position = [0.0, 0.0, 0.0], orientation = {} }}, {{ position = [0.0, 0.0, {z:e}], velocity = [0.0, 0.0, {:e}], orientation = {} }}]
+"#,
+        q(tilt),
+        -speed,
+        q(upper)
+    );
+    let name = format!("edges-{angle_deg}");
+    let model = parse_scene(&text, &name, &LoadOptions::default()).expect("scene loads");
+    let opts = RunOptions {
+        out_dir: common::scratch_dir(&name).join("o"),
+        device: Device::Cpu,
+        precision: Precision::F32,
+    };
+    let touch = (gap / speed / model.dt).ceil() as u64;
+    let warnings = run_model(&model, &opts, &mut |_| {})
+        .expect("runs")
+        .warnings;
+    let fin = std::fs::read_to_string(opts.out_dir.join("final.csv")).unwrap();
+    let vz0: f64 = fin
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(7)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        vz0 < -1e-3,
+        "{angle_deg} degrees: the cubes never met (lower cube v_z {vz0})"
+    );
+    (warnings, touch)
+}
+
+#[test]
+fn near_parallel_edge_contact_is_reported() {
+    // Parallel and 2 degrees apart: within the 2.9-degree cone, reported
+    // within a guard interval of the touch, naming a particle of the pair.
+    for angle in [0.0, 2.0] {
+        let (w, touch) = edge_on_edge(angle);
+        assert_eq!(w.len(), 1, "{angle} degrees: {w:?}");
+        let step: u64 = w[0]
+            .strip_prefix("step ")
+            .and_then(|r| r.split(':').next())
+            .and_then(|s| s.parse().ok())
+            .unwrap();
+        assert!(
+            (touch..=touch + GUARD_INTERVAL).contains(&step),
+            "touch at {touch}, reported at {step}"
+        );
+        assert!(
+            w[0].contains("near-parallel")
+                && (w[0].contains("particle 0") || w[0].contains("particle 1")),
+            "{}",
+            w[0]
+        );
+    }
+    // 10 and 90 degrees: a well-defined edge-edge contact, no warning.
+    for angle in [10.0, 90.0] {
+        let (w, _) = edge_on_edge(angle);
+        assert!(w.is_empty(), "{angle} degrees: {w:?}");
+    }
 }

@@ -18,7 +18,10 @@ fn constant_spin_rotates_by_w_t() {
         q = rotate_orientation::<f64>(q, w, 1e-3);
     }
     let [qw, qx, qy, qz] = q.wxyz();
-    assert!((qw - 1.0f64.cos()).abs() < 1e-12 && (qz - 1.0f64.sin()).abs() < 1e-12, "{q:?}");
+    assert!(
+        (qw - 1.0f64.cos()).abs() < 1e-12 && (qz - 1.0f64.sin()).abs() < 1e-12,
+        "{q:?}"
+    );
     assert!(qx.abs() < 1e-15 && qy.abs() < 1e-15);
     // A body-frame x axis ends at angle 2 rad.
     let x = q.rotate(DVec3::X);
@@ -41,14 +44,26 @@ fn restitution_and_damping_ratio_invert_each_other() {
 
 #[test]
 fn friction_is_capped_and_vanishes_without_slip() {
-    let c = ContactGeom { normal12: DVec3::Z, depth: 1e-3, point: DVec3::ZERO };
-    let p = ContactParams { kn: 1e4, eta: 0.0, mu: 0.5, gamma: 1e6 };
+    let c = ContactGeom {
+        normal12: DVec3::Z,
+        depth: 1e-3,
+        point: DVec3::ZERO,
+    };
+    let p = ContactParams {
+        kn: 1e4,
+        eta: 0.0,
+        mu: 0.5,
+        gamma: 1e6,
+    };
     // No relative velocity: only the spring.
     let f = contact_force::<f64, true>(&c, DVec3::ZERO, &p);
     assert_eq!(f, DVec3::new(0.0, 0.0, -10.0));
     // Fast slip along x: the Coulomb cap mu K delta = 5 N, opposing the slip.
     let f = contact_force::<f64, true>(&c, DVec3::new(3.0, 0.0, 0.0), &p);
-    assert!((f.x + 5.0).abs() < 1e-12 && f.y == 0.0 && (f.z + 10.0).abs() < 1e-12, "{f:?}");
+    assert!(
+        (f.x + 5.0).abs() < 1e-12 && f.y == 0.0 && (f.z + 10.0).abs() < 1e-12,
+        "{f:?}"
+    );
     // Slow slip: the viscous branch gamma |v_T|.
     let f = contact_force::<f64, true>(&c, DVec3::new(1e-6, 0.0, 0.0), &p);
     assert!((f.x + 1.0).abs() < 1e-9, "{f:?}");
@@ -66,7 +81,10 @@ fn hash_is_linear_and_clamped() {
         dims: [4, 3, 2],
         _pad: 0,
     };
-    assert_eq!(hash_position(DVec3::new(2.5, 1.5, 1.5), &g), 2 + 4 * (1 + 3 * 1));
+    assert_eq!(
+        hash_position(DVec3::new(2.5, 1.5, 1.5), &g),
+        2 + 4 * (1 + 3 * 1)
+    );
     assert_eq!(cell_coords(DVec3::new(-7.0, 99.0, 0.5), &g), [0, 2, 0]);
     assert_eq!(cell_coords(DVec3::new(f64::NAN, 0.0, 0.0), &g), [0, 0, 0]);
 }

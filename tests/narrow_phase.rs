@@ -8,32 +8,71 @@ use blaze_kernels::shape::ConvexShape;
 use glam::{DQuat, DVec3};
 
 fn shape(points: &[[f64; 3]]) -> (ConvexShape<f64>, ConvexHull) {
-    let (h, _) = ConvexHull::from_points(points).unwrap().to_principal_frame();
+    let (h, _) = ConvexHull::from_points(points)
+        .unwrap()
+        .to_principal_frame();
     (h.to_kernel::<f64>(), h)
 }
 
 fn cube(half: f64) -> ConvexShape<f64> {
     // Axis-aligned and centred already: keep the frame as is.
-    ConvexHull::from_points(&builtin::cuboid(half, half, half)).unwrap().to_kernel()
+    ConvexHull::from_points(&builtin::cuboid(half, half, half))
+        .unwrap()
+        .to_kernel()
 }
 
 fn cuboid(a: f64, b: f64, c: f64) -> ConvexShape<f64> {
-    ConvexHull::from_points(&builtin::cuboid(a, b, c)).unwrap().to_kernel()
+    ConvexHull::from_points(&builtin::cuboid(a, b, c))
+        .unwrap()
+        .to_kernel()
 }
 
 fn pose(p: [f64; 3], q: DQuat) -> Pose<f64> {
-    Pose { pos: DVec3::from_array(p), rot: q }
+    Pose {
+        pos: DVec3::from_array(p),
+        rot: q,
+    }
 }
 
-fn check(name: &str, s1: &ConvexShape<f64>, p1: Pose<f64>, s2: &ConvexShape<f64>, p2: Pose<f64>, n: [f64; 3], h: f64, point: [f64; 3]) {
-    let c = contact_polyhedron_polyhedron(s1, &p1, s2, &p2).unwrap_or_else(|| panic!("{name}: no contact"));
-    assert!((c.normal12 - DVec3::from_array(n)).length() < 1e-9, "{name}: normal {:?}", c.normal12);
-    assert!((c.depth - h).abs() < 1e-9, "{name}: depth {} instead of {h}", c.depth);
-    assert!((c.point - DVec3::from_array(point)).length() < 1e-9, "{name}: point {:?}", c.point);
+fn check(
+    name: &str,
+    s1: &ConvexShape<f64>,
+    p1: Pose<f64>,
+    s2: &ConvexShape<f64>,
+    p2: Pose<f64>,
+    n: [f64; 3],
+    h: f64,
+    point: [f64; 3],
+) {
+    let c = contact_polyhedron_polyhedron(s1, &p1, s2, &p2)
+        .unwrap_or_else(|| panic!("{name}: no contact"));
+    assert!(
+        (c.normal12 - DVec3::from_array(n)).length() < 1e-9,
+        "{name}: normal {:?}",
+        c.normal12
+    );
+    assert!(
+        (c.depth - h).abs() < 1e-9,
+        "{name}: depth {} instead of {h}",
+        c.depth
+    );
+    assert!(
+        (c.point - DVec3::from_array(point)).length() < 1e-9,
+        "{name}: point {:?}",
+        c.point
+    );
     // Swapping the bodies flips the normal and keeps depth and point.
     let d = contact_polyhedron_polyhedron(s2, &p2, s1, &p1).unwrap();
-    assert!((d.normal12 + c.normal12).length() < 1e-9 && (d.depth - c.depth).abs() < 1e-9, "{name}: not symmetric");
-    assert!((d.point - c.point).length() < 1e-9, "{name}: point not symmetric {:?} {:?}", d.point, c.point);
+    assert!(
+        (d.normal12 + c.normal12).length() < 1e-9 && (d.depth - c.depth).abs() < 1e-9,
+        "{name}: not symmetric"
+    );
+    assert!(
+        (d.point - c.point).length() < 1e-9,
+        "{name}: point not symmetric {:?} {:?}",
+        d.point,
+        c.point
+    );
 }
 
 const H: f64 = 0.01;
@@ -41,7 +80,16 @@ const H: f64 = 0.01;
 #[test]
 fn face_face() {
     let c = cube(0.5);
-    check("face-face", &c, pose([0.0; 3], DQuat::IDENTITY), &c, pose([0.2, -0.1, 1.0 - H], DQuat::IDENTITY), [0.0, 0.0, 1.0], H, [0.1, -0.05, 0.5 - H / 2.0]);
+    check(
+        "face-face",
+        &c,
+        pose([0.0; 3], DQuat::IDENTITY),
+        &c,
+        pose([0.2, -0.1, 1.0 - H], DQuat::IDENTITY),
+        [0.0, 0.0, 1.0],
+        H,
+        [0.1, -0.05, 0.5 - H / 2.0],
+    );
 }
 
 #[test]
@@ -65,7 +113,16 @@ fn edge_face() {
     let c = cube(0.5);
     let q = DQuat::from_rotation_x(std::f64::consts::FRAC_PI_4);
     let z = 0.5 + 0.5 * 2f64.sqrt() - H;
-    check("edge-face", &c, pose([0.0; 3], DQuat::IDENTITY), &c, pose([0.0, 0.1, z], q), [0.0, 0.0, 1.0], H, [0.0, 0.1, 0.5 - H / 2.0]);
+    check(
+        "edge-face",
+        &c,
+        pose([0.0; 3], DQuat::IDENTITY),
+        &c,
+        pose([0.0, 0.1, z], q),
+        [0.0, 0.0, 1.0],
+        H,
+        [0.0, 0.1, 0.5 - H / 2.0],
+    );
 }
 
 #[test]
@@ -74,7 +131,16 @@ fn vertex_face() {
     // Turn the body diagonal (1, 1, 1) to point straight down.
     let q = DQuat::from_rotation_arc(DVec3::ONE.normalize(), -DVec3::Z);
     let z = 0.5 + 0.5 * 3f64.sqrt() - H;
-    check("vertex-face", &c, pose([0.0; 3], DQuat::IDENTITY), &c, pose([0.1, 0.2, z], q), [0.0, 0.0, 1.0], H, [0.1, 0.2, 0.5 - H / 2.0]);
+    check(
+        "vertex-face",
+        &c,
+        pose([0.0; 3], DQuat::IDENTITY),
+        &c,
+        pose([0.1, 0.2, z], q),
+        [0.0, 0.0, 1.0],
+        H,
+        [0.1, 0.2, 0.5 - H / 2.0],
+    );
 }
 
 #[test]
@@ -84,30 +150,60 @@ fn edge_edge() {
     // Lower cube: a top edge along y; upper cube: a bottom edge along x.
     let q1 = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_4);
     let q2 = DQuat::from_rotation_x(std::f64::consts::FRAC_PI_4);
-    check("edge-edge", &c, pose([0.0; 3], q1), &c, pose([0.0, 0.0, s2 - H], q2), [0.0, 0.0, 1.0], H, [0.0, 0.0, 0.5 * s2 - H / 2.0]);
+    check(
+        "edge-edge",
+        &c,
+        pose([0.0; 3], q1),
+        &c,
+        pose([0.0, 0.0, s2 - H], q2),
+        [0.0, 0.0, 1.0],
+        H,
+        [0.0, 0.0, 0.5 * s2 - H / 2.0],
+    );
 }
 
 #[test]
 fn separated_bodies_do_not_touch() {
     let c = cube(0.5);
-    assert!(contact_polyhedron_polyhedron(&c, &pose([0.0; 3], DQuat::IDENTITY), &c, &pose([0.0, 0.0, 1.001], DQuat::IDENTITY)).is_none());
+    assert!(contact_polyhedron_polyhedron(
+        &c,
+        &pose([0.0; 3], DQuat::IDENTITY),
+        &c,
+        &pose([0.0, 0.0, 1.001], DQuat::IDENTITY)
+    )
+    .is_none());
     // Edge-edge just apart: the face axes overlap, only an edge axis separates.
     let s2 = 2f64.sqrt();
-    let (q1, q2) = (DQuat::from_rotation_y(std::f64::consts::FRAC_PI_4), DQuat::from_rotation_x(std::f64::consts::FRAC_PI_4));
-    assert!(contact_polyhedron_polyhedron(&c, &pose([0.0; 3], q1), &c, &pose([0.0, 0.0, s2 + 1e-3], q2)).is_none());
+    let (q1, q2) = (
+        DQuat::from_rotation_y(std::f64::consts::FRAC_PI_4),
+        DQuat::from_rotation_x(std::f64::consts::FRAC_PI_4),
+    );
+    assert!(contact_polyhedron_polyhedron(
+        &c,
+        &pose([0.0; 3], q1),
+        &c,
+        &pose([0.0, 0.0, s2 + 1e-3], q2)
+    )
+    .is_none());
 }
 
 fn random_shape(rng: &mut SplitMix64) -> Vec<[f64; 3]> {
     let s = 0.5 + rng.next_f64();
     let pts = match rng.next_u64() % 6 {
         0 => builtin::cuboid(0.5, 0.5, 0.5),
-        1 => builtin::cuboid(0.3 + rng.next_f64(), 0.3 + rng.next_f64(), 0.3 + rng.next_f64()),
+        1 => builtin::cuboid(
+            0.3 + rng.next_f64(),
+            0.3 + rng.next_f64(),
+            0.3 + rng.next_f64(),
+        ),
         2 => builtin::tetrahedron(1.5),
         3 => builtin::octahedron(1.2),
         4 => builtin::icosahedron(),
         _ => builtin::dodecahedron(),
     };
-    pts.into_iter().map(|p| [p[0] * s, p[1] * s, p[2] * s]).collect()
+    pts.into_iter()
+        .map(|p| [p[0] * s, p[1] * s, p[2] * s])
+        .collect()
 }
 
 fn random_quat(rng: &mut SplitMix64) -> DQuat {
@@ -135,16 +231,28 @@ fn agrees_with_parry3d() {
         let (sb, hb) = shape(&pb);
         let (qa, qb) = (random_quat(&mut rng), random_quat(&mut rng));
         let reach = ha.bounding_radius() + hb.bounding_radius();
-        let dir = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5).normalize();
+        let dir = DVec3::new(
+            rng.next_f64() - 0.5,
+            rng.next_f64() - 0.5,
+            rng.next_f64() - 0.5,
+        )
+        .normalize();
         let dist = reach * (0.3 + 0.7 * rng.next_f64());
         let (p1, p2) = (pose([0.0; 3], qa), pose((dir * dist).to_array(), qb));
         let to_p = |h: &ConvexHull| {
-            let pts: Vec<PVec> = h.vertices.iter().map(|v| PVec::new(v[0], v[1], v[2])).collect();
+            let pts: Vec<PVec> = h
+                .vertices
+                .iter()
+                .map(|v| PVec::new(v[0], v[1], v[2]))
+                .collect();
             ConvexPolyhedron::from_convex_hull(&pts).unwrap()
         };
         let (ca, cb) = (to_p(&ha), to_p(&hb));
         let pp = |p: &Pose<f64>| {
-            PPose::from_parts(PVec::new(p.pos.x, p.pos.y, p.pos.z), Rot3::from_xyzw(p.rot.x, p.rot.y, p.rot.z, p.rot.w))
+            PPose::from_parts(
+                PVec::new(p.pos.x, p.pos.y, p.pos.z),
+                Rot3::from_xyzw(p.rot.x, p.rot.y, p.rot.z, p.rot.w),
+            )
         };
         let oracle = parry3d_f64::query::contact(&pp(&p1), &ca, &pp(&p2), &cb, 0.0).unwrap();
         let ours = contact_polyhedron_polyhedron(&sa, &p1, &sb, &p2);
@@ -159,15 +267,27 @@ fn agrees_with_parry3d() {
                 angle_err.push(on.angle_between(c.normal12));
                 tested += 1;
             }
-            (o, c) => panic!("disagree on touching: parry {:?}, ours {:?}", o.map(|o| o.dist), c.map(|c| c.depth)),
+            (o, c) => panic!(
+                "disagree on touching: parry {:?}, ours {:?}",
+                o.map(|o| o.dist),
+                c.map(|c| c.depth)
+            ),
         }
     }
     let pct = |v: &mut Vec<f64>, q: f64| {
         v.sort_by(|a, b| a.partial_cmp(b).unwrap());
         v[((v.len() - 1) as f64 * q) as usize]
     };
-    let (d50, d99, dmax) = (pct(&mut depth_err, 0.5), pct(&mut depth_err, 0.99), pct(&mut depth_err, 1.0));
-    let (a50, a99, amax) = (pct(&mut angle_err, 0.5), pct(&mut angle_err, 0.99), pct(&mut angle_err, 1.0));
+    let (d50, d99, dmax) = (
+        pct(&mut depth_err, 0.5),
+        pct(&mut depth_err, 0.99),
+        pct(&mut depth_err, 1.0),
+    );
+    let (a50, a99, amax) = (
+        pct(&mut angle_err, 0.5),
+        pct(&mut angle_err, 0.99),
+        pct(&mut angle_err, 1.0),
+    );
     eprintln!("depth error / size: median {d50:.2e}, 99% {d99:.2e}, max {dmax:.2e}");
     eprintln!("normal angle (rad): median {a50:.2e}, 99% {a99:.2e}, max {amax:.2e}");
     assert!(d99 < 1e-6 && dmax < 1e-3, "depth disagreement too large");

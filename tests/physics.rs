@@ -51,8 +51,14 @@ fn slide_to_roll(device: Device) {
         let p = b.snapshot().expect("snapshot")[0];
         let v = p.vel[0];
         let roll = p.angvel[1] * 0.02; // v + w x (-r z) = 0 gives w_y = v/r
-        assert!((v - 5.0 / 7.0).abs() < 5e-3, "mu {mu}: v = {v}, expected 5/7");
-        assert!((roll - v).abs() < 1e-3, "mu {mu}: w r = {roll} but v = {v}: not rolling");
+        assert!(
+            (v - 5.0 / 7.0).abs() < 5e-3,
+            "mu {mu}: v = {v}, expected 5/7"
+        );
+        assert!(
+            (roll - v).abs() < 1e-3,
+            "mu {mu}: w r = {roll} but v = {v}: not rolling"
+        );
     }
 }
 test_device!(rolling, slide_to_roll);
@@ -107,8 +113,15 @@ fn packing_settles(device: Device) {
     let released = s0.pe_grav - last.pe_grav;
     assert!(released > 0.0);
     let ke = last.ke_trans + last.ke_rot;
-    assert!(ke < 1e-3 * released, "ke {ke} J after releasing {released} J");
+    assert!(
+        ke < 1e-3 * released,
+        "ke {ke} J after releasing {released} J"
+    );
     // Overlaps stay small against the radius (stiffness suits the load).
-    assert!(last.max_overlap_ratio < 0.05, "overlap/radius {}", last.max_overlap_ratio);
+    assert!(
+        last.max_overlap_ratio < 0.05,
+        "overlap/radius {}",
+        last.max_overlap_ratio
+    );
 }
 test_device!(packing, packing_settles);

@@ -12,20 +12,34 @@ mod ptx {
 
 /// Device-runtime functions that PTX may leave external (linked with
 /// libcudadevrt.a for dynamic parallelism).
-const DEVICE_RUNTIME: [&str; 4] =
-    ["cudaGetParameterBufferV2", "cudaLaunchDeviceV2", "__cudaCDP2GetParameterBufferV2", "__cudaCDP2LaunchDeviceV2"];
+const DEVICE_RUNTIME: [&str; 4] = [
+    "cudaGetParameterBufferV2",
+    "cudaLaunchDeviceV2",
+    "__cudaCDP2GetParameterBufferV2",
+    "__cudaCDP2LaunchDeviceV2",
+];
 
 #[test]
 fn every_kernel_is_an_entry_of_every_target() {
-    assert_eq!(ptx::PTX.iter().map(|(cc, _)| *cc).collect::<Vec<_>>(), vec![35, 70, 90]);
+    assert_eq!(
+        ptx::PTX.iter().map(|(cc, _)| *cc).collect::<Vec<_>>(),
+        vec![35, 70, 90]
+    );
     for (cc, text) in ptx::PTX {
-        assert!(text.contains(&format!(".target sm_{cc}")), "sm_{cc} file has another target");
+        assert!(
+            text.contains(&format!(".target sm_{cc}")),
+            "sm_{cc} file has another target"
+        );
         for k in Kernel::ALL {
             let entry = format!(".entry {}(", k.symbol());
             assert!(text.contains(&entry), "sm_{cc} PTX lacks {}", k.symbol());
         }
         let entries = text.matches(".entry ").count();
-        assert_eq!(entries, Kernel::ALL.len(), "sm_{cc} PTX has entries the registry does not list");
+        assert_eq!(
+            entries,
+            Kernel::ALL.len(),
+            "sm_{cc} PTX has entries the registry does not list"
+        );
     }
 }
 

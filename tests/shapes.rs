@@ -30,7 +30,11 @@ fn cube_and_box() {
         let p: Vec<[f64; 3]> = f.vertices.iter().map(|&k| h.vertices[k]).collect();
         let e1 = [p[1][0] - p[0][0], p[1][1] - p[0][1], p[1][2] - p[0][2]];
         let e2 = [p[2][0] - p[1][0], p[2][1] - p[1][1], p[2][2] - p[1][2]];
-        let n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+        let n = [
+            e1[1] * e2[2] - e1[2] * e2[1],
+            e1[2] * e2[0] - e1[0] * e2[2],
+            e1[0] * e2[1] - e1[1] * e2[0],
+        ];
         assert!(n[0] * f.normal[0] + n[1] * f.normal[1] + n[2] * f.normal[2] > 0.0);
     }
 }
@@ -63,13 +67,27 @@ fn regular_octahedron() {
 fn icosahedron_and_dodecahedron() {
     let s5 = 5f64.sqrt();
     let h = ConvexHull::from_points(&builtin::icosahedron()).unwrap();
-    assert_eq!((h.vertices.len(), h.faces.len(), h.edges.len()), (12, 20, 30));
+    assert_eq!(
+        (h.vertices.len(), h.faces.len(), h.edges.len()),
+        (12, 20, 30)
+    );
     let a = 4.0 / (10.0 + 2.0 * s5).sqrt();
-    assert!(close(h.mass_properties().volume, 5.0 / 12.0 * (3.0 + s5) * a.powi(3), 1e-12));
+    assert!(close(
+        h.mass_properties().volume,
+        5.0 / 12.0 * (3.0 + s5) * a.powi(3),
+        1e-12
+    ));
     let h = ConvexHull::from_points(&builtin::dodecahedron()).unwrap();
-    assert_eq!((h.vertices.len(), h.faces.len(), h.edges.len()), (20, 12, 30));
+    assert_eq!(
+        (h.vertices.len(), h.faces.len(), h.edges.len()),
+        (20, 12, 30)
+    );
     let a = 4.0 / (3f64.sqrt() * (1.0 + s5));
-    assert!(close(h.mass_properties().volume, (15.0 + 7.0 * s5) / 4.0 * a.powi(3), 1e-12));
+    assert!(close(
+        h.mass_properties().volume,
+        (15.0 + 7.0 * s5) / 4.0 * a.powi(3),
+        1e-12
+    ));
     assert!(close(h.bounding_radius(), 1.0, 1e-12));
 }
 
@@ -85,20 +103,40 @@ fn principal_frame_of_a_rotated_shifted_box() {
     let h = ConvexHull::from_points(&pts).unwrap();
     let (body, moments) = h.to_principal_frame();
     let m = a * b * c;
-    let mut expected = [m * (b * b + c * c) / 12.0, m * (a * a + c * c) / 12.0, m * (a * a + b * b) / 12.0];
+    let mut expected = [
+        m * (b * b + c * c) / 12.0,
+        m * (a * a + c * c) / 12.0,
+        m * (a * a + b * b) / 12.0,
+    ];
     expected.sort_by(|x, y| x.partial_cmp(y).unwrap());
     for k in 0..3 {
-        assert!(close(moments[k], expected[k], 1e-10), "{moments:?} vs {expected:?}");
+        assert!(
+            close(moments[k], expected[k], 1e-10),
+            "{moments:?} vs {expected:?}"
+        );
     }
     let mp = body.mass_properties();
     assert!(mp.centroid.iter().all(|x| x.abs() < 1e-10));
-    assert!(mp.inertia[0][1].abs() < 1e-10 && mp.inertia[0][2].abs() < 1e-10 && mp.inertia[1][2].abs() < 1e-10);
+    assert!(
+        mp.inertia[0][1].abs() < 1e-10
+            && mp.inertia[0][2].abs() < 1e-10
+            && mp.inertia[1][2].abs() < 1e-10
+    );
 }
 
 #[test]
 fn degenerate_inputs_are_rejected() {
-    assert_eq!(ConvexHull::from_points(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), Err(HullError::TooFewPoints(3)));
-    let flat = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.5, 0.2, 0.0]];
+    assert_eq!(
+        ConvexHull::from_points(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+        Err(HullError::TooFewPoints(3))
+    );
+    let flat = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.5, 0.2, 0.0],
+    ];
     assert_eq!(ConvexHull::from_points(&flat), Err(HullError::Degenerate));
     // A 64-gon prism has 66 faces: over the cap.
     let mut prism = Vec::new();
@@ -107,5 +145,8 @@ fn degenerate_inputs_are_rejected() {
         prism.push([t.cos(), t.sin(), 0.0]);
         prism.push([t.cos(), t.sin(), 1.0]);
     }
-    assert!(matches!(ConvexHull::from_points(&prism), Err(HullError::OverCap { .. })));
+    assert!(matches!(
+        ConvexHull::from_points(&prism),
+        Err(HullError::OverCap { .. })
+    ));
 }

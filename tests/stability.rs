@@ -10,9 +10,23 @@ fn measured_stable_step_is_at_least_the_bound() {
     let zetas: Vec<f64> = (0..10).map(|k| k as f64 * 0.1).collect();
     let map = stability_map(&zetas).unwrap();
     for p in &map {
-        assert!(p.measured >= 0.95 * p.theory, "zeta {}: stable to {} but the bound says {}", p.zeta, p.measured, p.theory);
-        assert!(p.measured > 4.0 * 0.1, "zeta {}: default step within 4x of the limit", p.zeta);
+        assert!(
+            p.measured >= 0.95 * p.theory,
+            "zeta {}: stable to {} but the bound says {}",
+            p.zeta,
+            p.measured,
+            p.theory
+        );
+        assert!(
+            p.measured > 4.0 * 0.1,
+            "zeta {}: default step within 4x of the limit",
+            p.zeta
+        );
     }
     // Undamped, the bound is the exact limit of the scheme: 2 sqrt(m/k).
-    assert!((map[0].measured - 1.0).abs() < 0.05, "undamped limit {}", map[0].measured);
+    assert!(
+        (map[0].measured - 1.0).abs() < 0.05,
+        "undamped limit {}",
+        map[0].measured
+    );
 }

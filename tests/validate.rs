@@ -13,7 +13,15 @@ fn assert_case(name: &str, device: Device) {
     let failed: Vec<String> = checks
         .iter()
         .filter(|c| !c.pass())
-        .map(|c| format!("{}: measured {:e}, expected {:e} ({})", c.quantity, c.measured, c.expected, c.bound_text()))
+        .map(|c| {
+            format!(
+                "{}: measured {:e}, expected {:e} ({})",
+                c.quantity,
+                c.measured,
+                c.expected,
+                c.bound_text()
+            )
+        })
         .collect();
     assert!(failed.is_empty(), "{name} failed:\n{}", failed.join("\n"));
 }
@@ -41,9 +49,17 @@ test_device!(grid, grid_brute_force);
 #[test]
 fn free_fall_order_is_second() {
     let checks = run_case("free-fall-drag", Device::Cpu).expect("runs");
-    let orders: Vec<&Check> = checks.iter().filter(|c| c.quantity.starts_with("convergence order")).collect();
+    let orders: Vec<&Check> = checks
+        .iter()
+        .filter(|c| c.quantity.starts_with("convergence order"))
+        .collect();
     assert_eq!(orders.len(), 2);
     for c in orders {
-        assert!(c.measured >= 1.9 && c.measured < 2.2, "{}: {}", c.quantity, c.measured);
+        assert!(
+            c.measured >= 1.9 && c.measured < 2.2,
+            "{}: {}",
+            c.quantity,
+            c.measured
+        );
     }
 }

@@ -8,8 +8,8 @@ use crate::backend::cuda::{CudaBackend, Layout};
 use crate::backend::{Backend, PhaseTimes};
 use crate::error::Result;
 use crate::model::Model;
-use crate::scene::{parse_scene, LoadOptions};
 use crate::scene::SplitMix64;
+use crate::scene::{parse_scene, LoadOptions};
 use crate::sim::{build_backend, gpu_available, Device, Precision};
 
 /// The benchmark scene: glass beads of 1 cm diameter on a jittered grid
@@ -106,7 +106,11 @@ pub fn bench_model(n: usize) -> Result<Model> {
 }
 
 pub fn bench_model_of(n: usize, shape: BenchShape) -> Result<Model> {
-    parse_scene(&packing_scene_of(n, shape), &format!("<bench:packing-{n}>"), &LoadOptions::default())
+    parse_scene(
+        &packing_scene_of(n, shape),
+        &format!("<bench:packing-{n}>"),
+        &LoadOptions::default(),
+    )
 }
 
 /// Runs `warmup` untimed steps, then `steps` timed ones. On the GPU the
@@ -126,7 +130,8 @@ pub fn run_bench(
         BenchShape::Sphere => "gravity packing, spheres",
         BenchShape::Polyhedron => "gravity packing, 8-face polyhedra",
     };
-    let on_gpu = device == Device::Gpu || (device == Device::Auto && precision == Precision::F32 && gpu_available());
+    let on_gpu = device == Device::Gpu
+        || (device == Device::Auto && precision == Precision::F32 && gpu_available());
     if on_gpu {
         if precision != Precision::F32 {
             return Err(crate::Error::BadOption {
@@ -203,7 +208,11 @@ impl Ablation {
 /// order shuffled so that scene order carries no spatial locality.
 pub fn ablation_model(n: usize) -> Result<Model> {
     let text = packing_scene(n).replace("friction = 0.4", "friction = 0.0");
-    let mut m = parse_scene(&text, &format!("<bench:ablation-{n}>"), &LoadOptions::default())?;
+    let mut m = parse_scene(
+        &text,
+        &format!("<bench:ablation-{n}>"),
+        &LoadOptions::default(),
+    )?;
     let mut rng = SplitMix64(99);
     for i in (1..m.particles.len()).rev() {
         let j = (rng.next_u64() % (i as u64 + 1)) as usize;

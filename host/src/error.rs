@@ -8,7 +8,10 @@ use std::path::PathBuf;
 pub enum Error {
     /// The scene file could not be read.
     #[error("cannot read scene file {path}: {source}")]
-    ReadScene { path: PathBuf, source: std::io::Error },
+    ReadScene {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 
     /// TOML syntax, an unknown field or a wrong type; `message` carries the
     /// line, column and snippet that the TOML parser gives.
@@ -17,15 +20,27 @@ pub enum Error {
 
     /// A field holds a value the engine cannot accept.
     #[error("{file}: field `{field}` = {value}: {reason}")]
-    SceneValue { file: String, field: String, value: String, reason: String },
+    SceneValue {
+        file: String,
+        field: String,
+        value: String,
+        reason: String,
+    },
 
     /// A command-line option holds a value the engine cannot accept.
     #[error("option {option} = {value}: {reason}")]
-    BadOption { option: String, value: String, reason: String },
+    BadOption {
+        option: String,
+        value: String,
+        reason: String,
+    },
 
     /// Writing outputs failed.
     #[error("cannot write {path}: {source}")]
-    Write { path: PathBuf, source: std::io::Error },
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 
     /// The simulation itself failed (for example a non-finite state).
     #[error("simulation failed at step {step}: {reason}")]
@@ -42,7 +57,10 @@ impl Error {
     pub fn is_input_error(&self) -> bool {
         matches!(
             self,
-            Error::ReadScene { .. } | Error::SceneSyntax { .. } | Error::SceneValue { .. } | Error::BadOption { .. }
+            Error::ReadScene { .. }
+                | Error::SceneSyntax { .. }
+                | Error::SceneValue { .. }
+                | Error::BadOption { .. }
         )
     }
 }

@@ -36,7 +36,9 @@ impl<R: Scalar> Grid<R> {
     pub fn new(domain: ([f64; 3], [f64; 3]), cell_size: f64, n: usize) -> Self {
         let (lo, hi) = domain;
         let mut cell = cell_size;
-        let dims_for = |c: f64| -> [u64; 3] { [0, 1, 2].map(|k| (((hi[k] - lo[k]) / c).ceil() as u64).max(1)) };
+        let dims_for = |c: f64| -> [u64; 3] {
+            [0, 1, 2].map(|k| (((hi[k] - lo[k]) / c).ceil() as u64).max(1))
+        };
         let mut dims = dims_for(cell);
         let cap = cell_cap(n);
         while dims.iter().product::<u64>() > cap {
@@ -71,10 +73,15 @@ impl<R: Scalar> Grid<R> {
     pub fn sort(&mut self, pos: &[V3<R>]) {
         let g = self.params;
         self.pairs.clear();
-        self.pairs.par_extend(pos.par_iter().enumerate().map(|(i, &p)| (hash_position(p, &g), i as u32)));
+        self.pairs.par_extend(
+            pos.par_iter()
+                .enumerate()
+                .map(|(i, &p)| (hash_position(p, &g), i as u32)),
+        );
         self.pairs.par_sort_unstable();
         self.order.clear();
-        self.order.par_extend(self.pairs.par_iter().map(|&(_, i)| i));
+        self.order
+            .par_extend(self.pairs.par_iter().map(|&(_, i)| i));
     }
 
     /// Rebuilds the cell tables from the sorted keys. Only the cells the last

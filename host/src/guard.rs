@@ -11,6 +11,9 @@
 //!   one step can pass through a wall or another particle between steps.
 //! - Overlaps so deep that the binary-contact model breaks.
 //! - NaN or Inf in the state (reported by the backend's statistics).
+//! - Ill-conditioned polyhedron contacts (near-parallel touching edges):
+//!   a warning, once, since the run stays stable but the contact normal of
+//!   that pair is ambiguous.
 
 use crate::backend::{Backend, StepStats};
 use crate::error::{Error, Result};
@@ -37,6 +40,8 @@ pub struct Guard {
     scale: f64,
     dt: f64,
     min_radius: f64,
+    /// Warnings so far (each cause once).
+    pub warnings: Vec<String>,
 }
 
 impl Guard {
@@ -47,12 +52,17 @@ impl Guard {
             pe0: initial.pe_grav,
             scale: ke0 + initial.pe_grav.abs(),
             dt: model.dt,
-            min_radius: model.types.iter().map(|t| t.radius).fold(f64::INFINITY, f64::min),
+            min_radius: model
+                .types
+                .iter()
+                .map(|t| t.radius)
+                .fold(f64::INFINITY, f64::min),
+            warnings: Vec::new(),
         }
     }
 
     /// Checks the statistics of the current step.
-    pub fn check(&self, s: &StepStats, b: &mut dyn Backend) -> Result<()> {
+    pub fn check(&mut self, s: &StepStats, b: &mut dyn Backend) -> Result<()> {
         let ke = s.ke_trans + s.ke_rot;
         let available = self.ke0 + (self.pe0 - s.pe_grav);
         if ke > (1.0 + ENERGY_SLACK) * available + 1e-9 * self.scale {
@@ -88,6 +98,17 @@ impl Guard {
                     r.id, s.max_overlap_ratio
                 ),
             });
+        }
+        if s.near_parallel > 0 && self.warnings.is_empty() {
+            let r = b.row_at_slot(s.near_parallel_slot)?;
+            self.warnings.push(format!(
+                "step {}: {} polyhedron contact(s) between near-parallel edges (within {:.1} degrees), particle {} in \
+                 one; their normal is ambiguous and taken from the faces' axis of least penetration",
+                s.step,
+                s.near_parallel,
+                blaze_kernels::query::NEAR_PARALLEL_SIN.asin().to_degrees(),
+                r.id
+            ));
         }
         Ok(())
     }

@@ -7,7 +7,10 @@ use std::path::Path;
 /// The vertices of an OBJ or STL file; the error names the line or byte.
 pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read the file: {e}"))?;
-    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
     let pts = match ext.as_str() {
         "obj" => read_obj(&bytes)?,
         "stl" => read_stl(&bytes)?,
@@ -28,14 +31,19 @@ pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, String> {
 fn parse3<'a>(mut it: impl Iterator<Item = &'a str>, line: usize) -> Result<[f64; 3], String> {
     let mut p = [0.0; 3];
     for c in p.iter_mut() {
-        let tok = it.next().ok_or_else(|| format!("line {line}: a vertex needs three coordinates"))?;
-        *c = tok.parse().map_err(|_| format!("line {line}: `{tok}` is not a number"))?;
+        let tok = it
+            .next()
+            .ok_or_else(|| format!("line {line}: a vertex needs three coordinates"))?;
+        *c = tok
+            .parse()
+            .map_err(|_| format!("line {line}: `{tok}` is not a number"))?;
     }
     Ok(p)
 }
 
 fn read_obj(bytes: &[u8]) -> Result<Vec<[f64; 3]>, String> {
-    let text = std::str::from_utf8(bytes).map_err(|_| "the OBJ file is not UTF-8 text".to_string())?;
+    let text =
+        std::str::from_utf8(bytes).map_err(|_| "the OBJ file is not UTF-8 text".to_string())?;
     let mut pts = Vec::new();
     for (k, line) in text.lines().enumerate() {
         let mut it = line.split_whitespace();
@@ -47,7 +55,8 @@ fn read_obj(bytes: &[u8]) -> Result<Vec<[f64; 3]>, String> {
 }
 
 fn read_stl(bytes: &[u8]) -> Result<Vec<[f64; 3]>, String> {
-    let is_ascii = bytes.starts_with(b"solid") && std::str::from_utf8(bytes).is_ok_and(|t| t.contains("facet"));
+    let is_ascii = bytes.starts_with(b"solid")
+        && std::str::from_utf8(bytes).is_ok_and(|t| t.contains("facet"));
     if is_ascii {
         let text = std::str::from_utf8(bytes).map_err(|_| "bad STL text".to_string())?;
         let mut pts = Vec::new();
@@ -60,12 +69,18 @@ fn read_stl(bytes: &[u8]) -> Result<Vec<[f64; 3]>, String> {
         return Ok(pts);
     }
     if bytes.len() < 84 {
-        return Err(format!("binary STL of {} bytes: shorter than its 84-byte header", bytes.len()));
+        return Err(format!(
+            "binary STL of {} bytes: shorter than its 84-byte header",
+            bytes.len()
+        ));
     }
     let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
     let need = 84 + 50 * n;
     if bytes.len() < need {
-        return Err(format!("binary STL says {n} triangles ({need} bytes) but has {} bytes", bytes.len()));
+        return Err(format!(
+            "binary STL says {n} triangles ({need} bytes) but has {} bytes",
+            bytes.len()
+        ));
     }
     let mut pts = Vec::with_capacity(3 * n);
     for t in 0..n {
@@ -74,7 +89,8 @@ fn read_stl(bytes: &[u8]) -> Result<Vec<[f64; 3]>, String> {
             let mut p = [0.0; 3];
             for (c, out) in p.iter_mut().enumerate() {
                 let o = base + 12 * v + 4 * c;
-                *out = f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]) as f64;
+                *out =
+                    f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]) as f64;
             }
             pts.push(p);
         }

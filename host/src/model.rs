@@ -23,12 +23,27 @@ pub struct TypeDef {
 impl TypeDef {
     pub fn sphere(name: String, radius: f64, density: f64, material: usize) -> Self {
         let t = ParticleType::<f64>::sphere(radius, density, material as u32);
-        TypeDef { name, radius, density, mass: t.mass, inertia: t.inertia.to_array(), material, shape: 0 }
+        TypeDef {
+            name,
+            radius,
+            density,
+            mass: t.mass,
+            inertia: t.inertia.to_array(),
+            material,
+            shape: 0,
+        }
     }
 
     /// A polyhedron already in its principal frame, with its principal
     /// moments at unit density; it becomes shape `index` of the model.
-    pub fn polyhedron(name: String, hull: &ConvexHull, moments: [f64; 3], density: f64, material: usize, index: usize) -> Self {
+    pub fn polyhedron(
+        name: String,
+        hull: &ConvexHull,
+        moments: [f64; 3],
+        density: f64,
+        material: usize,
+        index: usize,
+    ) -> Self {
         let volume = hull.mass_properties().volume;
         TypeDef {
             name,
@@ -49,7 +64,11 @@ impl TypeDef {
             mass: R::lit(self.mass),
             inv_mass: R::lit(1.0 / self.mass),
             inertia: v(self.inertia),
-            inv_inertia: v([1.0 / self.inertia[0], 1.0 / self.inertia[1], 1.0 / self.inertia[2]]),
+            inv_inertia: v([
+                1.0 / self.inertia[0],
+                1.0 / self.inertia[1],
+                1.0 / self.inertia[2],
+            ]),
             shape: self.shape,
             material: self.material as u32,
         }
@@ -70,7 +89,10 @@ pub struct WallPlane {
 impl WallPlane {
     pub fn to_kernel<R: Scalar>(&self) -> Plane<R> {
         let v = |a: [f64; 3]| V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]));
-        Plane { point: v(self.point), normal: v(self.normal) }
+        Plane {
+            point: v(self.point),
+            normal: v(self.normal),
+        }
     }
 }
 

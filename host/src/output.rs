@@ -19,14 +19,27 @@ pub struct AtomicFile {
 
 impl AtomicFile {
     pub fn create(path: &Path) -> Result<Self> {
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let tmp = path.with_file_name(format!(".{name}.partial"));
-        let file = File::create(&tmp).map_err(|source| Error::Write { path: tmp.clone(), source })?;
-        Ok(AtomicFile { tmp, path: path.to_path_buf(), out: BufWriter::new(file) })
+        let file = File::create(&tmp).map_err(|source| Error::Write {
+            path: tmp.clone(),
+            source,
+        })?;
+        Ok(AtomicFile {
+            tmp,
+            path: path.to_path_buf(),
+            out: BufWriter::new(file),
+        })
     }
 
     pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
-        self.out.write_all(bytes).map_err(|source| Error::Write { path: self.tmp.clone(), source })
+        self.out.write_all(bytes).map_err(|source| Error::Write {
+            path: self.tmp.clone(),
+            source,
+        })
     }
 
     pub fn write_line(&mut self, line: &str) -> Result<()> {
@@ -35,8 +48,14 @@ impl AtomicFile {
     }
 
     pub fn commit(mut self) -> Result<()> {
-        self.out.flush().map_err(|source| Error::Write { path: self.tmp.clone(), source })?;
-        std::fs::rename(&self.tmp, &self.path).map_err(|source| Error::Write { path: self.path.clone(), source })
+        self.out.flush().map_err(|source| Error::Write {
+            path: self.tmp.clone(),
+            source,
+        })?;
+        std::fs::rename(&self.tmp, &self.path).map_err(|source| Error::Write {
+            path: self.path.clone(),
+            source,
+        })
     }
 }
 

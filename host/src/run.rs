@@ -7,7 +7,9 @@ use crate::backend::{Backend, StepStats};
 use crate::error::{Error, Result};
 use crate::guard::{Guard, GUARD_INTERVAL};
 use crate::model::Model;
-use crate::output::{particle_line, stats_header, stats_line, write_atomic, AtomicFile, PARTICLE_HEADER};
+use crate::output::{
+    particle_line, stats_header, stats_line, write_atomic, AtomicFile, PARTICLE_HEADER,
+};
 use crate::sim::{build_backend, Device, Precision};
 
 #[derive(Clone, Debug)]
@@ -32,16 +34,25 @@ pub struct RunSummary {
     pub particles: usize,
     pub wall_time: Duration,
     pub particle_steps_per_s: f64,
+    /// Run-time warnings (each cause once), see [`crate::guard`].
+    pub warnings: Vec<String>,
 }
 
 /// Runs `model` and writes `stats.csv`, `final.csv`, `scene.toml` and, when
 /// particles are traced, `trace.csv` into `opts.out_dir`. The backend (and
 /// with it every check of the initial state) is built before the directory
 /// is created, so bad input leaves nothing behind.
-pub fn run_model(model: &Model, opts: &RunOptions, progress: &mut dyn FnMut(Progress)) -> Result<RunSummary> {
+pub fn run_model(
+    model: &Model,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<RunSummary> {
     let mut backend = build_backend(model, opts.device, opts.precision)?;
     let dir = &opts.out_dir;
-    std::fs::create_dir_all(dir).map_err(|source| Error::Write { path: dir.clone(), source })?;
+    std::fs::create_dir_all(dir).map_err(|source| Error::Write {
+        path: dir.clone(),
+        source,
+    })?;
     write_atomic(&dir.join("scene.toml"), model.scene_text.as_bytes())?;
 
     let mut stats = AtomicFile::create(&dir.join("stats.csv"))?;
@@ -53,18 +64,26 @@ pub fn run_model(model: &Model, opts: &RunOptions, progress: &mut dyn FnMut(Prog
         t.write_line(&format!("step,time_s,{PARTICLE_HEADER}"))?;
         Some(t)
     };
-    let record = |b: &mut dyn Backend, stats: &mut AtomicFile, trace: &mut Option<AtomicFile>| -> Result<StepStats> {
+    let record = |b: &mut dyn Backend,
+                  stats: &mut AtomicFile,
+                  trace: &mut Option<AtomicFile>|
+     -> Result<StepStats> {
         let s = b.stats()?;
         stats.write_line(&stats_line(&s, &model.stats))?;
         if let Some(t) = trace.as_mut() {
             for row in b.trace(&model.trace)? {
-                t.write_line(&format!("{},{:.9e},{}", s.step, s.time, particle_line(&row)))?;
+                t.write_line(&format!(
+                    "{},{:.9e},{}",
+                    s.step,
+                    s.time,
+                    particle_line(&row)
+                ))?;
             }
         }
         Ok(s)
     };
     let initial = record(backend.as_mut(), &mut stats, &mut trace)?;
-    let guard = Guard::new(model, &initial);
+    let mut guard = Guard::new(model, &initial);
     guard.check(&initial, backend.as_mut())?;
 
     let start = Instant::now();
@@ -88,7 +107,11 @@ pub fn run_model(model: &Model, opts: &RunOptions, progress: &mut dyn FnMut(Prog
         if now - last_report >= Duration::from_millis(100) || step == model.steps {
             last_report = now;
             let rate = n * step as f64 / (now - start).as_secs_f64().max(1e-9);
-            progress(Progress { steps_done: step, steps_total: model.steps, particle_steps_per_s: rate });
+            progress(Progress {
+                steps_done: step,
+                steps_total: model.steps,
+                particle_steps_per_s: rate,
+            });
         }
     }
     let wall_time = start.elapsed();
@@ -104,6 +127,7 @@ pub fn run_model(model: &Model, opts: &RunOptions, progress: &mut dyn FnMut(Prog
         particles: model.n_particles(),
         wall_time,
         particle_steps_per_s: n * model.steps as f64 / wall_time.as_secs_f64().max(1e-9),
+        warnings: guard.warnings,
     })
 }
 

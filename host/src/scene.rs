@@ -97,7 +97,11 @@ struct OutputSpec {
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { stats_interval: default_stats_interval(), stats: None, trace: Vec::new() }
+        OutputSpec {
+            stats_interval: default_stats_interval(),
+            stats: None,
+            trace: Vec::new(),
+        }
     }
 }
 fn default_stats_interval() -> u64 {
@@ -219,16 +223,23 @@ pub struct LoadOptions {
 
 /// Reads and resolves a scene file.
 pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Model> {
-    let text =
-        std::fs::read_to_string(path).map_err(|source| Error::ReadScene { path: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| Error::ReadScene {
+        path: path.to_path_buf(),
+        source,
+    })?;
     parse_scene(&text, &path.display().to_string(), opts)
 }
 
 /// Resolves scene text; `file` names it in errors.
 pub fn parse_scene(text: &str, file: &str, opts: &LoadOptions) -> Result<Model> {
-    let spec: SceneFile =
-        toml::from_str(text).map_err(|e| Error::SceneSyntax { file: file.to_string(), message: e.to_string() })?;
-    let base_dir = Path::new(file).parent().map(|p| p.to_path_buf()).unwrap_or_default();
+    let spec: SceneFile = toml::from_str(text).map_err(|e| Error::SceneSyntax {
+        file: file.to_string(),
+        message: e.to_string(),
+    })?;
+    let base_dir = Path::new(file)
+        .parent()
+        .map(|p| p.to_path_buf())
+        .unwrap_or_default();
     let mut model = Resolver { file, base_dir }.resolve(spec, opts)?;
     model.scene_text = text.to_string();
     model.source = file.to_string();
@@ -246,7 +257,12 @@ fn fmt3(v: [f64; 3]) -> String {
 }
 
 impl Resolver<'_> {
-    fn bad(&self, field: impl Into<String>, value: impl ToString, reason: impl Into<String>) -> Error {
+    fn bad(
+        &self,
+        field: impl Into<String>,
+        value: impl ToString,
+        reason: impl Into<String>,
+    ) -> Error {
         Error::SceneValue {
             file: self.file.to_string(),
             field: field.into(),
@@ -282,7 +298,11 @@ impl Resolver<'_> {
     fn unit_quat(&self, field: &str, q: [f64; 4]) -> Result<[f64; 4]> {
         let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
         if !(n.is_finite() && n > 0.0) {
-            return Err(self.bad(field, format!("{q:?}"), "must be a non-zero quaternion (w, x, y, z)"));
+            return Err(self.bad(
+                field,
+                format!("{q:?}"),
+                "must be a non-zero quaternion (w, x, y, z)",
+            ));
         }
         Ok([q[0] / n, q[1] / n, q[2] / n, q[3] / n])
     }
@@ -301,7 +321,11 @@ impl Resolver<'_> {
         }
         let material_id = |field: String, name: &str| -> Result<usize> {
             materials.iter().position(|m| m == name).ok_or_else(|| {
-                self.bad(field, format!("\"{name}\""), format!("no [[material]] has this name (known: {materials:?})"))
+                self.bad(
+                    field,
+                    format!("\"{name}\""),
+                    format!("no [[material]] has this name (known: {materials:?})"),
+                )
             })
         };
 
@@ -315,10 +339,14 @@ impl Resolver<'_> {
             if let Some(g) = c.tangential_damping {
                 self.non_negative(&format!("contact[{i}].tangential_damping"), g)?;
             }
-            let given = [c.restitution.is_some(), c.damping_ratio.is_some(), c.damping.is_some()]
-                .iter()
-                .filter(|x| **x)
-                .count();
+            let given = [
+                c.restitution.is_some(),
+                c.damping_ratio.is_some(),
+                c.damping.is_some(),
+            ]
+            .iter()
+            .filter(|x| **x)
+            .count();
             if given != 1 {
                 return Err(self.bad(
                     format!("contact[{i}]"),
@@ -328,7 +356,11 @@ impl Resolver<'_> {
             }
             if let Some(e) = c.restitution {
                 if !(e > 0.0 && e <= 1.0) {
-                    return Err(self.bad(format!("contact[{i}].restitution"), e, "must lie in (0, 1]"));
+                    return Err(self.bad(
+                        format!("contact[{i}].restitution"),
+                        e,
+                        "must lie in (0, 1]",
+                    ));
                 }
             }
             if let Some(z) = c.damping_ratio {
@@ -355,55 +387,109 @@ impl Resolver<'_> {
 
         // Particle types.
         if s.particle_type.is_empty() {
-            return Err(self.bad("particle_type", "[]", "a scene needs at least one [[particle_type]]"));
+            return Err(self.bad(
+                "particle_type",
+                "[]",
+                "a scene needs at least one [[particle_type]]",
+            ));
         }
         let mut types: Vec<TypeDef> = Vec::new();
         let mut shapes: Vec<ConvexHull> = Vec::new();
         for (i, t) in s.particle_type.iter().enumerate() {
             if types.iter().any(|u| u.name == t.name) {
-                return Err(self.bad(format!("particle_type[{i}].name"), &t.name, "is defined twice"));
+                return Err(self.bad(
+                    format!("particle_type[{i}].name"),
+                    &t.name,
+                    "is defined twice",
+                ));
             }
             let density = self.positive(&format!("particle_type[{i}].density"), t.density)?;
             let material = material_id(format!("particle_type[{i}].material"), &t.material)?;
             let field = |f: &str| format!("particle_type[{i}].{f}");
             let radius = || -> Result<f64> {
-                let r = t.radius.ok_or_else(|| self.bad(field("radius"), "missing", format!("shape \"{}\" needs a radius (its bounding radius)", t.shape)))?;
+                let r = t.radius.ok_or_else(|| {
+                    self.bad(
+                        field("radius"),
+                        "missing",
+                        format!("shape \"{}\" needs a radius (its bounding radius)", t.shape),
+                    )
+                })?;
                 self.positive(&field("radius"), r)
             };
             let points = match t.shape.as_str() {
                 "sphere" => {
-                    types.push(TypeDef::sphere(t.name.clone(), radius()?, density, material));
+                    types.push(TypeDef::sphere(
+                        t.name.clone(),
+                        radius()?,
+                        density,
+                        material,
+                    ));
                     continue;
                 }
                 "box" => {
-                    let h = t.half_extents.ok_or_else(|| self.bad(field("half_extents"), "missing", "a box needs half_extents = [a, b, c]"))?;
+                    let h = t.half_extents.ok_or_else(|| {
+                        self.bad(
+                            field("half_extents"),
+                            "missing",
+                            "a box needs half_extents = [a, b, c]",
+                        )
+                    })?;
                     for (k, v) in h.iter().enumerate() {
                         self.positive(&format!("particle_type[{i}].half_extents[{k}]"), *v)?;
                     }
                     builtin::cuboid(h[0], h[1], h[2])
                 }
                 "mesh" => {
-                    let file = t.file.as_ref().ok_or_else(|| self.bad(field("file"), "missing", "a mesh shape needs file = \"path.obj|.stl\""))?;
+                    let file = t.file.as_ref().ok_or_else(|| {
+                        self.bad(
+                            field("file"),
+                            "missing",
+                            "a mesh shape needs file = \"path.obj|.stl\"",
+                        )
+                    })?;
                     let path = self.base_dir.join(file);
                     let scale = self.positive(&field("scale"), t.scale.unwrap_or(1.0))?;
-                    let pts = crate::meshio::read_points(&path)
-                        .map_err(|e| self.bad(field("file"), format!("\"{}\"", path.display()), e))?;
+                    let pts = crate::meshio::read_points(&path).map_err(|e| {
+                        self.bad(field("file"), format!("\"{}\"", path.display()), e)
+                    })?;
                     pts.into_iter().map(|p| p.map(|c| c * scale)).collect()
                 }
                 name => {
                     let pts = builtin::by_name(name).ok_or_else(|| {
-                        self.bad(field("shape"), format!("\"{name}\""), format!("unknown shape (known: \"sphere\", \"box\", \"mesh\", {})", builtin::NAMES.map(|n| format!("\"{n}\"")).join(", ")))
+                        self.bad(
+                            field("shape"),
+                            format!("\"{name}\""),
+                            format!(
+                                "unknown shape (known: \"sphere\", \"box\", \"mesh\", {})",
+                                builtin::NAMES.map(|n| format!("\"{n}\"")).join(", ")
+                            ),
+                        )
                     })?;
                     let r = radius()?;
                     pts.into_iter().map(|p| p.map(|c| c * r)).collect()
                 }
             };
             let hull = ConvexHull::from_points(&points).map_err(|e| {
-                let value = t.file.clone().map(|f| format!("\"{f}\"")).unwrap_or_else(|| format!("\"{}\"", t.shape));
-                self.bad(field(if t.file.is_some() { "file" } else { "shape" }), value, e.to_string())
+                let value = t
+                    .file
+                    .clone()
+                    .map(|f| format!("\"{f}\""))
+                    .unwrap_or_else(|| format!("\"{}\"", t.shape));
+                self.bad(
+                    field(if t.file.is_some() { "file" } else { "shape" }),
+                    value,
+                    e.to_string(),
+                )
             })?;
             let (body, moments) = hull.to_principal_frame();
-            types.push(TypeDef::polyhedron(t.name.clone(), &body, moments, density, material, shapes.len()));
+            types.push(TypeDef::polyhedron(
+                t.name.clone(),
+                &body,
+                moments,
+                density,
+                material,
+                shapes.len(),
+            ));
             shapes.push(body);
         }
         let n_types = types.len();
@@ -417,7 +503,10 @@ impl Resolver<'_> {
                 )
             })
         };
-        let resolve_params = |ci: usize, c: &ContactSpec, m_eff: f64| -> Result<ContactParams<f64>> {
+        let resolve_params = |ci: usize,
+                              c: &ContactSpec,
+                              m_eff: f64|
+         -> Result<ContactParams<f64>> {
             let zeta = match (c.restitution, c.damping_ratio, c.damping) {
                 (Some(e), _, _) => closed_form::damping_ratio_from_restitution(e),
                 (_, Some(z), _) => z,
@@ -438,15 +527,20 @@ impl Resolver<'_> {
                 // Default: critical damping of the pair, so the regularised
                 // Coulomb law of eq. 3 reaches mu F_N at slip speeds of order
                 // mu delta w0, far below those of flow.
-                gamma: c.tangential_damping.unwrap_or(2.0 * (c.stiffness * m_eff).sqrt()),
+                gamma: c
+                    .tangential_damping
+                    .unwrap_or(2.0 * (c.stiffness * m_eff).sqrt()),
             })
         };
 
         let mut pair_params = vec![ContactParams::<f64>::default(); n_types * n_types];
         for a in 0..n_types {
             for b in 0..n_types {
-                let (ci, c) =
-                    law_for(format!("particle_type[{a}] x particle_type[{b}]"), types[a].material, types[b].material)?;
+                let (ci, c) = law_for(
+                    format!("particle_type[{a}] x particle_type[{b}]"),
+                    types[a].material,
+                    types[b].material,
+                )?;
                 let m_eff = closed_form::effective_mass(types[a].mass, types[b].mass);
                 pair_params[a * n_types + b] = resolve_params(ci, c, m_eff)?;
             }
@@ -461,16 +555,31 @@ impl Resolver<'_> {
                 "plane" => {
                     let point = self.finite3(
                         &format!("wall[{i}].point"),
-                        w.point.ok_or_else(|| self.bad(format!("wall[{i}].point"), "missing", "a plane needs a point"))?,
+                        w.point.ok_or_else(|| {
+                            self.bad(
+                                format!("wall[{i}].point"),
+                                "missing",
+                                "a plane needs a point",
+                            )
+                        })?,
                     )?;
                     let normal = self.finite3(
                         &format!("wall[{i}].normal"),
-                        w.normal
-                            .ok_or_else(|| self.bad(format!("wall[{i}].normal"), "missing", "a plane needs a normal"))?,
+                        w.normal.ok_or_else(|| {
+                            self.bad(
+                                format!("wall[{i}].normal"),
+                                "missing",
+                                "a plane needs a normal",
+                            )
+                        })?,
                     )?;
                     let len = normal.iter().map(|x| x * x).sum::<f64>().sqrt();
                     if !(len > 0.0) {
-                        return Err(self.bad(format!("wall[{i}].normal"), fmt3(normal), "must be non-zero"));
+                        return Err(self.bad(
+                            format!("wall[{i}].normal"),
+                            fmt3(normal),
+                            "must be non-zero",
+                        ));
                     }
                     walls.push(WallPlane {
                         name: name.clone(),
@@ -482,7 +591,11 @@ impl Resolver<'_> {
                 }
                 "box" => {
                     let (Some(min), Some(max)) = (w.min, w.max) else {
-                        return Err(self.bad(format!("wall[{i}]"), &name, "a box needs min and max"));
+                        return Err(self.bad(
+                            format!("wall[{i}]"),
+                            &name,
+                            "a box needs min and max",
+                        ));
                     };
                     let min = self.finite3(&format!("wall[{i}].min"), min)?;
                     let max = self.finite3(&format!("wall[{i}].max"), max)?;
@@ -505,7 +618,13 @@ impl Resolver<'_> {
                         if w.open_top && face == "z+" {
                             continue;
                         }
-                        walls.push(WallPlane { name: format!("{name}.{face}"), point, normal, material, wall_index: i });
+                        walls.push(WallPlane {
+                            name: format!("{name}.{face}"),
+                            point,
+                            normal,
+                            material,
+                            wall_index: i,
+                        });
                     }
                 }
                 other => {
@@ -517,10 +636,18 @@ impl Resolver<'_> {
                 }
             }
             if w.kind != "plane" && (w.point.is_some() || w.normal.is_some()) {
-                return Err(self.bad(format!("wall[{i}]"), &name, "point and normal belong to kind = \"plane\""));
+                return Err(self.bad(
+                    format!("wall[{i}]"),
+                    &name,
+                    "point and normal belong to kind = \"plane\"",
+                ));
             }
             if w.kind != "box" && (w.min.is_some() || w.max.is_some() || w.open_top) {
-                return Err(self.bad(format!("wall[{i}]"), &name, "min, max and open_top belong to kind = \"box\""));
+                return Err(self.bad(
+                    format!("wall[{i}]"),
+                    &name,
+                    "min, max and open_top belong to kind = \"box\"",
+                ));
             }
         }
         let mut wall_params = Vec::with_capacity(walls.len() * n_types);
@@ -540,13 +667,19 @@ impl Resolver<'_> {
         let mut origin_of: Vec<(usize, u64)> = Vec::new();
         for (pi, p) in s.particles.iter().enumerate() {
             let field = |f: &str| format!("particles[{pi}].{f}");
-            let ptype = types.iter().position(|t| t.name == p.type_name).ok_or_else(|| {
-                self.bad(
-                    field("type"),
-                    format!("\"{}\"", p.type_name),
-                    format!("no [[particle_type]] has this name (known: {:?})", types.iter().map(|t| &t.name).collect::<Vec<_>>()),
-                )
-            })? as u32;
+            let ptype = types
+                .iter()
+                .position(|t| t.name == p.type_name)
+                .ok_or_else(|| {
+                    self.bad(
+                        field("type"),
+                        format!("\"{}\"", p.type_name),
+                        format!(
+                            "no [[particle_type]] has this name (known: {:?})",
+                            types.iter().map(|t| &t.name).collect::<Vec<_>>()
+                        ),
+                    )
+                })? as u32;
             let vel = self.finite3(&field("velocity"), p.velocity)?;
             let angvel = self.finite3(&field("angular_velocity"), p.angular_velocity)?;
             let orientation = self.unit_quat(&field("orientation"), p.orientation)?;
@@ -561,11 +694,23 @@ impl Resolver<'_> {
                         self.positive(&format!("particles[{pi}].grid.spacing[{k}]"), *d)?;
                     }
                     if !(0.0..=1.0).contains(&g.jitter) {
-                        return Err(self.bad(field("grid.jitter"), g.jitter, "must lie in [0, 1] (a fraction of the free gap)"));
+                        return Err(self.bad(
+                            field("grid.jitter"),
+                            g.jitter,
+                            "must lie in [0, 1] (a fraction of the free gap)",
+                        ));
                     }
-                    let total = g.counts.iter().try_fold(1u64, |acc, &c| acc.checked_mul(c)).unwrap_or(u64::MAX);
+                    let total = g
+                        .counts
+                        .iter()
+                        .try_fold(1u64, |acc, &c| acc.checked_mul(c))
+                        .unwrap_or(u64::MAX);
                     if total == 0 {
-                        return Err(self.bad(field("grid.counts"), format!("{:?}", g.counts), "every count must be at least 1"));
+                        return Err(self.bad(
+                            field("grid.counts"),
+                            format!("{:?}", g.counts),
+                            "every count must be at least 1",
+                        ));
                     }
                     let count = p.count.unwrap_or(total);
                     if count > total || count == 0 {
@@ -576,9 +721,14 @@ impl Resolver<'_> {
                         ));
                     }
                     if particles.len() as u64 + count > MAX_PARTICLES {
-                        return Err(self.bad(field("count"), count, format!("more than {MAX_PARTICLES} particles in all")));
+                        return Err(self.bad(
+                            field("count"),
+                            count,
+                            format!("more than {MAX_PARTICLES} particles in all"),
+                        ));
                     }
-                    let vj = self.non_negative(&field("grid.velocity_jitter"), g.velocity_jitter)?;
+                    let vj =
+                        self.non_negative(&field("grid.velocity_jitter"), g.velocity_jitter)?;
                     let radius = types[ptype as usize].radius;
                     let mut rng = SplitMix64(g.seed);
                     let mut placed = 0u64;
@@ -603,7 +753,13 @@ impl Resolver<'_> {
                                         *c += vj * (2.0 * rng.next_f64() - 1.0);
                                     }
                                 }
-                                particles.push(ParticleInit { ptype, pos, vel: v, orientation, angvel });
+                                particles.push(ParticleInit {
+                                    ptype,
+                                    pos,
+                                    vel: v,
+                                    orientation,
+                                    angvel,
+                                });
                                 origin_of.push((pi, placed));
                                 placed += 1;
                             }
@@ -612,10 +768,18 @@ impl Resolver<'_> {
                 }
                 (None, Some(list)) => {
                     if p.count.is_some() {
-                        return Err(self.bad(field("count"), p.count.unwrap_or(0), "count belongs to grid placement"));
+                        return Err(self.bad(
+                            field("count"),
+                            p.count.unwrap_or(0),
+                            "count belongs to grid placement",
+                        ));
                     }
                     if list.is_empty() {
-                        return Err(self.bad(field("list"), "[]", "must hold at least one particle"));
+                        return Err(self.bad(
+                            field("list"),
+                            "[]",
+                            "must hold at least one particle",
+                        ));
                     }
                     for (k, e) in list.iter().enumerate() {
                         let f = |x: &str| format!("particles[{pi}].list[{k}].{x}");
@@ -623,8 +787,14 @@ impl Resolver<'_> {
                             ptype,
                             pos: self.finite3(&f("position"), e.position)?,
                             vel: self.finite3(&f("velocity"), e.velocity.unwrap_or(vel))?,
-                            orientation: self.unit_quat(&f("orientation"), e.orientation.unwrap_or(orientation))?,
-                            angvel: self.finite3(&f("angular_velocity"), e.angular_velocity.unwrap_or(angvel))?,
+                            orientation: self.unit_quat(
+                                &f("orientation"),
+                                e.orientation.unwrap_or(orientation),
+                            )?,
+                            angvel: self.finite3(
+                                &f("angular_velocity"),
+                                e.angular_velocity.unwrap_or(angvel),
+                            )?,
                         });
                         origin_of.push((pi, k as u64));
                     }
@@ -639,7 +809,11 @@ impl Resolver<'_> {
             }
         }
         if particles.is_empty() {
-            return Err(self.bad("particles", "[]", "a scene needs at least one [[particles]] block"));
+            return Err(self.bad(
+                "particles",
+                "[]",
+                "a scene needs at least one [[particles]] block",
+            ));
         }
 
         // Particles against walls: none may start behind or inside a wall.
@@ -663,11 +837,18 @@ impl Resolver<'_> {
                 };
                 if d < reach {
                     let (block, k) = origin_of[idx];
-                    let what = if d < 0.0 { "lies outside the world, behind" } else { "overlaps" };
+                    let what = if d < 0.0 {
+                        "lies outside the world, behind"
+                    } else {
+                        "overlaps"
+                    };
                     return Err(self.bad(
                         format!("particles[{block}] (particle {k} of the block, id {idx})"),
                         format!("position {}", fmt3(p.pos)),
-                        format!("{what} wall `{}` (distance {d:.4e} m, radius {r:.4e} m)", w.name),
+                        format!(
+                            "{what} wall `{}` (distance {d:.4e} m, radius {r:.4e} m)",
+                            w.name
+                        ),
                     ));
                 }
             }
@@ -703,7 +884,11 @@ impl Resolver<'_> {
             }
             DtSpec::Word(w) if w == "auto" => dt_safety * dt_crit,
             DtSpec::Word(w) => {
-                return Err(self.bad("simulation.dt", format!("\"{w}\""), "must be a number of seconds or \"auto\""))
+                return Err(self.bad(
+                    "simulation.dt",
+                    format!("\"{w}\""),
+                    "must be a number of seconds or \"auto\"",
+                ))
             }
         };
         let steps = match (sim.duration, sim.steps) {
@@ -713,7 +898,13 @@ impl Resolver<'_> {
             }
             (None, Some(n)) if n > 0 => n,
             (None, Some(n)) => return Err(self.bad("simulation.steps", n, "must be at least 1")),
-            _ => return Err(self.bad("simulation", "duration/steps", "give exactly one of duration or steps")),
+            _ => {
+                return Err(self.bad(
+                    "simulation",
+                    "duration/steps",
+                    "give exactly one of duration or steps",
+                ))
+            }
         };
 
         // Grid.
@@ -725,7 +916,10 @@ impl Resolver<'_> {
                     return Err(self.bad(
                         "grid.cell_size",
                         c,
-                        format!("must be at least the largest bounding diameter {:.4e} m", 2.0 * max_radius),
+                        format!(
+                            "must be at least the largest bounding diameter {:.4e} m",
+                            2.0 * max_radius
+                        ),
                     ));
                 }
                 c
@@ -737,12 +931,22 @@ impl Resolver<'_> {
                 let lo = self.finite3("grid.domain_min", lo)?;
                 let hi = self.finite3("grid.domain_max", hi)?;
                 if !(0..3).all(|k| lo[k] < hi[k]) {
-                    return Err(self.bad("grid.domain_max", fmt3(hi), "must exceed domain_min on every axis"));
+                    return Err(self.bad(
+                        "grid.domain_max",
+                        fmt3(hi),
+                        "must exceed domain_min on every axis",
+                    ));
                 }
                 (lo, hi)
             }
             (None, None) => default_domain(&particles, &walls, &s.wall, cell_size),
-            _ => return Err(self.bad("grid", "domain", "give both domain_min and domain_max, or neither")),
+            _ => {
+                return Err(self.bad(
+                    "grid",
+                    "domain",
+                    "give both domain_min and domain_max, or neither",
+                ))
+            }
         };
 
         // Outputs.
@@ -759,7 +963,10 @@ impl Resolver<'_> {
                         self.bad(
                             format!("output.stats[{i}]"),
                             format!("\"{n}\""),
-                            format!("unknown statistic (known: {:?})", StatKind::ALL.iter().map(|k| k.name()).collect::<Vec<_>>()),
+                            format!(
+                                "unknown statistic (known: {:?})",
+                                StatKind::ALL.iter().map(|k| k.name()).collect::<Vec<_>>()
+                            ),
                         )
                     })?;
                     if !v.contains(&k) {
@@ -772,18 +979,37 @@ impl Resolver<'_> {
         let mut trace: Vec<u32> = Vec::new();
         for (i, &id) in out.trace.iter().chain(opts.trace.iter()).enumerate() {
             if id >= particles.len() as u64 {
-                let field = if i < out.trace.len() { format!("output.trace[{i}]") } else { "--trace".to_string() };
-                return Err(self.bad(field, id, format!("no such particle: ids run from 0 to {}", particles.len() - 1)));
+                let field = if i < out.trace.len() {
+                    format!("output.trace[{i}]")
+                } else {
+                    "--trace".to_string()
+                };
+                return Err(self.bad(
+                    field,
+                    id,
+                    format!(
+                        "no such particle: ids run from 0 to {}",
+                        particles.len() - 1
+                    ),
+                ));
             }
             if !trace.contains(&(id as u32)) {
                 trace.push(id as u32);
             }
         }
 
-        let friction = pair_params.iter().chain(wall_params.iter()).any(|p| p.mu > 0.0 && p.gamma > 0.0);
+        let friction = pair_params
+            .iter()
+            .chain(wall_params.iter())
+            .any(|p| p.mu > 0.0 && p.gamma > 0.0);
         let spinning = particles.iter().any(|p| p.angvel.iter().any(|w| *w != 0.0));
         let polyhedra = !shapes.is_empty();
-        let flags = ModelFlags { friction, drag: drag > 0.0, rotation: friction || spinning || polyhedra, polyhedra };
+        let flags = ModelFlags {
+            friction,
+            drag: drag > 0.0,
+            rotation: friction || spinning || polyhedra,
+            polyhedra,
+        };
 
         Ok(Model {
             name: sim.name.clone().unwrap_or_else(|| "scene".to_string()),
@@ -826,7 +1052,11 @@ pub fn critical_step(
         for b in a..n {
             let p = &pairs[a * n + b];
             let m = closed_form::effective_mass(types[a].mass, types[b].mass);
-            let dt = closed_form::critical_time_step(p.kn, m, closed_form::damping_ratio(p.eta, p.kn, m));
+            let dt = closed_form::critical_time_step(
+                p.kn,
+                m,
+                closed_form::damping_ratio(p.eta, p.kn, m),
+            );
             if dt < best.0 {
                 best = (dt, format!("contact {} x {}", types[a].name, types[b].name));
             }
@@ -835,7 +1065,11 @@ pub fn critical_step(
     for (w, wall) in walls.iter().enumerate() {
         for (t, ty) in types.iter().enumerate() {
             let p = &wall_params[w * n + t];
-            let dt = closed_form::critical_time_step(p.kn, ty.mass, closed_form::damping_ratio(p.eta, p.kn, ty.mass));
+            let dt = closed_form::critical_time_step(
+                p.kn,
+                ty.mass,
+                closed_form::damping_ratio(p.eta, p.kn, ty.mass),
+            );
             if dt < best.0 {
                 best = (dt, format!("contact {} x wall {}", ty.name, wall.name));
             }

@@ -49,7 +49,11 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 fn norm(a: [f64; 3]) -> f64 {
     dot(a, a).sqrt()
@@ -65,7 +69,11 @@ impl ConvexHull {
         if n > MAX_HULL_INPUT {
             return Err(HullError::TooManyPoints(n));
         }
-        let scale = points.iter().map(|p| norm(*p)).fold(0.0, f64::max).max(1e-300);
+        let scale = points
+            .iter()
+            .map(|p| norm(*p))
+            .fold(0.0, f64::max)
+            .max(1e-300);
         let eps = 1e-9 * scale;
         let mut planes: Vec<([f64; 3], f64)> = Vec::new();
         for i in 0..n {
@@ -91,7 +99,10 @@ impl ConvexHull {
                         nn = [-nn[0], -nn[1], -nn[2]];
                         d = -d;
                     }
-                    if !planes.iter().any(|(m, e)| dot(*m, nn) > 1.0 - 1e-9 && (e - d).abs() <= eps) {
+                    if !planes
+                        .iter()
+                        .any(|(m, e)| dot(*m, nn) > 1.0 - 1e-9 && (e - d).abs() <= eps)
+                    {
                         planes.push((nn, d));
                     }
                 }
@@ -112,9 +123,21 @@ impl ConvexHull {
         }
         let mut faces = Vec::new();
         for &(m, e) in &planes {
-            let mut vs: Vec<usize> = (0..vertices.len()).filter(|&v| on(vertices[v], (m, e))).collect();
-            let c = vs.iter().fold([0.0; 3], |acc, &v| [acc[0] + vertices[v][0], acc[1] + vertices[v][1], acc[2] + vertices[v][2]]);
-            let c = [c[0] / vs.len() as f64, c[1] / vs.len() as f64, c[2] / vs.len() as f64];
+            let mut vs: Vec<usize> = (0..vertices.len())
+                .filter(|&v| on(vertices[v], (m, e)))
+                .collect();
+            let c = vs.iter().fold([0.0; 3], |acc, &v| {
+                [
+                    acc[0] + vertices[v][0],
+                    acc[1] + vertices[v][1],
+                    acc[2] + vertices[v][2],
+                ]
+            });
+            let c = [
+                c[0] / vs.len() as f64,
+                c[1] / vs.len() as f64,
+                c[2] / vs.len() as f64,
+            ];
             let u = {
                 let d = sub(vertices[vs[0]], c);
                 let l = norm(d);
@@ -127,7 +150,11 @@ impl ConvexHull {
                 let tb = dot(db, w).atan2(dot(db, u));
                 ta.partial_cmp(&tb).unwrap_or(std::cmp::Ordering::Equal)
             });
-            faces.push(Face { normal: m, offset: e, vertices: vs });
+            faces.push(Face {
+                normal: m,
+                offset: e,
+                vertices: vs,
+            });
         }
         let mut edges: Vec<[usize; 2]> = Vec::new();
         for f in &faces {
@@ -140,16 +167,27 @@ impl ConvexHull {
             }
         }
         if faces.len() > MAX_FACES || vertices.len() > MAX_VERTICES {
-            return Err(HullError::OverCap { faces: faces.len(), vertices: vertices.len() });
+            return Err(HullError::OverCap {
+                faces: faces.len(),
+                vertices: vertices.len(),
+            });
         }
-        Ok(ConvexHull { vertices, faces, edges })
+        Ok(ConvexHull {
+            vertices,
+            faces,
+            edges,
+        })
     }
 
     /// Triangles of the surface, outward counter-clockwise (a fan per face).
     pub fn triangles(&self) -> impl Iterator<Item = [[f64; 3]; 3]> + '_ {
         self.faces.iter().flat_map(move |f| {
             (1..f.vertices.len() - 1).map(move |k| {
-                [self.vertices[f.vertices[0]], self.vertices[f.vertices[k]], self.vertices[f.vertices[k + 1]]]
+                [
+                    self.vertices[f.vertices[0]],
+                    self.vertices[f.vertices[k]],
+                    self.vertices[f.vertices[k + 1]],
+                ]
             })
         })
     }
@@ -170,7 +208,9 @@ impl ConvexHull {
             let d = sub(p, mp.centroid);
             [0, 1, 2].map(|col| r[0][col] * d[0] + r[1][col] * d[1] + r[2][col] * d[2])
         };
-        let rot = |v: [f64; 3]| [0, 1, 2].map(|col| r[0][col] * v[0] + r[1][col] * v[1] + r[2][col] * v[2]);
+        let rot = |v: [f64; 3]| {
+            [0, 1, 2].map(|col| r[0][col] * v[0] + r[1][col] * v[1] + r[2][col] * v[2])
+        };
         let vertices: Vec<[f64; 3]> = self.vertices.iter().map(|p| to_body(*p)).collect();
         let faces = self
             .faces
@@ -178,10 +218,21 @@ impl ConvexHull {
             .map(|f| {
                 let normal = rot(f.normal);
                 let offset = dot(normal, vertices[f.vertices[0]]);
-                Face { normal, offset, vertices: f.vertices.clone() }
+                Face {
+                    normal,
+                    offset,
+                    vertices: f.vertices.clone(),
+                }
             })
             .collect();
-        (ConvexHull { vertices, faces, edges: self.edges.clone() }, moments)
+        (
+            ConvexHull {
+                vertices,
+                faces,
+                edges: self.edges.clone(),
+            },
+            moments,
+        )
     }
 
     /// Radius of the smallest origin-centred sphere holding every vertex.
@@ -215,7 +266,14 @@ pub mod builtin {
     /// Regular octahedron with edge `a`.
     pub fn octahedron(a: f64) -> Vec<[f64; 3]> {
         let r = a / 2f64.sqrt();
-        vec![[r, 0.0, 0.0], [-r, 0.0, 0.0], [0.0, r, 0.0], [0.0, -r, 0.0], [0.0, 0.0, r], [0.0, 0.0, -r]]
+        vec![
+            [r, 0.0, 0.0],
+            [-r, 0.0, 0.0],
+            [0.0, r, 0.0],
+            [0.0, -r, 0.0],
+            [0.0, 0.0, r],
+            [0.0, 0.0, -r],
+        ]
     }
 
     /// Regular icosahedron with circumradius 1.
@@ -234,7 +292,15 @@ pub mod builtin {
     }
 
     /// Names of the shapes [`by_name`] knows.
-    pub const NAMES: [&str; 7] = ["cube", "tetrahedron", "octahedron", "dodecahedron", "icosahedron", "hexagonal_prism", "corn"];
+    pub const NAMES: [&str; 7] = [
+        "cube",
+        "tetrahedron",
+        "octahedron",
+        "dodecahedron",
+        "icosahedron",
+        "hexagonal_prism",
+        "corn",
+    ];
 
     /// A built-in shape with circumradius 1 about its centroid (the corn
     /// kernel: about its vertex centre; it is rescaled to its bounding
@@ -280,7 +346,10 @@ pub mod builtin {
                 }
             }
         }
-        let r = v.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).fold(0.0, f64::max);
+        let r = v
+            .iter()
+            .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+            .fold(0.0, f64::max);
         v.into_iter().map(|p| p.map(|c| c / r)).collect()
     }
 
@@ -308,7 +377,9 @@ impl ConvexHull {
     /// with their two faces, bounding radius. The hull must already be in
     /// its body frame (see [`ConvexHull::to_principal_frame`]).
     pub fn to_kernel<R: blaze_kernels::Scalar>(&self) -> blaze_kernels::shape::ConvexShape<R> {
-        use blaze_kernels::shape::{ConvexShape, MAX_EDGES, MAX_FACES, MAX_FACE_SLOTS, MAX_VERTICES};
+        use blaze_kernels::shape::{
+            ConvexShape, MAX_EDGES, MAX_FACES, MAX_FACE_SLOTS, MAX_VERTICES,
+        };
         use blaze_kernels::{Vector3, V3};
         let v3 = |a: [f64; 3]| V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]));
         let mut s = ConvexShape::<R> {

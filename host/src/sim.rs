@@ -3,12 +3,15 @@
 
 use std::str::FromStr;
 
+use blaze_kernels::forces::narrow_phase;
 use blaze_kernels::grid::for_each_neighbour;
-use blaze_kernels::query::contact_sphere_sphere;
+use blaze_kernels::math::{Rotation, Q};
+use blaze_kernels::params::ParticleType;
+use blaze_kernels::shape::ConvexShape;
 
 use crate::backend::cpu::CpuBackend;
 use crate::backend::cuda::{CudaBackend, Layout};
-use crate::backend::Backend;
+use crate::backend::{Backend, ParticleRow};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::model::Model;
@@ -62,7 +65,11 @@ impl FromStr for Device {
 }
 
 /// Builds the backend a run asks for, after checking the initial state.
-pub fn build_backend(model: &Model, device: Device, precision: Precision) -> Result<Box<dyn Backend>> {
+pub fn build_backend(
+    model: &Model,
+    device: Device,
+    precision: Precision,
+) -> Result<Box<dyn Backend>> {
     check_initial_overlaps(model)?;
     let cpu = || -> Result<Box<dyn Backend>> {
         Ok(match precision {
@@ -77,7 +84,8 @@ pub fn build_backend(model: &Model, device: Device, precision: Precision) -> Res
                 return Err(Error::BadOption {
                     option: "--precision".into(),
                     value: "f64".into(),
-                    reason: "the CUDA backend runs f32; the f64 reference runs on --device cpu".into(),
+                    reason: "the CUDA backend runs f32; the f64 reference runs on --device cpu"
+                        .into(),
                 });
             }
             Ok(Box::new(CudaBackend::new(model, Layout::Sorted)?))
@@ -87,7 +95,9 @@ pub fn build_backend(model: &Model, device: Device, precision: Precision) -> Res
             if precision == Precision::F32 && gpu_available() {
                 match CudaBackend::new(model, Layout::Sorted) {
                     Ok(b) => return Ok(Box::new(b)),
-                    Err(e) => eprintln!("note: --device auto: the GPU is not usable ({e}); running on the CPU"),
+                    Err(e) => eprintln!(
+                        "note: --device auto: the GPU is not usable ({e}); running on the CPU"
+                    ),
                 }
             }
             cpu()
@@ -100,33 +110,74 @@ pub fn gpu_available() -> bool {
     crate::backend::cuda::devices().is_ok_and(|(_, d)| !d.is_empty())
 }
 
-/// The first overlapping pair of the initial state, as (id, id, depth).
-pub fn find_initial_overlap(model: &Model) -> Option<(u32, u32, f64)> {
-    let pos: Vec<_> = model.particles.iter().map(|p| v3::<f64>(p.pos)).collect();
+/// Visits each overlapping pair (ids, depth) of particles given as (position,
+/// type, orientation w-x-y-z), through the engine's own narrow phase (so
+/// polyhedra overlap by their real shape), until `visit` returns false.
+fn for_each_overlap(
+    model: &Model,
+    bodies: &[([f64; 3], u32, [f64; 4])],
+    mut visit: impl FnMut(u32, u32, f64) -> bool,
+) {
+    let pos: Vec<_> = bodies.iter().map(|b| v3::<f64>(b.0)).collect();
     let mut grid = Grid::<f64>::new(model.domain, model.cell_size, pos.len());
     grid.sort(&pos);
     grid.build_ranges();
-    let radius = |slot: usize| {
-        let id = grid.order[slot] as usize;
-        model.types[model.particles[id].ptype as usize].radius
+    let types: Vec<ParticleType<f64>> = model.types.iter().map(|t| t.to_kernel()).collect();
+    let shapes: Vec<ConvexShape<f64>> = model.shapes.iter().map(|s| s.to_kernel()).collect();
+    let body = |slot: usize| {
+        let (_, t, [w, x, y, z]) = bodies[grid.order[slot] as usize];
+        (
+            pos[grid.order[slot] as usize],
+            types.get(t as usize),
+            Q::<f64>::from_wxyz(w, x, y, z),
+        )
     };
+    let mut go = true;
     for i in 0..pos.len() {
-        let pi = pos[grid.order[i] as usize];
-        let mut found = None;
+        let (pi, ti, qi) = body(i);
+        let Some(ti) = ti else { continue };
         for_each_neighbour(pi, &grid.params, &grid.cell_start, &grid.cell_end, |j| {
-            if j <= i || found.is_some() {
+            if j <= i || !go {
                 return;
             }
-            let pj = pos[grid.order[j] as usize];
-            if let Some(c) = contact_sphere_sphere(pi, radius(i), pj, radius(j), true) {
-                found = Some((grid.order[i].min(grid.order[j]), grid.order[i].max(grid.order[j]), c.depth));
+            let (pj, tj, qj) = body(j);
+            let Some(tj) = tj else { return };
+            if let Some((c, _)) = narrow_phase::<f64, true>(pi, ti, qi, pj, tj, qj, &shapes, true) {
+                let (a, b) = (grid.order[i], grid.order[j]);
+                go = visit(a.min(b), a.max(b), c.depth);
             }
         });
-        if found.is_some() {
-            return found;
+        if !go {
+            return;
         }
     }
-    None
+}
+
+/// The first overlapping pair of the initial state: ids and depth.
+pub fn find_initial_overlap(model: &Model) -> Option<(u32, u32, f64)> {
+    let bodies: Vec<_> = model
+        .particles
+        .iter()
+        .map(|p| (p.pos, p.ptype, p.orientation))
+        .collect();
+    let mut found = None;
+    for_each_overlap(model, &bodies, |a, b, d| {
+        found = Some((a, b, d));
+        false
+    });
+    found
+}
+
+/// The number of overlapping pairs in a snapshot, found afresh: the count a
+/// stale grid (sort interval above 1) may fall short of.
+pub fn count_overlaps(model: &Model, rows: &[ParticleRow]) -> u64 {
+    let bodies: Vec<_> = rows.iter().map(|r| (r.pos, r.ptype, r.quat)).collect();
+    let mut n = 0;
+    for_each_overlap(model, &bodies, |_, _, _| {
+        n += 1;
+        true
+    });
+    n
 }
 
 /// Fails, naming both particles and their positions, when the initial

@@ -57,7 +57,14 @@ list = [{{ position = [0.0, 0.0, {z:e}] }}]
 "#,
         z = R + 1e-5
     );
-    let model = parse_scene(&text, "<stability>", &LoadOptions { force_dt: true, trace: vec![] })?;
+    let model = parse_scene(
+        &text,
+        "<stability>",
+        &LoadOptions {
+            force_dt: true,
+            trace: vec![],
+        },
+    )?;
     let mut b = build_backend(&model, Device::Cpu, Precision::F64)?;
     let m = bead_mass();
     let g = 9.81;
@@ -96,7 +103,10 @@ pub fn stability_map(zetas: &[f64]) -> Result<Vec<StabilityPoint>> {
     for &zeta in zetas {
         let (mut lo, mut hi) = (0.05, 3.0);
         if !is_stable(zeta, lo * crit0)? {
-            return Err(Error::Simulation { step: 0, reason: format!("zeta {zeta}: unstable even at 0.05 of the bound") });
+            return Err(Error::Simulation {
+                step: 0,
+                reason: format!("zeta {zeta}: unstable even at 0.05 of the bound"),
+            });
         }
         for _ in 0..24 {
             let mid = 0.5 * (lo + hi);
@@ -106,20 +116,29 @@ pub fn stability_map(zetas: &[f64]) -> Result<Vec<StabilityPoint>> {
                 hi = mid;
             }
         }
-        out.push(StabilityPoint { zeta, measured: lo, theory: closed_form::critical_time_step(KN, m, zeta) / crit0 });
+        out.push(StabilityPoint {
+            zeta,
+            measured: lo,
+            theory: closed_form::critical_time_step(KN, m, zeta) / crit0,
+        });
     }
     Ok(out)
 }
 
 /// Writes `stability.csv` and `stability.svg` into `dir`.
 pub fn write_map(points: &[StabilityPoint], dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|source| Error::Write { path: dir.to_path_buf(), source })?;
-    let mut csv = String::from("damping_ratio,measured_dt_over_2sqrt_m_k,theory_dt_over_2sqrt_m_k\n");
+    std::fs::create_dir_all(dir).map_err(|source| Error::Write {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut csv =
+        String::from("damping_ratio,measured_dt_over_2sqrt_m_k,theory_dt_over_2sqrt_m_k\n");
     for p in points {
         csv.push_str(&format!("{},{:.6},{:.6}\n", p.zeta, p.measured, p.theory));
     }
     write_atomic(&dir.join("stability.csv"), csv.as_bytes())?;
-    let svg = chart(points).map_err(|e| Error::Backend(format!("cannot draw the stability map: {e}")))?;
+    let svg =
+        chart(points).map_err(|e| Error::Backend(format!("cannot draw the stability map: {e}")))?;
     write_atomic(&dir.join("stability.svg"), svg.as_bytes())
 }
 
@@ -129,24 +148,48 @@ fn chart(points: &[StabilityPoint]) -> std::result::Result<String, Box<dyn std::
     {
         let root = SVGBackend::with_string(&mut svg, (720, 480)).into_drawing_area();
         root.fill(&WHITE)?;
-        let top = points.iter().map(|p| p.measured.max(p.theory)).fold(1.0, f64::max) * 1.1;
+        let top = points
+            .iter()
+            .map(|p| p.measured.max(p.theory))
+            .fold(1.0, f64::max)
+            * 1.1;
         let mut c = ChartBuilder::on(&root)
-            .caption("largest stable step of the spring-dashpot (dt / 2 sqrt(m/k))", ("sans-serif", 18))
+            .caption(
+                "largest stable step of the spring-dashpot (dt / 2 sqrt(m/k))",
+                ("sans-serif", 18),
+            )
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..0.95, 0.0..top)?;
-        c.configure_mesh().x_desc("damping ratio zeta").y_desc("dt / 2 sqrt(m/k)").light_line_style(WHITE).draw()?;
-        c.draw_series(LineSeries::new(points.iter().map(|p| (p.zeta, p.theory)), BLACK.stroke_width(2)))?
-            .label("central-difference bound")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-        c.draw_series(points.iter().map(|p| Circle::new((p.zeta, p.measured), 5, BLUE.filled())))?
-            .label("measured (blaze)")
-            .legend(|(x, y)| Circle::new((x + 10, y), 5, BLUE.filled()));
-        c.draw_series(LineSeries::new(points.iter().map(|p| (p.zeta, 0.1)), RED.stroke_width(1)))?
-            .label("default dt_safety = 0.1")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        c.configure_mesh()
+            .x_desc("damping ratio zeta")
+            .y_desc("dt / 2 sqrt(m/k)")
+            .light_line_style(WHITE)
+            .draw()?;
+        c.draw_series(LineSeries::new(
+            points.iter().map(|p| (p.zeta, p.theory)),
+            BLACK.stroke_width(2),
+        ))?
+        .label("central-difference bound")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        c.draw_series(
+            points
+                .iter()
+                .map(|p| Circle::new((p.zeta, p.measured), 5, BLUE.filled())),
+        )?
+        .label("measured (blaze)")
+        .legend(|(x, y)| Circle::new((x + 10, y), 5, BLUE.filled()));
+        c.draw_series(LineSeries::new(
+            points.iter().map(|p| (p.zeta, 0.1)),
+            RED.stroke_width(1),
+        ))?
+        .label("default dt_safety = 0.1")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
         root.present()?;
     }
     Ok(svg)

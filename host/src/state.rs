@@ -58,11 +58,13 @@ impl<R: Scalar> State<R> {
     /// SortParticleDynamics).
     pub fn gather_from(&mut self, src: &State<R>, order: &[u32]) {
         fn g<T: Copy + Send + Sync>(dst: &mut [T], src: &[T], order: &[u32]) {
-            dst.par_iter_mut().zip(order.par_iter()).for_each(|(d, &o)| {
-                if let Some(s) = src.get(o as usize) {
-                    *d = *s;
-                }
-            });
+            dst.par_iter_mut()
+                .zip(order.par_iter())
+                .for_each(|(d, &o)| {
+                    if let Some(s) = src.get(o as usize) {
+                        *d = *s;
+                    }
+                });
         }
         self.resize_like(src);
         g(&mut self.pos, &src.pos, order);

@@ -65,8 +65,14 @@ impl Check {
 }
 
 /// The cases `blaze validate` knows, in the order it runs them.
-pub const CASES: [&str; 6] =
-    ["free-fall-drag", "impact-sphere-sphere", "impact-sphere-wall", "grid-brute-force", "cube-at-rest", "cube-on-incline"];
+pub const CASES: [&str; 6] = [
+    "free-fall-drag",
+    "impact-sphere-sphere",
+    "impact-sphere-wall",
+    "grid-brute-force",
+    "cube-at-rest",
+    "cube-on-incline",
+];
 
 /// Runs one case on `device`.
 pub fn run_case(name: &str, device: Device) -> Result<Vec<Check>> {
@@ -239,8 +245,17 @@ pub fn impacts(device: Device, wall: bool) -> Result<Vec<Check>> {
 /// Normal impact of two equal spheres, or of a sphere on a plane, against the
 /// linear spring-dashpot closed forms: contact duration `pi/wd`, largest
 /// overlap, and the restitution coefficient; with e = 1, kinetic energy.
-pub fn impact(device: Device, wall: bool, precision: Precision, steps_per_contact: f64) -> Result<Vec<Check>> {
-    let case = if wall { "impact-sphere-wall" } else { "impact-sphere-sphere" };
+pub fn impact(
+    device: Device,
+    wall: bool,
+    precision: Precision,
+    steps_per_contact: f64,
+) -> Result<Vec<Check>> {
+    let case = if wall {
+        "impact-sphere-wall"
+    } else {
+        "impact-sphere-sphere"
+    };
     let (r, density, kn, v0) = (0.01_f64, 2500.0_f64, 1.0e4_f64, 0.5_f64);
     let mass = density * 4.0 / 3.0 * PI * r * r * r;
     let m_eff = if wall { mass } else { mass / 2.0 };
@@ -320,7 +335,11 @@ list = [
             }
         }
         let rows = b.snapshot()?;
-        let v_after = if wall { rows[0].vel[2] } else { rows[1].vel[0] - rows[0].vel[0] };
+        let v_after = if wall {
+            rows[0].vel[2]
+        } else {
+            rows[1].vel[0] - rows[0].vel[0]
+        };
         let e_meas = v_after / v_rel;
         let ke1 = b.stats()?.ke_trans;
         let tag = format!("e={e}, {}", precision_name(precision));
@@ -372,7 +391,10 @@ pub fn grid_brute_force(device: Device) -> Result<Vec<Check>> {
     for (seed, n) in [(1u64, 500usize), (2, 2000), (3, 4000)] {
         if device == Device::Gpu {
             let (model, brute_pairs) = random_cloud(seed, n)?;
-            let mut b = crate::backend::cuda::CudaBackend::new(&model, crate::backend::cuda::Layout::Sorted)?;
+            let mut b = crate::backend::cuda::CudaBackend::new(
+                &model,
+                crate::backend::cuda::Layout::Sorted,
+            )?;
             let found = crate::backend::Backend::stats(&mut b)?.contacts;
             checks.push(Check {
                 case: CASE.into(),
@@ -474,7 +496,10 @@ material = "m"
 
 /// Builds a random cloud, runs the CPU backend's grid build, and returns the
 /// contact pairs (by particle id) found through the grid and by brute force.
-pub fn contact_pairs_grid_vs_brute(seed: u64, n: usize) -> Result<(BTreeSet<(u32, u32)>, BTreeSet<(u32, u32)>)> {
+pub fn contact_pairs_grid_vs_brute(
+    seed: u64,
+    n: usize,
+) -> Result<(BTreeSet<(u32, u32)>, BTreeSet<(u32, u32)>)> {
     let (model, brute) = random_cloud(seed, n)?;
     let b = CpuBackend::<f64>::new(&model)?;
     let (g, s) = (b.grid(), b.state());
@@ -499,7 +524,13 @@ pub fn contact_pairs_grid_vs_brute(seed: u64, n: usize) -> Result<(BTreeSet<(u32
 const CUBE_HALF: f64 = 0.01;
 const CUBE_K: f64 = 1.0e4;
 
-fn cube_scene(plane_normal: [f64; 3], q: [f64; 4], centre: [f64; 3], mu: f64, steps: u64) -> String {
+fn cube_scene(
+    plane_normal: [f64; 3],
+    q: [f64; 4],
+    centre: [f64; 3],
+    mu: f64,
+    steps: u64,
+) -> String {
     format!(
         r#"
 [simulation]
@@ -529,7 +560,16 @@ material = "glass"
 type = "cube"
 list = [{{ position = [{:e}, {:e}, {:e}], orientation = [{:e}, {:e}, {:e}, {:e}] }}]
 "#,
-        plane_normal[0], plane_normal[1], plane_normal[2], centre[0], centre[1], centre[2], q[0], q[1], q[2], q[3]
+        plane_normal[0],
+        plane_normal[1],
+        plane_normal[2],
+        centre[0],
+        centre[1],
+        centre[2],
+        q[0],
+        q[1],
+        q[2],
+        q[3]
     )
 }
 
@@ -543,14 +583,24 @@ pub fn cube_at_rest(device: Device) -> Result<Vec<Check>> {
     let g = 9.81;
     let m = 2500.0 * (2.0 * CUBE_HALF).powi(3);
     let delta = m * g / (4.0 * CUBE_K);
-    let text = cube_scene([0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, CUBE_HALF + 1e-4], 0.5, 100_000);
+    let text = cube_scene(
+        [0.0, 0.0, 1.0],
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, CUBE_HALF + 1e-4],
+        0.5,
+        100_000,
+    );
     let model = scene(&text, CASE)?;
     let precision = precisions(device)[0];
     // f64: truncation-level bounds. f32: the height is read from a position
     // near 1e-2 m (ulp 9e-10 m, 2e-4 of the depth; 1e-3 allowed), and the
     // balance m g = 4 K delta leaves a residual acceleration of an ulp of g
     // (1e-6 m/s^2) each step, so speeds of 1e-6 m/s.
-    let (depth_bound, still_bound) = if precision == Precision::F64 { (1e-6, 1e-9) } else { (1e-3, 1e-6) };
+    let (depth_bound, still_bound) = if precision == Precision::F64 {
+        (1e-6, 1e-9)
+    } else {
+        (1e-3, 1e-6)
+    };
     let mut b = build_backend(&model, device, precision)?;
     let mut max_speed = 0.0f64;
     for k in 0..model.steps {

@@ -10,10 +10,12 @@
 use crate::force_law::{contact_force, drag_force, predicted_velocity, ContactGeom};
 use crate::grid::for_each_neighbour;
 use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
-use crate::params::{pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane, SHAPE_SPHERE};
+use crate::params::{
+    pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane, SHAPE_SPHERE,
+};
 use crate::query::{
-    contact_polyhedron_plane, contact_polyhedron_polyhedron, contact_sphere_plane, contact_sphere_polyhedron,
-    contact_sphere_sphere, Pose,
+    contact_polyhedron_plane, contact_polyhedron_polyhedron_flagged, contact_sphere_plane,
+    contact_sphere_polyhedron, contact_sphere_sphere, Pose,
 };
 use crate::shape::ConvexShape;
 
@@ -29,11 +31,20 @@ pub struct ContactSum<R: Scalar> {
     pub wall_contacts: u32,
     /// Deepest penetration among this particle's contacts (m).
     pub max_overlap: R,
+    /// Ill-conditioned polyhedron contacts of this particle: near-parallel
+    /// touching edges (see `contact_polyhedron_polyhedron_flagged`).
+    pub near_parallel: u32,
 }
 
 impl<R: Scalar> ContactSum<R> {
-    pub const ZERO: Self =
-        ContactSum { force: V3::<R>::ZERO, torque: V3::<R>::ZERO, contacts: 0, wall_contacts: 0, max_overlap: R::ZERO };
+    pub const ZERO: Self = ContactSum {
+        force: V3::<R>::ZERO,
+        torque: V3::<R>::ZERO,
+        contacts: 0,
+        wall_contacts: 0,
+        max_overlap: R::ZERO,
+        near_parallel: 0,
+    };
 }
 
 /// One particle's record in array-of-structures layout (the paper's AoS
@@ -53,7 +64,7 @@ unsafe impl bytemuck::Zeroable for ContactSum<f32> {}
 unsafe impl bytemuck::Pod for ContactSum<f32> {}
 unsafe impl bytemuck::Zeroable for ParticleAos<f32> {}
 unsafe impl bytemuck::Pod for ParticleAos<f32> {}
-const _: () = assert!(core::mem::size_of::<ContactSum<f32>>() == 36);
+const _: () = assert!(core::mem::size_of::<ContactSum<f32>>() == 40);
 const _: () = assert!(core::mem::size_of::<ParticleAos<f32>>() == 52);
 
 /// The state arrays a force pass reads, all in the same (sorted) order.
@@ -176,7 +187,12 @@ pub struct WorldInputs<'a, R: Scalar> {
 /// `SPIN`: the contact can feel rotation (friction, or a polyhedron, whose
 /// contact points lie off the line of centres).
 #[inline(always)]
-fn point_velocity<R: Scalar, const SPIN: bool>(v: V3<R>, w: V3<R>, centre: V3<R>, point: V3<R>) -> V3<R> {
+fn point_velocity<R: Scalar, const SPIN: bool>(
+    v: V3<R>,
+    w: V3<R>,
+    centre: V3<R>,
+    point: V3<R>,
+) -> V3<R> {
     if SPIN {
         v + w.cross(point - centre)
     } else {
@@ -202,10 +218,11 @@ fn accumulate<R: Scalar, const FRICTION: bool, const SPIN: bool>(
 }
 
 /// The narrow phase for a pair of particle types: spheres, polyhedra, or
-/// one of each, after a bounding-sphere cull.
+/// one of each, after a bounding-sphere cull; with the contact, whether it
+/// is ill-conditioned.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn narrow_phase<R: Scalar, const POLY: bool>(
+pub fn narrow_phase<R: Scalar, const POLY: bool>(
     pos1: V3<R>,
     type1: &ParticleType<R>,
     rot1: Q<R>,
@@ -214,52 +231,102 @@ fn narrow_phase<R: Scalar, const POLY: bool>(
     rot2: Q<R>,
     shapes: &[ConvexShape<R>],
     first: bool,
-) -> Option<ContactGeom<R>> {
+) -> Option<(ContactGeom<R>, bool)> {
     if !POLY || (type1.shape == SHAPE_SPHERE && type2.shape == SHAPE_SPHERE) {
-        return contact_sphere_sphere(pos1, type1.radius, pos2, type2.radius, first);
+        return contact_sphere_sphere(pos1, type1.radius, pos2, type2.radius, first)
+            .map(|c| (c, false));
     }
     let reach = type1.radius + type2.radius;
     if !((pos2 - pos1).length_squared() < reach * reach) {
         return None;
     }
     let shape = |t: &ParticleType<R>| shapes.get((t.shape as usize).wrapping_sub(1));
-    let pose1 = Pose { pos: pos1, rot: rot1 };
-    let pose2 = Pose { pos: pos2, rot: rot2 };
+    let pose1 = Pose {
+        pos: pos1,
+        rot: rot1,
+    };
+    let pose2 = Pose {
+        pos: pos2,
+        rot: rot2,
+    };
     match (type1.shape == SHAPE_SPHERE, type2.shape == SHAPE_SPHERE) {
-        (true, _) => contact_sphere_polyhedron(pos1, type1.radius, shape(type2)?, &pose2),
-        (false, true) => contact_sphere_polyhedron(pos2, type2.radius, shape(type1)?, &pose1)
-            .map(|c| ContactGeom { normal12: -c.normal12, ..c }),
-        (false, false) => contact_polyhedron_polyhedron(shape(type1)?, &pose1, shape(type2)?, &pose2),
+        (true, _) => {
+            contact_sphere_polyhedron(pos1, type1.radius, shape(type2)?, &pose2).map(|c| (c, false))
+        }
+        (false, true) => {
+            contact_sphere_polyhedron(pos2, type2.radius, shape(type1)?, &pose1).map(|c| {
+                (
+                    ContactGeom {
+                        normal12: -c.normal12,
+                        ..c
+                    },
+                    false,
+                )
+            })
+        }
+        (false, false) => {
+            contact_polyhedron_polyhedron_flagged(shape(type1)?, &pose1, shape(type2)?, &pose2)
+        }
     }
 }
 
 /// Sum of the contact forces of every other particle on particle `i` (an
 /// index of `src`). `POLY`: the scene has polyhedra.
 #[inline(always)]
-pub fn particle_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool, const POLY: bool>(
+pub fn particle_contacts<
+    R: Scalar,
+    S: ParticleSource<R>,
+    const FRICTION: bool,
+    const POLY: bool,
+>(
     i: usize,
     src: &S,
     inp: &PairInputs<'_, R>,
 ) -> ContactSum<R> {
     let mut sum = ContactSum::ZERO;
-    let (Some((pos1, t1)), Some((v1, a1, w1))) = (src.pos_type(i), src.motion(i)) else { return sum };
-    let Some(type1) = inp.types.get(t1 as usize) else { return sum };
-    let rot1 = if POLY { src.rot(i).unwrap_or(Q::<R>::IDENTITY) } else { Q::<R>::IDENTITY };
+    let (Some((pos1, t1)), Some((v1, a1, w1))) = (src.pos_type(i), src.motion(i)) else {
+        return sum;
+    };
+    let Some(type1) = inp.types.get(t1 as usize) else {
+        return sum;
+    };
+    let rot1 = if POLY {
+        src.rot(i).unwrap_or(Q::<R>::IDENTITY)
+    } else {
+        Q::<R>::IDENTITY
+    };
     let vel1 = predicted_velocity(v1, a1, inp.dt);
     for_each_neighbour(pos1, &inp.grid, inp.cell_start, inp.cell_end, |slot| {
         let Some(j) = src.slot(slot) else { return };
         if j == i {
             return;
         }
-        let Some((pos2, t2)) = src.pos_type(j) else { return };
-        let Some(type2) = inp.types.get(t2 as usize) else { return };
-        let rot2 = if POLY { src.rot(j).unwrap_or(Q::<R>::IDENTITY) } else { Q::<R>::IDENTITY };
-        let Some(c) = narrow_phase::<R, POLY>(pos1, type1, rot1, pos2, type2, rot2, inp.shapes, i < j) else { return };
-        let Some(params) = inp.pairs.get(pair_index(t1, t2, inp.n_types)) else { return };
-        let Some((v2, a2, w2)) = src.motion(j) else { return };
+        let Some((pos2, t2)) = src.pos_type(j) else {
+            return;
+        };
+        let Some(type2) = inp.types.get(t2 as usize) else {
+            return;
+        };
+        let rot2 = if POLY {
+            src.rot(j).unwrap_or(Q::<R>::IDENTITY)
+        } else {
+            Q::<R>::IDENTITY
+        };
+        let Some((c, ill)) =
+            narrow_phase::<R, POLY>(pos1, type1, rot1, pos2, type2, rot2, inp.shapes, i < j)
+        else {
+            return;
+        };
+        let Some(params) = inp.pairs.get(pair_index(t1, t2, inp.n_types)) else {
+            return;
+        };
+        let Some((v2, a2, w2)) = src.motion(j) else {
+            return;
+        };
         let vel2 = predicted_velocity(v2, a2, inp.dt);
         let vel12 = if FRICTION || POLY {
-            point_velocity::<R, true>(vel1, w1, pos1, c.point) - point_velocity::<R, true>(vel2, w2, pos2, c.point)
+            point_velocity::<R, true>(vel1, w1, pos1, c.point)
+                - point_velocity::<R, true>(vel2, w2, pos2, c.point)
         } else {
             vel1 - vel2
         };
@@ -269,6 +336,7 @@ pub fn particle_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool, 
             accumulate::<R, FRICTION, false>(&mut sum, &c, pos1, vel12, params);
         }
         sum.contacts += 1;
+        sum.near_parallel += ill as u32;
     });
     sum
 }
@@ -282,17 +350,32 @@ pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool, const P
     inp: &WorldInputs<'_, R>,
 ) -> ContactSum<R> {
     let s = &inp.state;
-    let (Some(&pos1), Some(&v1), Some(&a1), Some(&w1), Some(&t1)) =
-        (s.pos.get(i), s.vel.get(i), s.acc.get(i), s.angvel.get(i), s.ptype.get(i))
-    else {
+    let (Some(&pos1), Some(&v1), Some(&a1), Some(&w1), Some(&t1)) = (
+        s.pos.get(i),
+        s.vel.get(i),
+        s.acc.get(i),
+        s.angvel.get(i),
+        s.ptype.get(i),
+    ) else {
         return sum;
     };
-    let Some(type1) = inp.types.get(t1 as usize) else { return sum };
+    let Some(type1) = inp.types.get(t1 as usize) else {
+        return sum;
+    };
     let vel1 = predicted_velocity(v1, a1, inp.dt);
-    let poly = if POLY && type1.shape != SHAPE_SPHERE { inp.shapes.get(type1.shape as usize - 1) } else { None };
-    let pose1 = Pose { pos: pos1, rot: s.quat.get(i).copied().unwrap_or(Q::<R>::IDENTITY) };
+    let poly = if POLY && type1.shape != SHAPE_SPHERE {
+        inp.shapes.get(type1.shape as usize - 1)
+    } else {
+        None
+    };
+    let pose1 = Pose {
+        pos: pos1,
+        rot: s.quat.get(i).copied().unwrap_or(Q::<R>::IDENTITY),
+    };
     for (w, plane) in inp.planes.iter().enumerate() {
-        let Some(params) = inp.wall_params.get(wall_index(w, t1, inp.n_types)) else { continue };
+        let Some(params) = inp.wall_params.get(wall_index(w, t1, inp.n_types)) else {
+            continue;
+        };
         match poly {
             Some(shape) => {
                 // Cull by the bounding sphere before visiting vertices.
@@ -306,7 +389,9 @@ pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool, const P
                 });
             }
             None => {
-                let Some(c) = contact_sphere_plane(pos1, type1.radius, plane) else { continue };
+                let Some(c) = contact_sphere_plane(pos1, type1.radius, plane) else {
+                    continue;
+                };
                 let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point);
                 if FRICTION {
                     accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);

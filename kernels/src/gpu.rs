@@ -10,7 +10,10 @@ use core::sync::atomic::{AtomicU32, Ordering};
 
 use glam::{Quat, Vec3};
 
-use crate::forces::{particle_contacts, world_contacts, ContactSum, PairInputs, ParticleAos, StateView, Unsorted, WorldInputs};
+use crate::forces::{
+    particle_contacts, world_contacts, ContactSum, PairInputs, ParticleAos, StateView, Unsorted,
+    WorldInputs,
+};
 use crate::grid::hash_position;
 use crate::integrate::{drift, kick_particle};
 use crate::params::{ContactParams, GridParams, ParticleType, Plane};
@@ -39,7 +42,13 @@ unsafe fn s<'a, T>(p: *const T, n: u32) -> &'a [T] {
 }
 
 #[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_drift(n: u32, pos: *mut Vec3, vel: *const Vec3, acc: *const Vec3, dt: f32) {
+pub unsafe extern "ptx-kernel" fn blaze_drift(
+    n: u32,
+    pos: *mut Vec3,
+    vel: *const Vec3,
+    acc: *const Vec3,
+    dt: f32,
+) {
     let i = index();
     if i >= n as usize {
         return;
@@ -73,7 +82,13 @@ pub unsafe extern "ptx-kernel" fn blaze_hash_count(
 }
 
 #[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_scan_reduce(n: u32, input: *const u32, chunk: u32, partial: *mut u32, n_chunks: u32) {
+pub unsafe extern "ptx-kernel" fn blaze_scan_reduce(
+    n: u32,
+    input: *const u32,
+    chunk: u32,
+    partial: *mut u32,
+    n_chunks: u32,
+) {
     let t = index();
     if t >= n_chunks as usize {
         return;
@@ -97,12 +112,18 @@ pub unsafe extern "ptx-kernel" fn blaze_scan_apply(
     if t >= n_chunks as usize {
         return;
     }
-    chunk_scan(t, s(input, n), chunk as usize, *offsets.add(t), |k, pre, post| {
-        *start.add(k) = pre;
-        if !end.is_null() {
-            *end.add(k) = post;
-        }
-    });
+    chunk_scan(
+        t,
+        s(input, n),
+        chunk as usize,
+        *offsets.add(t),
+        |k, pre, post| {
+            *start.add(k) = pre;
+            if !end.is_null() {
+                *end.add(k) = post;
+            }
+        },
+    );
 }
 
 /// One thread scans a short array (the top of the scan hierarchy).
@@ -151,7 +172,10 @@ pub unsafe extern "ptx-kernel" fn blaze_sort_cells(
     }
     let (a, b) = (*cell_start.add(c), *cell_end.add(c));
     if b > a + 1 && b <= n {
-        insertion_sort(core::slice::from_raw_parts_mut(order.add(a as usize), (b - a) as usize));
+        insertion_sort(core::slice::from_raw_parts_mut(
+            order.add(a as usize),
+            (b - a) as usize,
+        ));
     }
 }
 
@@ -231,7 +255,14 @@ macro_rules! contacts_entry {
             if i >= n as usize {
                 return;
             }
-            let view = StateView { pos: s(pos, n), vel: s(vel, n), acc: s(acc, n), angvel: s(angvel, n), ptype: s(ptype, n), quat: &[] };
+            let view = StateView {
+                pos: s(pos, n),
+                vel: s(vel, n),
+                acc: s(acc, n),
+                angvel: s(angvel, n),
+                ptype: s(ptype, n),
+                quat: &[],
+            };
             let inp = pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
             *out.add(i) = particle_contacts::<f32, _, $friction, false>(i, &view, &inp);
         }
@@ -276,7 +307,8 @@ macro_rules! contacts_poly_entry {
                 ptype: s(ptype, n),
                 quat: s(quat, n),
             };
-            let mut inp = pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
+            let mut inp =
+                pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
             inp.shapes = s(shapes, n_shapes);
             *out.add(i) = particle_contacts::<f32, _, $friction, true>(i, &view, &inp);
         }
@@ -310,8 +342,18 @@ pub unsafe extern "ptx-kernel" fn blaze_contacts_unsorted(
     if i >= n as usize {
         return;
     }
-    let state = StateView { pos: s(pos, n), vel: s(vel, n), acc: s(acc, n), angvel: s(angvel, n), ptype: s(ptype, n), quat: &[] };
-    let src = Unsorted { state, order: s(order, n) };
+    let state = StateView {
+        pos: s(pos, n),
+        vel: s(vel, n),
+        acc: s(acc, n),
+        angvel: s(angvel, n),
+        ptype: s(ptype, n),
+        quat: &[],
+    };
+    let src = Unsorted {
+        state,
+        order: s(order, n),
+    };
     let inp = pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
     *out.add(i) = particle_contacts::<f32, _, false, false>(i, &src, &inp);
 }
@@ -354,8 +396,13 @@ pub unsafe extern "ptx-kernel" fn blaze_pack_aos(
     if i >= n as usize {
         return;
     }
-    *out.add(i) =
-        ParticleAos { pos: *pos.add(i), vel: *vel.add(i), acc: *acc.add(i), angvel: *angvel.add(i), ptype: *ptype.add(i) };
+    *out.add(i) = ParticleAos {
+        pos: *pos.add(i),
+        vel: *vel.add(i),
+        acc: *acc.add(i),
+        angvel: *angvel.add(i),
+        ptype: *ptype.add(i),
+    };
 }
 
 macro_rules! world_entry {
@@ -435,7 +482,9 @@ macro_rules! kick_entry {
             if i >= n as usize {
                 return;
             }
-            let Some(ty) = s(types, n_types).get(*ptype.add(i) as usize) else { return };
+            let Some(ty) = s(types, n_types).get(*ptype.add(i) as usize) else {
+                return;
+            };
             let sum = *sums.add(i);
             kick_particle::<f32, $rotation, $isotropic>(
                 &mut *vel.add(i),

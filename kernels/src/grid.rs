@@ -58,9 +58,19 @@ pub struct RangeMarks {
 /// Cell-range marks for slot `i` of the sorted key array.
 #[inline(always)]
 pub fn range_marks(i: usize, sorted_keys: &[CellKey]) -> RangeMarks {
-    let mut m = RangeMarks { starts: None, ends_prev: None, ends_last: None };
-    let Some(&k) = sorted_keys.get(i) else { return m };
-    let prev = if i == 0 { None } else { sorted_keys.get(i - 1).copied() };
+    let mut m = RangeMarks {
+        starts: None,
+        ends_prev: None,
+        ends_last: None,
+    };
+    let Some(&k) = sorted_keys.get(i) else {
+        return m;
+    };
+    let prev = if i == 0 {
+        None
+    } else {
+        sorted_keys.get(i - 1).copied()
+    };
     if prev != Some(k) {
         m.starts = Some(k);
         m.ends_prev = prev;

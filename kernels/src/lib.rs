@@ -7,25 +7,28 @@
 //! allocates, formats or indexes with a panicking `[]`.
 
 #![no_std]
-#![cfg_attr(target_arch = "nvptx64", feature(abi_ptx, stdarch_nvptx, core_intrinsics))]
+#![cfg_attr(
+    target_arch = "nvptx64",
+    feature(abi_ptx, stdarch_nvptx, core_intrinsics)
+)]
 #![cfg_attr(target_arch = "nvptx64", allow(internal_features))]
 
-pub mod math;
-pub mod params;
-pub mod shape;
-pub mod grid;
-pub mod force_law;
-pub mod query;
-pub mod forces;
-pub mod integrate;
-pub mod stats;
-pub mod sort;
-pub mod registry;
-#[cfg(target_arch = "nvptx64")]
-mod gpu;
 #[cfg(feature = "std")]
 pub mod closed_form;
+pub mod force_law;
+pub mod forces;
+#[cfg(target_arch = "nvptx64")]
+mod gpu;
+pub mod grid;
+pub mod integrate;
 #[cfg(feature = "std")]
 pub mod mass;
+pub mod math;
+pub mod params;
+pub mod query;
+pub mod registry;
+pub mod shape;
+pub mod sort;
+pub mod stats;
 
 pub use math::{CellKey, ParticleId, Real, Rotation, Scalar, TypeId, Vector3, Q, V3};

@@ -34,7 +34,8 @@ pub fn mass_properties<I: IntoIterator<Item = [[f64; 3]; 3]>>(triangles: I) -> M
         let (aa, bb, cc, ss) = (a.to_array(), b.to_array(), c.to_array(), s.to_array());
         for i in 0..3 {
             for j in 0..3 {
-                cov[i][j] += det / 120.0 * (aa[i] * aa[j] + bb[i] * bb[j] + cc[i] * cc[j] + ss[i] * ss[j]);
+                cov[i][j] +=
+                    det / 120.0 * (aa[i] * aa[j] + bb[i] * bb[j] + cc[i] * cc[j] + ss[i] * ss[j]);
             }
         }
     }
@@ -53,7 +54,11 @@ pub fn mass_properties<I: IntoIterator<Item = [[f64; 3]; 3]>>(triangles: I) -> M
             inertia[i][j] = if i == j { tr - cov[i][j] } else { -cov[i][j] };
         }
     }
-    MassProperties { volume: vol, centroid: g, inertia }
+    MassProperties {
+        volume: vol,
+        centroid: g,
+        inertia,
+    }
 }
 
 /// Eigenvalues and eigenvectors (columns of the returned rotation, a proper
@@ -95,7 +100,11 @@ pub fn symmetric_eigen(m: [[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
         }
     }
     let mut idx = [0usize, 1, 2];
-    idx.sort_by(|&i, &j| a[i][i].partial_cmp(&a[j][j]).unwrap_or(core::cmp::Ordering::Equal));
+    idx.sort_by(|&i, &j| {
+        a[i][i]
+            .partial_cmp(&a[j][j])
+            .unwrap_or(core::cmp::Ordering::Equal)
+    });
     let vals = [a[idx[0]][idx[0]], a[idx[1]][idx[1]], a[idx[2]][idx[2]]];
     let mut r = [[0.0; 3]; 3];
     for row in 0..3 {

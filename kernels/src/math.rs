@@ -128,7 +128,9 @@ pub trait Vector3<R>:
 
 /// Unit quaternions as rotations. Component order follows the output files:
 /// (w, x, y, z).
-pub trait Rotation<R: Scalar>: Copy + Debug + PartialEq + Send + Sync + bytemuck::Pod + 'static {
+pub trait Rotation<R: Scalar>:
+    Copy + Debug + PartialEq + Send + Sync + bytemuck::Pod + 'static
+{
     const IDENTITY: Self;
     fn from_wxyz(w: R, x: R, y: R, z: R) -> Self;
     fn wxyz(self) -> [R; 4];
@@ -357,10 +359,30 @@ mod fns {
 }
 
 #[cfg(all(not(feature = "std"), not(target_arch = "nvptx64")))]
-compile_error!("blaze-kernels needs the `std` feature on the host; only nvptx64 builds go without it");
+compile_error!(
+    "blaze-kernels needs the `std` feature on the host; only nvptx64 builds go without it"
+);
 
-impl_scalar!(f32, glam::Vec3, glam::Quat, "f32", fns::sqrt32, fns::sin32, fns::cos32, fns::floor32);
-impl_scalar!(f64, glam::DVec3, glam::DQuat, "f64", fns::sqrt64, fns::sin64, fns::cos64, fns::floor64);
+impl_scalar!(
+    f32,
+    glam::Vec3,
+    glam::Quat,
+    "f32",
+    fns::sqrt32,
+    fns::sin32,
+    fns::cos32,
+    fns::floor32
+);
+impl_scalar!(
+    f64,
+    glam::DVec3,
+    glam::DQuat,
+    "f64",
+    fns::sqrt64,
+    fns::sin64,
+    fns::cos64,
+    fns::floor64
+);
 
 /// Shorthand for a scalar type's vector.
 pub type V3<R> = <R as Scalar>::Vec3;

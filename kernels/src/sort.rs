@@ -22,7 +22,13 @@ pub fn chunk_sum(t: usize, input: &[u32], chunk: usize) -> u32 {
 /// Exclusive prefix sums of chunk `t` of `input`, starting at `offset`;
 /// calls `write(index, prefix, prefix + input[index])` for each item.
 #[inline(always)]
-pub fn chunk_scan<F: FnMut(usize, u32, u32)>(t: usize, input: &[u32], chunk: usize, offset: u32, mut write: F) {
+pub fn chunk_scan<F: FnMut(usize, u32, u32)>(
+    t: usize,
+    input: &[u32],
+    chunk: usize,
+    offset: u32,
+    mut write: F,
+) {
     let start = t * chunk;
     let end = (start + chunk).min(input.len());
     let mut run = offset;
@@ -42,7 +48,9 @@ pub fn insertion_sort(slots: &mut [u32]) {
     while i < slots.len() {
         let mut j = i;
         while j > 0 {
-            let (Some(&a), Some(&b)) = (slots.get(j - 1), slots.get(j)) else { break };
+            let (Some(&a), Some(&b)) = (slots.get(j - 1), slots.get(j)) else {
+                break;
+            };
             if a <= b {
                 break;
             }

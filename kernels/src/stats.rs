@@ -57,6 +57,10 @@ pub struct StatsPartial {
     /// overlap for its radius (for messages naming them).
     pub fastest_slot: u64,
     pub deepest_slot: u64,
+    /// Ill-conditioned (near-parallel edge) contacts, counted from both
+    /// sides, and the slot of one particle in one.
+    pub near_parallel: u64,
+    pub near_parallel_slot: u64,
 }
 
 // SAFETY: repr(C) of 8-byte fields only: no padding.
@@ -78,7 +82,11 @@ pub struct StatsInputs<'a, R: Scalar> {
 
 /// Partial sums over particles `start..end`.
 #[inline(always)]
-pub fn chunk_partial<R: Scalar>(start: usize, end: usize, inp: &StatsInputs<'_, R>) -> StatsPartial {
+pub fn chunk_partial<R: Scalar>(
+    start: usize,
+    end: usize,
+    inp: &StatsInputs<'_, R>,
+) -> StatsPartial {
     let mut p = StatsPartial::default();
     let mut i = start;
     while i < end {
@@ -94,7 +102,9 @@ pub fn chunk_partial<R: Scalar>(start: usize, end: usize, inp: &StatsInputs<'_, 
         ) else {
             continue;
         };
-        let Some(ty) = inp.types.get(t as usize) else { continue };
+        let Some(ty) = inp.types.get(t as usize) else {
+            continue;
+        };
         if !(pos.is_finite() && vel.is_finite() && w.is_finite()) {
             p.non_finite += 1;
             continue;
@@ -119,6 +129,10 @@ pub fn chunk_partial<R: Scalar>(start: usize, end: usize, inp: &StatsInputs<'_, 
         }
         p.contacts += sum.contacts as u64;
         p.wall_contacts += sum.wall_contacts as u64;
+        if sum.near_parallel > 0 && p.near_parallel == 0 {
+            p.near_parallel_slot = k as u64;
+        }
+        p.near_parallel += sum.near_parallel as u64;
         let m = ty.mass.to_f64();
         p.mass += m;
         p.moment[0] += m * pos.x().to_f64();
@@ -134,7 +148,11 @@ pub fn merge_partial(a: &mut StatsPartial, b: &StatsPartial) {
     a.ke_trans += b.ke_trans;
     a.ke_rot += b.ke_rot;
     a.pe_grav += b.pe_grav;
-    a.max_overlap = if b.max_overlap > a.max_overlap { b.max_overlap } else { a.max_overlap };
+    a.max_overlap = if b.max_overlap > a.max_overlap {
+        b.max_overlap
+    } else {
+        a.max_overlap
+    };
     if b.max_overlap_ratio > a.max_overlap_ratio {
         a.max_overlap_ratio = b.max_overlap_ratio;
         a.deepest_slot = b.deepest_slot;
@@ -150,4 +168,8 @@ pub fn merge_partial(a: &mut StatsPartial, b: &StatsPartial) {
     a.contacts += b.contacts;
     a.wall_contacts += b.wall_contacts;
     a.non_finite += b.non_finite;
+    if b.near_parallel > 0 && a.near_parallel == 0 {
+        a.near_parallel_slot = b.near_parallel_slot;
+    }
+    a.near_parallel += b.near_parallel;
 }

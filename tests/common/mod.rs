@@ -35,7 +35,10 @@ macro_rules! test_device {
 /// Registers the embedded PTX and insists on a usable GPU.
 pub fn init_gpu() {
     blaze_host::backend::cuda::register_ptx(ptx::PTX);
-    assert!(blaze_host::sim::gpu_available(), "a GPU test ran on a machine without a usable CUDA device");
+    assert!(
+        blaze_host::sim::gpu_available(),
+        "a GPU test ran on a machine without a usable CUDA device"
+    );
 }
 
 /// The most precise precision a device runs: f64 on the CPU, f32 on the GPU.

@@ -7,7 +7,9 @@
 
 use std::time::Instant;
 
-use blaze_kernels::forces::{particle_contacts, world_contacts, ContactSum, PairInputs, StateView, WorldInputs};
+use blaze_kernels::forces::{
+    particle_contacts, world_contacts, ContactSum, PairInputs, StateView, WorldInputs,
+};
 use blaze_kernels::integrate::{acceleration, drift, kick_particle};
 use blaze_kernels::params::{ContactParams, ParticleType, Plane};
 use blaze_kernels::shape::ConvexShape;
@@ -15,12 +17,13 @@ use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
 use blaze_kernels::{Scalar, Vector3, V3};
 use rayon::prelude::*;
 
-use super::{reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK};
+use super::{
+    reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK,
+};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::model::{Model, ModelFlags};
 use crate::state::{to_f64x3, v3, State};
-
 
 pub struct CpuBackend<R: Scalar> {
     types: Vec<ParticleType<R>>,
@@ -77,13 +80,17 @@ impl<R: Scalar> CpuBackend<R> {
         b.rebuild_grid();
         b.forces();
         let (types, gravity) = (&b.types, b.gravity);
-        (b.state.acc.par_iter_mut(), b.state.ptype.par_iter(), b.sums.par_iter()).into_par_iter().for_each(
-            |(a, &t, s)| {
+        (
+            b.state.acc.par_iter_mut(),
+            b.state.ptype.par_iter(),
+            b.sums.par_iter(),
+        )
+            .into_par_iter()
+            .for_each(|(a, &t, s)| {
                 if let Some(ty) = types.get(t as usize) {
                     *a = acceleration(s.force, ty.inv_mass, gravity);
                 }
-            },
-        );
+            });
         b.times = PhaseTimes::default();
         Ok(b)
     }
@@ -127,8 +134,14 @@ impl<R: Scalar> CpuBackend<R> {
 
     fn forces_with<const FRICTION: bool, const DRAG: bool, const POLY: bool>(&mut self) {
         let s = &self.state;
-        let view =
-            StateView { pos: &s.pos, vel: &s.vel, acc: &s.acc, angvel: &s.angvel, ptype: &s.ptype, quat: &s.quat };
+        let view = StateView {
+            pos: &s.pos,
+            vel: &s.vel,
+            acc: &s.acc,
+            angvel: &s.angvel,
+            ptype: &s.ptype,
+            quat: &s.quat,
+        };
         let t = Instant::now();
         let inp = PairInputs {
             cell_start: &self.grid.cell_start,
@@ -157,10 +170,9 @@ impl<R: Scalar> CpuBackend<R> {
             dt: self.dt,
         };
         if !self.planes.is_empty() || DRAG {
-            self.sums
-                .par_iter_mut()
-                .enumerate()
-                .for_each(|(i, out)| *out = world_contacts::<R, FRICTION, DRAG, POLY>(i, *out, &winp));
+            self.sums.par_iter_mut().enumerate().for_each(|(i, out)| {
+                *out = world_contacts::<R, FRICTION, DRAG, POLY>(i, *out, &winp)
+            });
         }
         self.times.world += t2.elapsed();
     }
@@ -189,11 +201,20 @@ impl<R: Scalar> CpuBackend<R> {
     fn kick_with<const ROTATION: bool, const ISOTROPIC: bool>(&mut self) {
         let (dt, gravity, types) = (self.dt, self.gravity, &self.types);
         let s = &mut self.state;
-        (s.vel.par_iter_mut(), s.acc.par_iter_mut(), s.angvel.par_iter_mut(), s.quat.par_iter_mut(), s.ptype.par_iter(), self.sums.par_iter())
+        (
+            s.vel.par_iter_mut(),
+            s.acc.par_iter_mut(),
+            s.angvel.par_iter_mut(),
+            s.quat.par_iter_mut(),
+            s.ptype.par_iter(),
+            self.sums.par_iter(),
+        )
             .into_par_iter()
             .for_each(|(v, a, w, q, &t, sum)| {
                 if let Some(ty) = types.get(t as usize) {
-                    kick_particle::<R, ROTATION, ISOTROPIC>(v, a, w, q, ty, sum.force, sum.torque, gravity, dt);
+                    kick_particle::<R, ROTATION, ISOTROPIC>(
+                        v, a, w, q, ty, sum.force, sum.torque, gravity, dt,
+                    );
                 }
             });
     }
@@ -214,13 +235,18 @@ impl<R: Scalar> CpuBackend<R> {
     /// Slot of the first particle with a non-finite position or velocity.
     fn first_non_finite(&self) -> Option<usize> {
         let s = &self.state;
-        (0..s.len()).find(|&i| !(s.pos[i].is_finite() && s.vel[i].is_finite() && s.angvel[i].is_finite()))
+        (0..s.len())
+            .find(|&i| !(s.pos[i].is_finite() && s.vel[i].is_finite() && s.angvel[i].is_finite()))
     }
 }
 
 impl<R: Scalar> Backend for CpuBackend<R> {
     fn describe(&self) -> String {
-        format!("cpu ({} threads, {})", rayon::current_num_threads(), R::NAME)
+        format!(
+            "cpu ({} threads, {})",
+            rayon::current_num_threads(),
+            R::NAME
+        )
     }
 
     fn n_particles(&self) -> usize {
@@ -270,7 +296,10 @@ impl<R: Scalar> Backend for CpuBackend<R> {
                 ),
                 None => "a particle has a non-finite state".to_string(),
             };
-            return Err(Error::Simulation { step: self.steps, reason });
+            return Err(Error::Simulation {
+                step: self.steps,
+                reason,
+            });
         }
         Ok(step_stats(&total, n, self.steps, self.dt_f64))
     }
@@ -293,7 +322,10 @@ impl<R: Scalar> Backend for CpuBackend<R> {
             .zip(ids)
             .map(|(&s, &id)| {
                 if s == usize::MAX {
-                    Err(Error::Simulation { step: self.steps, reason: format!("traced particle {id} does not exist") })
+                    Err(Error::Simulation {
+                        step: self.steps,
+                        reason: format!("traced particle {id} does not exist"),
+                    })
                 } else {
                     Ok(self.row(s))
                 }
@@ -305,7 +337,10 @@ impl<R: Scalar> Backend for CpuBackend<R> {
         if (slot as usize) < self.state.len() {
             Ok(self.row(slot as usize))
         } else {
-            Err(Error::Simulation { step: self.steps, reason: format!("no particle in slot {slot}") })
+            Err(Error::Simulation {
+                step: self.steps,
+                reason: format!("no particle in slot {slot}"),
+            })
         }
     }
 

@@ -23,11 +23,13 @@ use blaze_kernels::registry::Kernel;
 use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::StatsPartial;
 use cudarc::driver::{
-    sys, CudaContext, CudaEvent, CudaFunction, CudaGraph, CudaModule, CudaSlice, CudaStream, DeviceRepr, LaunchConfig,
-    PushKernelArg,
+    sys, CudaContext, CudaEvent, CudaFunction, CudaGraph, CudaModule, CudaSlice, CudaStream,
+    DeviceRepr, LaunchConfig, PushKernelArg,
 };
 
-use super::{reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK};
+use super::{
+    reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK,
+};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::model::{Model, ModelFlags};
@@ -46,7 +48,11 @@ pub fn register_ptx(table: PtxTable) {
 
 /// The newest embedded PTX whose target does not exceed `cc` (x 10).
 pub fn select_ptx(table: PtxTable, cc: u32) -> Option<(u32, &'static str)> {
-    table.iter().filter(|(t, _)| *t <= cc).max_by_key(|(t, _)| *t).copied()
+    table
+        .iter()
+        .filter(|(t, _)| *t <= cc)
+        .max_by_key(|(t, _)| *t)
+        .copied()
 }
 
 /// Whether the CUDA driver library can be loaded at all. cudarc panics on
@@ -68,7 +74,9 @@ pub struct DeviceInfo {
 /// The devices the driver reports; an error when there is no driver.
 pub fn devices() -> Result<(i32, Vec<DeviceInfo>)> {
     if !driver_present() {
-        return Err(Error::Backend("no CUDA driver found (libcuda.so cannot be loaded)".into()));
+        return Err(Error::Backend(
+            "no CUDA driver found (libcuda.so cannot be loaded)".into(),
+        ));
     }
     let version = {
         let mut v = 0i32;
@@ -79,10 +87,12 @@ pub fn devices() -> Result<(i32, Vec<DeviceInfo>)> {
         }
         v
     };
-    let n = CudaContext::device_count().map_err(|e| Error::Backend(format!("cannot count CUDA devices: {e}")))?;
+    let n = CudaContext::device_count()
+        .map_err(|e| Error::Backend(format!("cannot count CUDA devices: {e}")))?;
     let mut out = Vec::new();
     for ordinal in 0..n.max(0) as usize {
-        let ctx = CudaContext::new(ordinal).map_err(|e| Error::Backend(format!("cannot open CUDA device {ordinal}: {e}")))?;
+        let ctx = CudaContext::new(ordinal)
+            .map_err(|e| Error::Backend(format!("cannot open CUDA device {ordinal}: {e}")))?;
         out.push(DeviceInfo {
             ordinal,
             name: ctx.name().unwrap_or_else(|_| "?".into()),
@@ -111,7 +121,11 @@ const PARTIAL_WORDS: usize = std::mem::size_of::<StatsPartial>() / 8;
 const SCAN_CHUNK: usize = 128;
 
 fn grid_for(n: usize) -> LaunchConfig {
-    LaunchConfig { grid_dim: ((n as u32).div_ceil(BLOCK).max(1), 1, 1), block_dim: (BLOCK, 1, 1), shared_mem_bytes: 0 }
+    LaunchConfig {
+        grid_dim: ((n as u32).div_ceil(BLOCK).max(1), 1, 1),
+        block_dim: (BLOCK, 1, 1),
+        shared_mem_bytes: 0,
+    }
 }
 
 /// Device copies of the state arrays; two sets, swapped by the gather.
@@ -184,7 +198,9 @@ pub struct CudaBackend {
 }
 
 fn f32s<R: blaze_kernels::Scalar>(v: &[R::Vec3]) -> Vec<f32> {
-    v.iter().flat_map(|x| crate::state::to_f64x3::<R>(*x).map(|c| c as f32)).collect()
+    v.iter()
+        .flat_map(|x| crate::state::to_f64x3::<R>(*x).map(|c| c as f32))
+        .collect()
 }
 
 impl CudaBackend {
@@ -192,25 +208,40 @@ impl CudaBackend {
     /// no driver or device is present, or the device lacks the memory.
     pub fn new(model: &Model, layout: Layout) -> Result<Self> {
         if !driver_present() {
-            return Err(Error::Backend("--device gpu: no CUDA driver found (libcuda.so cannot be loaded)".into()));
+            return Err(Error::Backend(
+                "--device gpu: no CUDA driver found (libcuda.so cannot be loaded)".into(),
+            ));
         }
-        let table = PTX.get().copied().ok_or_else(|| Error::Backend("no PTX is registered in this binary".into()))?;
-        let ctx = CudaContext::new(0).map_err(|e| Error::Backend(format!("--device gpu: cannot open CUDA device 0: {e}")))?;
+        let table = PTX
+            .get()
+            .copied()
+            .ok_or_else(|| Error::Backend("no PTX is registered in this binary".into()))?;
+        let ctx = CudaContext::new(0)
+            .map_err(|e| Error::Backend(format!("--device gpu: cannot open CUDA device 0: {e}")))?;
         let be = |what: &str| {
             let what = what.to_string();
-            move |e: cudarc::driver::DriverError| Error::Backend(format!("CUDA error while {what}: {e}"))
+            move |e: cudarc::driver::DriverError| {
+                Error::Backend(format!("CUDA error while {what}: {e}"))
+            }
         };
-        let (major, minor) = ctx.compute_capability().map_err(be("reading the compute capability"))?;
+        let (major, minor) = ctx
+            .compute_capability()
+            .map_err(be("reading the compute capability"))?;
         let cc = (major * 10 + minor) as u32;
         let (ptx_target, ptx) = select_ptx(table, cc).ok_or_else(|| {
             Error::Backend(format!("the GPU's compute capability {major}.{minor} is older than every embedded PTX target"))
         })?;
-        let device = format!("{} (sm_{cc}, PTX sm_{ptx_target})", ctx.name().unwrap_or_else(|_| "CUDA device".into()));
+        let device = format!(
+            "{} (sm_{cc}, PTX sm_{ptx_target})",
+            ctx.name().unwrap_or_else(|_| "CUDA device".into())
+        );
         // One stream, so the driver need not track events per buffer.
         // SAFETY: every launch and copy below goes through `stream`.
         unsafe { ctx.disable_event_tracking() };
         let stream = ctx.new_stream().map_err(be("creating a stream"))?;
-        let module = ctx.load_module(cudarc::nvrtc::Ptx::from_src(ptx)).map_err(be("loading the PTX"))?;
+        let module = ctx
+            .load_module(cudarc::nvrtc::Ptx::from_src(ptx))
+            .map_err(be("loading the PTX"))?;
         let mut funcs = HashMap::new();
         for k in Kernel::ALL {
             let f = module
@@ -222,10 +253,13 @@ impl CudaBackend {
             // The polyhedron narrow phase keeps two vertex sets and two
             // clipping buffers per thread (about 2.3 KB) in calls that are not
             // all inlined: give each thread a stack that holds them.
-            ctx.set_limit(sys::CUlimit::CU_LIMIT_STACK_SIZE, 8192).map_err(be("raising the stack size"))?;
+            ctx.set_limit(sys::CUlimit::CU_LIMIT_STACK_SIZE, 8192)
+                .map_err(be("raising the stack size"))?;
         }
         if layout == Layout::Unsorted && (model.flags.friction || model.flags.polyhedra) {
-            return Err(Error::Backend("the unsorted layout is only built for frictionless scenes".into()));
+            return Err(Error::Backend(
+                "the unsorted layout is only built for frictionless scenes".into(),
+            ));
         }
 
         let n = model.n_particles();
@@ -234,7 +268,9 @@ impl CudaBackend {
         let n_cells = grid_host.n_cells();
         let oom = |what: &'static str| {
             move |e: cudarc::driver::DriverError| {
-                Error::Backend(format!("out of GPU memory or failed allocation for {what} ({n} particles): {e}"))
+                Error::Backend(format!(
+                    "out of GPU memory or failed allocation for {what} ({n} particles): {e}"
+                ))
             }
         };
         let up_f = |v: &[f32], what: &'static str| stream.clone_htod(v).map_err(oom(what));
@@ -246,7 +282,11 @@ impl CudaBackend {
                 stream.clone_htod(v).map_err(oom(what))
             }
         };
-        let quat: Vec<f32> = host.quat.iter().flat_map(|q| [q.x, q.y, q.z, q.w]).collect();
+        let quat: Vec<f32> = host
+            .quat
+            .iter()
+            .flat_map(|q| [q.x, q.y, q.z, q.w])
+            .collect();
         let make_state = |what: &'static str| -> Result<DeviceState> {
             Ok(DeviceState {
                 pos: up_f(&f32s::<f32>(&host.pos), what)?,
@@ -282,7 +322,9 @@ impl CudaBackend {
                 stream.alloc_zeros::<u32>(s).map_err(oom("the scan"))?,
             ));
         }
-        let u32s = |len: usize, what: &'static str| stream.alloc_zeros::<u32>(len.max(1)).map_err(oom(what));
+        let u32s = |len: usize, what: &'static str| {
+            stream.alloc_zeros::<u32>(len.max(1)).map_err(oom(what))
+        };
         let mut b = CudaBackend {
             device,
             ptx_target,
@@ -314,7 +356,9 @@ impl CudaBackend {
             order: u32s(n, "the grid")?,
             scan_levels,
             zero_offset: u32s(1, "the scan")?,
-            sums: stream.alloc_zeros::<f32>(9 * n.max(1)).map_err(oom("the force sums"))?,
+            sums: stream
+                .alloc_zeros::<f32>(9 * n.max(1))
+                .map_err(oom("the force sums"))?,
             partials: stream
                 .alloc_zeros::<u64>(PARTIAL_WORDS * n.div_ceil(STATS_CHUNK).max(1))
                 .map_err(oom("the statistics"))?,
@@ -330,12 +374,17 @@ impl CudaBackend {
             stream,
             _ctx: ctx,
         };
-        const _: () = assert!(std::mem::size_of::<ContactSum<f32>>() == 36);
+        const _: () = assert!(std::mem::size_of::<ContactSum<f32>>() == 40);
         // Initial grid and forces, so the first step has a_0.
-        b.rebuild_grid().map_err(|e| b.launch_error("the initial grid", e))?;
-        b.forces().map_err(|e| b.launch_error("the initial forces", e))?;
-        b.init_acceleration().map_err(|e| b.launch_error("the initial forces", e))?;
-        b.stream.synchronize().map_err(|e| b.launch_error("set-up", e))?;
+        b.rebuild_grid()
+            .map_err(|e| b.launch_error("the initial grid", e))?;
+        b.forces()
+            .map_err(|e| b.launch_error("the initial forces", e))?;
+        b.init_acceleration()
+            .map_err(|e| b.launch_error("the initial forces", e))?;
+        b.stream
+            .synchronize()
+            .map_err(|e| b.launch_error("set-up", e))?;
         Ok(b)
     }
 
@@ -361,7 +410,9 @@ impl CudaBackend {
     }
 
     fn f(&self, k: Kernel) -> std::result::Result<&CudaFunction, cudarc::driver::DriverError> {
-        self.funcs.get(&k).ok_or(cudarc::driver::DriverError(sys::CUresult::CUDA_ERROR_NOT_FOUND))
+        self.funcs.get(&k).ok_or(cudarc::driver::DriverError(
+            sys::CUresult::CUDA_ERROR_NOT_FOUND,
+        ))
     }
 
     fn drift(&mut self) -> std::result::Result<(), cudarc::driver::DriverError> {
@@ -369,7 +420,11 @@ impl CudaBackend {
         let f = self.f(Kernel::Drift)?.clone();
         let s = &mut self.state;
         let mut l = self.stream.launch_builder(&f);
-        l.arg(&n).arg(&mut s.pos).arg(&s.vel).arg(&s.acc).arg(&self.dt);
+        l.arg(&n)
+            .arg(&mut s.pos)
+            .arg(&s.vel)
+            .arg(&s.acc)
+            .arg(&self.dt);
         unsafe { l.launch(grid_for(self.n)) }.map(|_| ())
     }
 
@@ -379,12 +434,19 @@ impl CudaBackend {
         // Reduce upward: counts -> level 0 partials -> level 1 ...
         for k in 0..levels {
             let f = self.f(Kernel::ScanReduce)?.clone();
-            let (input_len, input): (usize, &CudaSlice<u32>) =
-                if k == 0 { (self.n_cells, &self.counts) } else { (self.scan_levels[k - 1].0.len(), &self.scan_levels[k - 1].0) };
+            let (input_len, input): (usize, &CudaSlice<u32>) = if k == 0 {
+                (self.n_cells, &self.counts)
+            } else {
+                (self.scan_levels[k - 1].0.len(), &self.scan_levels[k - 1].0)
+            };
             let n_chunks = self.scan_levels[k].0.len();
             let (il, nc) = (input_len as u32, n_chunks as u32);
             let mut l = self.stream.launch_builder(&f);
-            l.arg(&il).arg(input).arg(&chunk).arg(&self.scan_levels[k].0).arg(&nc);
+            l.arg(&il)
+                .arg(input)
+                .arg(&chunk)
+                .arg(&self.scan_levels[k].0)
+                .arg(&nc);
             unsafe { l.launch(grid_for(n_chunks)) }?;
         }
         // The top fits one chunk: one thread scans it.
@@ -393,7 +455,13 @@ impl CudaBackend {
             let len = top_partial.len() as u32;
             let mut l = self.stream.launch_builder(&f);
             l.arg(&len).arg(top_partial).arg(top_offsets);
-            unsafe { l.launch(LaunchConfig { grid_dim: (1, 1, 1), block_dim: (1, 1, 1), shared_mem_bytes: 0 }) }?;
+            unsafe {
+                l.launch(LaunchConfig {
+                    grid_dim: (1, 1, 1),
+                    block_dim: (1, 1, 1),
+                    shared_mem_bytes: 0,
+                })
+            }?;
         }
         // Apply downward: each level's offsets start its chunks.
         let f = self.f(Kernel::ScanApply)?.clone();
@@ -415,7 +483,13 @@ impl CudaBackend {
                 let il = lower[k - 1].0.len() as u32;
                 let null = 0u64;
                 let mut l = self.stream.launch_builder(&f);
-                l.arg(&il).arg(&lower[k - 1].0).arg(&chunk).arg(&upper[0].1).arg(&n_chunks).arg(&lower[k - 1].1).arg(&null);
+                l.arg(&il)
+                    .arg(&lower[k - 1].0)
+                    .arg(&chunk)
+                    .arg(&upper[0].1)
+                    .arg(&n_chunks)
+                    .arg(&lower[k - 1].1)
+                    .arg(&null);
                 unsafe { l.launch(grid_for(n_chunks as usize)) }?;
             }
         }
@@ -424,7 +498,13 @@ impl CudaBackend {
             let (il, one) = (self.n_cells as u32, 1u32);
             let c = self.n_cells.max(1) as u32;
             let mut l = self.stream.launch_builder(&f);
-            l.arg(&il).arg(&self.counts).arg(&c).arg(&self.zero_offset).arg(&one).arg(&self.cell_start).arg(&self.cell_end);
+            l.arg(&il)
+                .arg(&self.counts)
+                .arg(&c)
+                .arg(&self.zero_offset)
+                .arg(&one)
+                .arg(&self.cell_start)
+                .arg(&self.cell_end);
             unsafe { l.launch(grid_for(1)) }?;
         }
         Ok(())
@@ -437,16 +517,31 @@ impl CudaBackend {
         let f = self.f(Kernel::HashCount)?.clone();
         let g = ByValue(self.grid);
         let mut l = self.stream.launch_builder(&f);
-        l.arg(&n).arg(&self.state.pos).arg(&g).arg(&self.keys).arg(&self.rank).arg(&self.counts).arg(&nc);
+        l.arg(&n)
+            .arg(&self.state.pos)
+            .arg(&g)
+            .arg(&self.keys)
+            .arg(&self.rank)
+            .arg(&self.counts)
+            .arg(&nc);
         unsafe { l.launch(grid_for(self.n)) }?;
         self.scan()?;
         let f = self.f(Kernel::Scatter)?.clone();
         let mut l = self.stream.launch_builder(&f);
-        l.arg(&n).arg(&self.keys).arg(&self.rank).arg(&self.cell_start).arg(&nc).arg(&self.order);
+        l.arg(&n)
+            .arg(&self.keys)
+            .arg(&self.rank)
+            .arg(&self.cell_start)
+            .arg(&nc)
+            .arg(&self.order);
         unsafe { l.launch(grid_for(self.n)) }?;
         let f = self.f(Kernel::SortCells)?.clone();
         let mut l = self.stream.launch_builder(&f);
-        l.arg(&nc).arg(&self.cell_start).arg(&self.cell_end).arg(&self.order).arg(&n);
+        l.arg(&nc)
+            .arg(&self.cell_start)
+            .arg(&self.cell_end)
+            .arg(&self.order)
+            .arg(&n);
         unsafe { l.launch(grid_for(self.n_cells)) }?;
         if self.layout == Layout::Sorted {
             let f = self.f(Kernel::Gather)?.clone();
@@ -481,7 +576,11 @@ impl CudaBackend {
         let s = &self.state;
         match self.layout {
             Layout::Sorted if self.flags.polyhedra => {
-                let k = if self.flags.friction { Kernel::ContactsPolyFriction } else { Kernel::ContactsPoly };
+                let k = if self.flags.friction {
+                    Kernel::ContactsPolyFriction
+                } else {
+                    Kernel::ContactsPoly
+                };
                 let f = self.f(k)?.clone();
                 let mut l = self.stream.launch_builder(&f);
                 l.arg(&n)
@@ -505,7 +604,11 @@ impl CudaBackend {
                 unsafe { l.launch(grid_for(self.n)) }?;
             }
             Layout::Sorted => {
-                let k = if self.flags.friction { Kernel::ContactsSoaFriction } else { Kernel::ContactsSoa };
+                let k = if self.flags.friction {
+                    Kernel::ContactsSoaFriction
+                } else {
+                    Kernel::ContactsSoa
+                };
                 let f = self.f(k)?.clone();
                 let mut l = self.stream.launch_builder(&f);
                 l.arg(&n)
@@ -593,7 +696,11 @@ impl CudaBackend {
         self.world()
     }
 
-    fn kick_with_dt(&mut self, dt: f32, rotation: bool) -> std::result::Result<(), cudarc::driver::DriverError> {
+    fn kick_with_dt(
+        &mut self,
+        dt: f32,
+        rotation: bool,
+    ) -> std::result::Result<(), cudarc::driver::DriverError> {
         let k = match (rotation, self.flags.polyhedra) {
             (false, _) => Kernel::Kick,
             (true, false) => Kernel::KickRotation,
@@ -626,20 +733,26 @@ impl CudaBackend {
 
     fn record(&mut self) -> std::result::Result<(), cudarc::driver::DriverError> {
         if self.timing {
-            let e = self.stream.record_event(Some(sys::CUevent_flags::CU_EVENT_DEFAULT))?;
+            let e = self
+                .stream
+                .record_event(Some(sys::CUevent_flags::CU_EVENT_DEFAULT))?;
             self.events.push(e);
         }
         Ok(())
     }
 
     /// One step's launches; an error names the phase whose launch failed.
-    fn step_launches(&mut self, rebuild: bool) -> std::result::Result<(), (&'static str, cudarc::driver::DriverError)> {
+    fn step_launches(
+        &mut self,
+        rebuild: bool,
+    ) -> std::result::Result<(), (&'static str, cudarc::driver::DriverError)> {
         let ev = |e| ("event", e);
         self.record().map_err(ev)?;
         self.drift().map_err(|e| ("blaze_drift", e))?;
         self.record().map_err(ev)?;
         if rebuild {
-            self.rebuild_grid().map_err(|e| ("the grid rebuild (hash, scan, scatter, sort, gather)", e))?;
+            self.rebuild_grid()
+                .map_err(|e| ("the grid rebuild (hash, scan, scatter, sort, gather)", e))?;
         }
         self.record().map_err(ev)?;
         self.contacts().map_err(|e| ("the contact kernel", e))?;
@@ -648,28 +761,41 @@ impl CudaBackend {
         self.record().map_err(ev)?;
         let rot = self.flags.rotation;
         let dt = self.dt;
-        self.kick_with_dt(dt, rot).map_err(|e| ("the kick kernel", e))?;
+        self.kick_with_dt(dt, rot)
+            .map_err(|e| ("the kick kernel", e))?;
         self.record().map_err(ev)
     }
 
-    fn step_inner(&mut self) -> std::result::Result<(), (&'static str, cudarc::driver::DriverError)> {
+    fn step_inner(
+        &mut self,
+    ) -> std::result::Result<(), (&'static str, cudarc::driver::DriverError)> {
         let rebuild = self.steps % self.sort_interval as u64 == 0;
         // A CUDA graph replays one whole step; the gather swaps the two state
         // buffers, so there is one graph per parity. Graphs need a rebuild
         // every step (sort_interval = 1) to keep the parity fixed.
-        let graphable = self.use_graphs && !self.timing && self.sort_interval == 1 && self.layout == Layout::Sorted;
+        let graphable = self.use_graphs
+            && !self.timing
+            && self.sort_interval == 1
+            && self.layout == Layout::Sorted;
         if graphable {
             if self.graphs.is_none() {
                 let mut captured = Vec::new();
                 let cap = |e| ("the CUDA graph capture", e);
                 for _ in 0..2 {
-                    self.stream.begin_capture(sys::CUstreamCaptureMode::CU_STREAM_CAPTURE_MODE_THREAD_LOCAL).map_err(cap)?;
+                    self.stream
+                        .begin_capture(
+                            sys::CUstreamCaptureMode::CU_STREAM_CAPTURE_MODE_THREAD_LOCAL,
+                        )
+                        .map_err(cap)?;
                     let launched = self.step_launches(true);
-                    let graph = self.stream.end_capture(sys::CUgraphInstantiate_flags(0)).map_err(cap)?;
+                    let graph = self
+                        .stream
+                        .end_capture(sys::CUgraphInstantiate_flags(0))
+                        .map_err(cap)?;
                     launched?;
-                    captured.push(
-                        graph.ok_or(cap(cudarc::driver::DriverError(sys::CUresult::CUDA_ERROR_STREAM_CAPTURE_INVALIDATED)))?,
-                    );
+                    captured.push(graph.ok_or(cap(cudarc::driver::DriverError(
+                        sys::CUresult::CUDA_ERROR_STREAM_CAPTURE_INVALIDATED,
+                    )))?);
                 }
                 // Capture swapped the buffers twice: back where it started.
                 let b = captured.pop();
@@ -680,7 +806,9 @@ impl CudaBackend {
                 }
             }
             if let Some(g) = &self.graphs {
-                g[self.graph_next].launch().map_err(|e| ("the CUDA graph of one step", e))?;
+                g[self.graph_next]
+                    .launch()
+                    .map_err(|e| ("the CUDA graph of one step", e))?;
                 self.graph_next ^= 1;
                 std::mem::swap(&mut self.state, &mut self.scratch);
                 return Ok(());
@@ -688,10 +816,15 @@ impl CudaBackend {
         }
         self.step_launches(rebuild)?;
         if self.timing {
-            self.stream.synchronize().map_err(|e| ("a step (at its end)", e))?;
+            self.stream
+                .synchronize()
+                .map_err(|e| ("a step (at its end)", e))?;
             let ev = std::mem::take(&mut self.events);
             let ms = |a: usize, b: usize| -> Duration {
-                ev[a].elapsed_ms(&ev[b]).map(|x| Duration::from_secs_f64(x as f64 / 1e3)).unwrap_or_default()
+                ev[a]
+                    .elapsed_ms(&ev[b])
+                    .map(|x| Duration::from_secs_f64(x as f64 / 1e3))
+                    .unwrap_or_default()
             };
             if ev.len() == 6 {
                 self.times.integrate += ms(0, 1) + ms(4, 5);
@@ -716,14 +849,19 @@ impl CudaBackend {
             self.step()?;
         }
         let end = ev(self)?;
-        end.synchronize().map_err(|e| self.launch_error("a step", e))?;
-        let ms = start.elapsed_ms(&end).map_err(|e| self.launch_error("reading an event", e))?;
+        end.synchronize()
+            .map_err(|e| self.launch_error("a step", e))?;
+        let ms = start
+            .elapsed_ms(&end)
+            .map_err(|e| self.launch_error("reading an event", e))?;
         Ok(Duration::from_secs_f64(ms as f64 / 1e3))
     }
 
     /// Waits for the device (for benchmark timing).
     pub fn synchronize(&self) -> Result<()> {
-        self.stream.synchronize().map_err(|e| self.launch_error("a step", e))
+        self.stream
+            .synchronize()
+            .map_err(|e| self.launch_error("a step", e))
     }
 
     /// Runs the sorted-layout contact kernel and the array-of-structures one
@@ -731,7 +869,9 @@ impl CudaBackend {
     /// (the paper's AoS ablation, frictionless sphere kernels).
     pub fn time_contact_layouts(&mut self, reps: usize) -> Result<(Duration, Duration)> {
         if self.flags.friction || self.flags.polyhedra || self.layout != Layout::Sorted {
-            return Err(Error::Backend("the layout ablation runs frictionless spheres in the sorted layout".into()));
+            return Err(Error::Backend(
+                "the layout ablation runs frictionless spheres in the sorted layout".into(),
+            ));
         }
         let inner = |b: &mut Self| -> std::result::Result<(Duration, Duration), cudarc::driver::DriverError> {
             let n = b.n as u32;
@@ -774,7 +914,8 @@ impl CudaBackend {
         };
         let r = inner(self).map_err(|e| self.launch_error("the layout ablation", e))?;
         // The ablation overwrote the force sums: recompute them.
-        self.forces().map_err(|e| self.launch_error("contacts", e))?;
+        self.forces()
+            .map_err(|e| self.launch_error("contacts", e))?;
         Ok(r)
     }
 
@@ -795,7 +936,12 @@ impl CudaBackend {
                 pos: v3(&pos, i),
                 vel: v3(&vel, i),
                 // Stored as glam's (x, y, z, w).
-                quat: [quat[4 * i + 3] as f64, quat[4 * i] as f64, quat[4 * i + 1] as f64, quat[4 * i + 2] as f64],
+                quat: [
+                    quat[4 * i + 3] as f64,
+                    quat[4 * i] as f64,
+                    quat[4 * i + 1] as f64,
+                    quat[4 * i + 2] as f64,
+                ],
                 angvel: v3(&angvel, i),
             })
             .collect())
@@ -832,7 +978,10 @@ impl Backend for CudaBackend {
         let n_chunks = self.n.div_ceil(STATS_CHUNK);
         let nch = n_chunks as u32;
         let gravity = ByValue(self.gravity);
-        let f = self.f(Kernel::StatsPartials).map_err(|e| self.launch_error("statistics", e))?.clone();
+        let f = self
+            .f(Kernel::StatsPartials)
+            .map_err(|e| self.launch_error("statistics", e))?
+            .clone();
         let s = &self.state;
         let mut l = self.stream.launch_builder(&f);
         l.arg(&n)
@@ -848,18 +997,34 @@ impl Backend for CudaBackend {
             .arg(&gravity)
             .arg(&self.partials)
             .arg(&nch);
-        unsafe { l.launch(grid_for(n_chunks)) }.map_err(|e| self.launch_error("kernel blaze_stats_partials", e))?;
-        let raw = self.stream.clone_dtoh(&self.partials).map_err(|e| self.launch_error("the steps before these statistics", e))?;
+        unsafe { l.launch(grid_for(n_chunks)) }
+            .map_err(|e| self.launch_error("kernel blaze_stats_partials", e))?;
+        let raw = self
+            .stream
+            .clone_dtoh(&self.partials)
+            .map_err(|e| self.launch_error("the steps before these statistics", e))?;
         let parts: &[StatsPartial] = bytemuck::cast_slice(&raw[..PARTIAL_WORDS * n_chunks]);
         let total = reduce_partials(parts);
         if total.non_finite > 0 {
             let rows = self.download_rows()?;
-            let bad = rows.iter().find(|r| !(r.pos.iter().chain(&r.vel).chain(&r.angvel).all(|x| x.is_finite())));
+            let bad = rows.iter().find(|r| {
+                !(r.pos
+                    .iter()
+                    .chain(&r.vel)
+                    .chain(&r.angvel)
+                    .all(|x| x.is_finite()))
+            });
             let reason = match bad {
-                Some(r) => format!("particle {} has a non-finite state (position {:?}, velocity {:?})", r.id, r.pos, r.vel),
+                Some(r) => format!(
+                    "particle {} has a non-finite state (position {:?}, velocity {:?})",
+                    r.id, r.pos, r.vel
+                ),
                 None => "a particle has a non-finite state".into(),
             };
-            return Err(Error::Simulation { step: self.steps, reason });
+            return Err(Error::Simulation {
+                step: self.steps,
+                reason,
+            });
         }
         Ok(step_stats(&total, self.n, self.steps, self.dt_f64))
     }
@@ -874,10 +1039,12 @@ impl Backend for CudaBackend {
         let rows = self.snapshot()?;
         ids.iter()
             .map(|&id| {
-                rows.get(id as usize).copied().ok_or_else(|| Error::Simulation {
-                    step: self.steps,
-                    reason: format!("traced particle {id} does not exist"),
-                })
+                rows.get(id as usize)
+                    .copied()
+                    .ok_or_else(|| Error::Simulation {
+                        step: self.steps,
+                        reason: format!("traced particle {id} does not exist"),
+                    })
             })
             .collect()
     }
@@ -887,7 +1054,10 @@ impl Backend for CudaBackend {
         self.download_rows()?
             .get(slot as usize)
             .copied()
-            .ok_or_else(|| Error::Simulation { step: steps, reason: format!("no particle in slot {slot}") })
+            .ok_or_else(|| Error::Simulation {
+                step: steps,
+                reason: format!("no particle in slot {slot}"),
+            })
     }
 
     fn phase_times(&self) -> PhaseTimes {

@@ -45,6 +45,10 @@ pub struct StepStats {
     /// particle; [`Backend::row_at_slot`] names them.
     pub fastest_slot: u64,
     pub deepest_slot: u64,
+    /// Ill-conditioned polyhedron contacts (near-parallel touching edges),
+    /// pairs, and the slot of one particle in one.
+    pub near_parallel: u64,
+    pub near_parallel_slot: u64,
 }
 
 /// Wall time spent in each phase of the step.
@@ -89,13 +93,23 @@ pub fn step_stats(t: &StatsPartial, n: usize, step: u64, dt: f64) -> StepStats {
         pe_grav: t.pe_grav,
         contacts: t.contacts / 2,
         wall_contacts: t.wall_contacts,
-        coordination: if n > 0 { t.contacts as f64 / n as f64 } else { 0.0 },
+        coordination: if n > 0 {
+            t.contacts as f64 / n as f64
+        } else {
+            0.0
+        },
         max_overlap: t.max_overlap,
         max_overlap_ratio: t.max_overlap_ratio,
         max_speed: t.max_speed,
-        com: if t.mass > 0.0 { t.moment.map(|x| x / t.mass) } else { [0.0; 3] },
+        com: if t.mass > 0.0 {
+            t.moment.map(|x| x / t.mass)
+        } else {
+            [0.0; 3]
+        },
         fastest_slot: t.fastest_slot,
         deepest_slot: t.deepest_slot,
+        near_parallel: t.near_parallel.div_ceil(2),
+        near_parallel_slot: t.near_parallel_slot,
     }
 }
 

@@ -22,7 +22,11 @@ pub fn contact_polyhedron_plane<R: Scalar, F: FnMut(ContactGeom<R>)>(
             let dist = (w - plane.point).dot(plane.normal);
             if dist < R::ZERO {
                 let depth = -dist;
-                f(ContactGeom { normal12: -plane.normal, depth, point: w + plane.normal * (depth * R::HALF) });
+                f(ContactGeom {
+                    normal12: -plane.normal,
+                    depth,
+                    point: w + plane.normal * (depth * R::HALF),
+                });
             }
         }
         k += 1;

@@ -22,7 +22,11 @@ impl<R: Scalar> Pose<R> {
 
 /// Vertices of `s`, posed by `from`, in the body frame of `to`.
 #[inline(always)]
-fn vertices_in<R: Scalar>(s: &ConvexShape<R>, from: &Pose<R>, to: &Pose<R>) -> [V3<R>; MAX_VERTICES] {
+fn vertices_in<R: Scalar>(
+    s: &ConvexShape<R>,
+    from: &Pose<R>,
+    to: &Pose<R>,
+) -> [V3<R>; MAX_VERTICES] {
     let mut out = [V3::<R>::ZERO; MAX_VERTICES];
     let mut k = 0;
     while k < s.n_vertices as usize && k < MAX_VERTICES {
@@ -63,7 +67,14 @@ fn face_query<R: Scalar>(a: &ConvexShape<R>, vb: &[V3<R>; MAX_VERTICES], nb: usi
 /// Gauss-map test: do the arcs (a, b) and (c, d) of two edges cross, making
 /// the edge pair a face of the Minkowski difference (Gregorius)?
 #[inline(always)]
-fn is_minkowski_face<R: Scalar>(a: V3<R>, b: V3<R>, b_x_a: V3<R>, c: V3<R>, d: V3<R>, d_x_c: V3<R>) -> bool {
+fn is_minkowski_face<R: Scalar>(
+    a: V3<R>,
+    b: V3<R>,
+    b_x_a: V3<R>,
+    c: V3<R>,
+    d: V3<R>,
+    d_x_c: V3<R>,
+) -> bool {
     let cba = c.dot(b_x_a);
     let dba = d.dot(b_x_a);
     let adc = a.dot(d_x_c);
@@ -80,38 +91,69 @@ struct EdgeHit<R: Scalar> {
     b1: V3<R>,
 }
 
+/// Edges closer to parallel than this (the sine of their angle) make an
+/// ill-conditioned contact: the normal could be either adjacent face's, and
+/// the closest points of the two lines slide along the edges by the depth
+/// over the sine. About 3 degrees.
+pub const NEAR_PARALLEL_SIN: f64 = 0.05;
+
 /// Largest separation over the edge pairs that form Minkowski faces, all in
-/// `a`'s frame. Near-parallel pairs are skipped: their cross product has no
-/// reliable direction, and a face axis covers them.
+/// `a`'s frame, and the smallest gap between near-parallel edges. Exactly
+/// parallel pairs are skipped: their cross product has no direction, and a
+/// face axis covers them.
 #[inline(always)]
 fn edge_query<R: Scalar>(
     a: &ConvexShape<R>,
     b: &ConvexShape<R>,
     vb: &[V3<R>; MAX_VERTICES],
     b_rot: Q<R>,
-) -> Option<EdgeHit<R>> {
+) -> (Option<EdgeHit<R>>, R) {
     let mut best: Option<EdgeHit<R>> = None;
+    let mut parallel_gap = R::MAX;
     let mut i = 0;
     while i < a.n_edges as usize {
-        let (Some(ea), Some(fa)) = (a.edges.get(i), a.edge_faces.get(i)) else { break };
+        let (Some(ea), Some(fa)) = (a.edges.get(i), a.edge_faces.get(i)) else {
+            break;
+        };
         i += 1;
-        let (Some(a0), Some(a1)) = (a.vertex(ea[0] as usize), a.vertex(ea[1] as usize)) else { continue };
-        let (Some((na, _)), Some((nb, _))) = (a.face(fa[0] as usize), a.face(fa[1] as usize)) else { continue };
+        let (Some(a0), Some(a1)) = (a.vertex(ea[0] as usize), a.vertex(ea[1] as usize)) else {
+            continue;
+        };
+        let (Some((na, _)), Some((nb, _))) = (a.face(fa[0] as usize), a.face(fa[1] as usize))
+        else {
+            continue;
+        };
         let da = a1 - a0;
         let mut j = 0;
         while j < b.n_edges as usize {
-            let (Some(eb), Some(fb)) = (b.edges.get(j), b.edge_faces.get(j)) else { break };
+            let (Some(eb), Some(fb)) = (b.edges.get(j), b.edge_faces.get(j)) else {
+                break;
+            };
             j += 1;
-            let (Some(&b0), Some(&b1)) = (vb.get(eb[0] as usize), vb.get(eb[1] as usize)) else { continue };
-            let (Some((mc, _)), Some((md, _))) = (b.face(fb[0] as usize), b.face(fb[1] as usize)) else { continue };
+            let (Some(&b0), Some(&b1)) = (vb.get(eb[0] as usize), vb.get(eb[1] as usize)) else {
+                continue;
+            };
+            let (Some((mc, _)), Some((md, _))) = (b.face(fb[0] as usize), b.face(fb[1] as usize))
+            else {
+                continue;
+            };
             // b's face normals in a's frame, negated (the Minkowski difference).
             let c = -b_rot.rotate(mc);
             let d = -b_rot.rotate(md);
             let db = b1 - b0;
+            let cross = da.cross(db);
+            if cross.length_squared()
+                < R::lit(NEAR_PARALLEL_SIN * NEAR_PARALLEL_SIN)
+                    * da.length_squared()
+                    * db.length_squared()
+            {
+                let (p, q) = segment_closest::<R>(a0, a1, b0, b1);
+                parallel_gap = parallel_gap.min((p - q).length());
+            }
             if !is_minkowski_face::<R>(na, nb, nb.cross(na), c, d, d.cross(c)) {
                 continue;
             }
-            let axis = da.cross(db);
+            let axis = cross;
             let len = axis.length();
             if !(len > R::lit(1e-5) * da.length() * db.length()) {
                 continue;
@@ -123,16 +165,23 @@ fn edge_query<R: Scalar>(
             }
             let sep = axis.dot(b0 - a0);
             if best.as_ref().is_none_or(|h| sep > h.sep) {
-                best = Some(EdgeHit { sep, axis, a0, a1, b0, b1 });
+                best = Some(EdgeHit {
+                    sep,
+                    axis,
+                    a0,
+                    a1,
+                    b0,
+                    b1,
+                });
             }
         }
     }
-    best
+    (best, parallel_gap)
 }
 
-/// Midpoint of the closest points of segments p0-p1 and q0-q1.
+/// Closest points of segments p0-p1 and q0-q1.
 #[inline(always)]
-fn segment_midpoint<R: Scalar>(p0: V3<R>, p1: V3<R>, q0: V3<R>, q1: V3<R>) -> V3<R> {
+fn segment_closest<R: Scalar>(p0: V3<R>, p1: V3<R>, q0: V3<R>, q1: V3<R>) -> (V3<R>, V3<R>) {
     let d1 = p1 - p0;
     let d2 = q1 - q0;
     let r = p0 - q0;
@@ -141,16 +190,32 @@ fn segment_midpoint<R: Scalar>(p0: V3<R>, p1: V3<R>, q0: V3<R>, q1: V3<R>) -> V3
     let b = d1.dot(d2);
     let denom = a * e - b * b;
     let clamp01 = |x: R| x.max(R::ZERO).min(R::ONE);
-    let mut s = if denom > R::ZERO { clamp01((b * f - c * e) / denom) } else { R::ZERO };
-    let mut t = if e > R::ZERO { (b * s + f) / e } else { R::ZERO };
+    let mut s = if denom > R::ZERO {
+        clamp01((b * f - c * e) / denom)
+    } else {
+        R::ZERO
+    };
+    let mut t = if e > R::ZERO {
+        (b * s + f) / e
+    } else {
+        R::ZERO
+    };
     if t < R::ZERO {
         t = R::ZERO;
-        s = if a > R::ZERO { clamp01(-c / a) } else { R::ZERO };
+        s = if a > R::ZERO {
+            clamp01(-c / a)
+        } else {
+            R::ZERO
+        };
     } else if t > R::ONE {
         t = R::ONE;
-        s = if a > R::ZERO { clamp01((b - c) / a) } else { R::ZERO };
+        s = if a > R::ZERO {
+            clamp01((b - c) / a)
+        } else {
+            R::ZERO
+        };
     }
-    (p0 + d1 * s + q0 + d2 * t) * R::HALF
+    (p0 + d1 * s, q0 + d2 * t)
 }
 
 const CLIP_MAX: usize = 2 * MAX_VERTICES;
@@ -195,7 +260,10 @@ fn clipped_patch<R: Scalar>(
     let m = refs.face_len(f);
     let mut e = 0;
     while e < m {
-        let (Some(v0), Some(v1)) = (refs.face_vertex(f, e), refs.face_vertex(f, (e + 1) % m)) else { return None };
+        let (Some(v0), Some(v1)) = (refs.face_vertex(f, e), refs.face_vertex(f, (e + 1) % m))
+        else {
+            return None;
+        };
         e += 1;
         // Outward side normal of this edge of a counter-clockwise face.
         let side = (v1 - v0).cross(n);
@@ -245,7 +313,12 @@ fn clipped_patch<R: Scalar>(
 
 /// Deepest vertex of `vi` below face `f` of `refs`, lifted half its depth.
 #[inline(always)]
-fn deepest_point<R: Scalar>(refs: &ConvexShape<R>, f: usize, vi: &[V3<R>; MAX_VERTICES], ni: usize) -> V3<R> {
+fn deepest_point<R: Scalar>(
+    refs: &ConvexShape<R>,
+    f: usize,
+    vi: &[V3<R>; MAX_VERTICES],
+    ni: usize,
+) -> V3<R> {
     let (n, d) = refs.face(f).unwrap_or((V3::<R>::ZERO, R::ZERO));
     let mut best = (R::MAX, V3::<R>::ZERO);
     let mut k = 0;
@@ -284,6 +357,19 @@ pub fn contact_polyhedron_polyhedron<R: Scalar>(
     s2: &ConvexShape<R>,
     pose2: &Pose<R>,
 ) -> Option<ContactGeom<R>> {
+    contact_polyhedron_polyhedron_flagged(s1, pose1, s2, pose2).map(|(c, _)| c)
+}
+
+/// [`contact_polyhedron_polyhedron`], and whether the contact is
+/// ill-conditioned: two edges within [`NEAR_PARALLEL_SIN`] of parallel lie
+/// closer than twice the depth (they touch), so the normal and the point
+/// jump between candidates under a small rotation.
+pub fn contact_polyhedron_polyhedron_flagged<R: Scalar>(
+    s1: &ConvexShape<R>,
+    pose1: &Pose<R>,
+    s2: &ConvexShape<R>,
+    pose2: &Pose<R>,
+) -> Option<(ContactGeom<R>, bool)> {
     let v2in1 = vertices_in(s2, pose2, pose1);
     let (sep1, f1) = face_query(s1, &v2in1, s2.n_vertices as usize);
     if sep1 > R::ZERO {
@@ -296,7 +382,7 @@ pub fn contact_polyhedron_polyhedron<R: Scalar>(
     }
     // Rotation taking body-2 directions to body-1 directions.
     let rot21 = pose1.rot.conjugate().compose(pose2.rot);
-    let edge = edge_query(s1, s2, &v2in1, rot21);
+    let (edge, parallel_gap) = edge_query(s1, s2, &v2in1, rot21);
     if let Some(h) = &edge {
         if h.sep > R::ZERO {
             return None;
@@ -304,14 +390,16 @@ pub fn contact_polyhedron_polyhedron<R: Scalar>(
     }
     let tol = R::lit(1e-3) * (s1.bound_radius + s2.bound_radius) * R::lit(1e-2);
     let face_best = sep1.max(sep2);
+    let flag = |depth: R| parallel_gap <= R::TWO * depth + tol;
     if let Some(h) = edge {
         if h.sep > face_best + tol {
-            let p = segment_midpoint::<R>(h.a0, h.a1, h.b0, h.b1);
-            return Some(ContactGeom {
+            let (p, q) = segment_closest::<R>(h.a0, h.a1, h.b0, h.b1);
+            let c = ContactGeom {
                 normal12: pose1.rot.rotate(h.axis),
                 depth: -h.sep,
-                point: pose1.to_world(p),
-            });
+                point: pose1.to_world((p + q) * R::HALF),
+            };
+            return Some((c, flag(c.depth)));
         }
     }
     if sep1 + tol >= sep2 {
@@ -319,12 +407,26 @@ pub fn contact_polyhedron_polyhedron<R: Scalar>(
         let p = clipped_patch(s1, f1, s2, &v2in1, rot21)
             .unwrap_or_else(|| deepest_point(s1, f1, &v2in1, s2.n_vertices as usize));
         let (n, _) = s1.face(f1)?;
-        Some(ContactGeom { normal12: pose1.rot.rotate(n), depth: -sep1, point: pose1.to_world(p) })
+        Some((
+            ContactGeom {
+                normal12: pose1.rot.rotate(n),
+                depth: -sep1,
+                point: pose1.to_world(p),
+            },
+            flag(-sep1),
+        ))
     } else {
         let rot12 = pose2.rot.conjugate().compose(pose1.rot);
         let p = clipped_patch(s2, f2, s1, &v1in2, rot12)
             .unwrap_or_else(|| deepest_point(s2, f2, &v1in2, s1.n_vertices as usize));
         let (n, _) = s2.face(f2)?;
-        Some(ContactGeom { normal12: -pose2.rot.rotate(n), depth: -sep2, point: pose2.to_world(p) })
+        Some((
+            ContactGeom {
+                normal12: -pose2.rot.rotate(n),
+                depth: -sep2,
+                point: pose2.to_world(p),
+            },
+            flag(-sep2),
+        ))
     }
 }

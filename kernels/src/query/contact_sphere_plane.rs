@@ -6,12 +6,20 @@ use crate::params::Plane;
 /// from the sphere into the wall; the contact point is the middle of the
 /// overlap.
 #[inline(always)]
-pub fn contact_sphere_plane<R: Scalar>(pos1: V3<R>, r1: R, plane: &Plane<R>) -> Option<ContactGeom<R>> {
+pub fn contact_sphere_plane<R: Scalar>(
+    pos1: V3<R>,
+    r1: R,
+    plane: &Plane<R>,
+) -> Option<ContactGeom<R>> {
     let dist = (pos1 - plane.point).dot(plane.normal);
     let depth = r1 - dist;
     if !(depth > R::ZERO) {
         return None;
     }
     let normal12 = -plane.normal;
-    Some(ContactGeom { normal12, depth, point: pos1 + normal12 * (r1 - depth * R::HALF) })
+    Some(ContactGeom {
+        normal12,
+        depth,
+        point: pos1 + normal12 * (r1 - depth * R::HALF),
+    })
 }

@@ -48,7 +48,11 @@ pub fn contact_sphere_polyhedron<R: Scalar>(
         let (n, _) = s2.face(max_f)?;
         let depth = r1 - max_s;
         let normal12 = -pose2.rot.rotate(n);
-        return Some(ContactGeom { normal12, depth, point: pos1 + normal12 * (r1 - depth * R::HALF) });
+        return Some(ContactGeom {
+            normal12,
+            depth,
+            point: pos1 + normal12 * (r1 - depth * R::HALF),
+        });
     }
     let mut best_d2 = R::MAX;
     let mut best = p;
@@ -56,7 +60,9 @@ pub fn contact_sphere_polyhedron<R: Scalar>(
     while f < s2.n_faces as usize {
         let face = f;
         f += 1;
-        let Some((n, d)) = s2.face(face) else { continue };
+        let Some((n, d)) = s2.face(face) else {
+            continue;
+        };
         let s = n.dot(p) - d;
         if !(s > R::ZERO) || s * s >= best_d2 {
             continue;
@@ -66,7 +72,9 @@ pub fn contact_sphere_polyhedron<R: Scalar>(
         let mut inside = m >= 3;
         let mut e = 0;
         while e < m && inside {
-            if let (Some(v0), Some(v1)) = (s2.face_vertex(face, e), s2.face_vertex(face, (e + 1) % m)) {
+            if let (Some(v0), Some(v1)) =
+                (s2.face_vertex(face, e), s2.face_vertex(face, (e + 1) % m))
+            {
                 inside = (v1 - v0).cross(n).dot(q - v0) <= R::ZERO;
             }
             e += 1;
@@ -96,5 +104,9 @@ pub fn contact_sphere_polyhedron<R: Scalar>(
     }
     let normal12 = pose2.rot.rotate((best - p) / dist);
     let depth = r1 - dist;
-    Some(ContactGeom { normal12, depth, point: pos1 + normal12 * (r1 - depth * R::HALF) })
+    Some(ContactGeom {
+        normal12,
+        depth,
+        point: pos1 + normal12 * (r1 - depth * R::HALF),
+    })
 }

@@ -28,5 +28,9 @@ pub fn contact_sphere_sphere<R: Scalar>(
         V3::<R>::new(R::ZERO, R::ZERO, -R::ONE)
     };
     let depth = reach - dist;
-    Some(ContactGeom { normal12, depth, point: pos1 + normal12 * (r1 - depth * R::HALF) })
+    Some(ContactGeom {
+        normal12,
+        depth,
+        point: pos1 + normal12 * (r1 - depth * R::HALF),
+    })
 }

@@ -8,8 +8,10 @@ mod contact_sphere_plane;
 mod contact_sphere_polyhedron;
 mod contact_sphere_sphere;
 
-pub use contact_polyhedron_polyhedron::{contact_polyhedron_polyhedron, Pose};
 pub use contact_polyhedron_plane::contact_polyhedron_plane;
+pub use contact_polyhedron_polyhedron::{
+    contact_polyhedron_polyhedron, contact_polyhedron_polyhedron_flagged, Pose, NEAR_PARALLEL_SIN,
+};
 pub use contact_sphere_plane::contact_sphere_plane;
 pub use contact_sphere_polyhedron::contact_sphere_polyhedron;
 pub use contact_sphere_sphere::contact_sphere_sphere;
