@@ -97,6 +97,49 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Draw a snapshot (final.csv) as a PNG: spheres and polyhedra as their
+    /// real shapes, mesh walls as wireframe.
+    Render {
+        snapshot: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// The scene (default: scene.toml beside the snapshot).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// type, speed or layer.
+        #[arg(long)]
+        color: Option<String>,
+        /// Camera position x,y,z (m).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            num_args = 3,
+            allow_negative_numbers = true
+        )]
+        eye: Option<Vec<f64>>,
+        /// Point looked at x,y,z (m).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            num_args = 3,
+            allow_negative_numbers = true
+        )]
+        look_at: Option<Vec<f64>>,
+        /// Vertical field of view (degrees).
+        #[arg(long)]
+        fov: Option<f64>,
+        #[arg(long)]
+        width: Option<u32>,
+        #[arg(long)]
+        height: Option<u32>,
+    },
+    /// Plot a stats.csv: kinetic energy, discharged mass and flow rate
+    /// against time (SVG, and PNG where a font is found).
+    Plot {
+        stats: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Benchmark the sphere gravity packing.
     Bench {
         /// Particle counts, comma-separated.
@@ -208,6 +251,71 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 summary.particle_steps_per_s,
                 out.display()
             );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Render {
+            snapshot,
+            out,
+            scene,
+            color,
+            eye,
+            look_at,
+            fov,
+            width,
+            height,
+        } => {
+            let scene = scene.unwrap_or_else(|| snapshot.with_file_name("scene.toml"));
+            let model = load_scene(
+                &scene,
+                &LoadOptions {
+                    force_dt: true,
+                    trace: vec![],
+                },
+            )
+            .with_context(|| format!("the scene for {} (pass --scene)", snapshot.display()))?;
+            let rows = blaze_host::output::read_particles(&snapshot)?;
+            let mut spec = model.render.clone();
+            if let Some(c) = color {
+                spec.color = c.parse().map_err(|reason| blaze_host::Error::BadOption {
+                    option: "--color".into(),
+                    value: c.clone(),
+                    reason,
+                })?;
+            }
+            let three = |v: Vec<f64>| [v[0], v[1], v[2]];
+            if let Some(e) = eye {
+                spec.eye = three(e);
+            }
+            if let Some(l) = look_at {
+                spec.look_at = three(l);
+            }
+            if let Some(f) = fov {
+                spec.fov = f;
+            }
+            if let Some(w) = width {
+                spec.width = w;
+            }
+            if let Some(h) = height {
+                spec.height = h;
+            }
+            let img = blaze_host::render::render(&model, &rows, &spec, None)?;
+            blaze_host::render::write_png(&img, &out)?;
+            println!(
+                "wrote {} ({} x {}, {} particles)",
+                out.display(),
+                img.width,
+                img.height,
+                rows.len()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Plot { stats, out } => {
+            for p in blaze_host::plot::plot_stats(&stats, &out)? {
+                println!("wrote {}", p.display());
+            }
+            if !blaze_host::plot::png_available() {
+                eprintln!("note: no TrueType font found (install fonts-dejavu-core or set BLAZE_FONT): SVG only");
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Study {

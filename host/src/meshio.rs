@@ -1,6 +1,6 @@
 //! Vertex lists from OBJ and STL (ASCII or binary) files, for convex
-//! particle shapes: only the vertices matter, since the shape is their
-//! convex hull.
+//! particle shapes (only the vertices matter, since the shape is their
+//! convex hull), and triangle lists for mesh walls.
 
 use std::path::Path;
 
@@ -26,6 +26,80 @@ pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, String> {
         }
     }
     Ok(out)
+}
+
+/// The triangles of an OBJ (faces fan-triangulated) or STL file.
+pub fn read_triangles(path: &Path) -> Result<Vec<[[f64; 3]; 3]>, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read the file: {e}"))?;
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let tris = match ext.as_str() {
+        "stl" => {
+            let pts = read_stl(&bytes)?;
+            if pts.len() % 3 != 0 {
+                return Err(format!("{} vertices: not whole facets of three", pts.len()));
+            }
+            pts.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+        }
+        "obj" => read_obj_faces(&bytes)?,
+        _ => return Err("unknown mesh format: the file must end in .obj or .stl".into()),
+    };
+    for (k, t) in tris.iter().enumerate() {
+        if !t.iter().flatten().all(|c| c.is_finite()) {
+            return Err(format!(
+                "triangle {k} has a vertex that is not finite: {t:?}"
+            ));
+        }
+    }
+    if tris.is_empty() {
+        return Err("the file holds no triangles".into());
+    }
+    Ok(tris)
+}
+
+fn read_obj_faces(bytes: &[u8]) -> Result<Vec<[[f64; 3]; 3]>, String> {
+    let text =
+        std::str::from_utf8(bytes).map_err(|_| "the OBJ file is not UTF-8 text".to_string())?;
+    let mut pts = Vec::new();
+    let mut tris = Vec::new();
+    for (k, line) in text.lines().enumerate() {
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => pts.push(parse3(it, k + 1)?),
+            Some("f") => {
+                let mut idx = Vec::new();
+                for tok in it {
+                    let first = tok.split('/').next().unwrap_or("");
+                    let i: i64 = first.parse().map_err(|_| {
+                        format!("line {}: face index `{tok}` is not a number", k + 1)
+                    })?;
+                    // OBJ indices count from 1; negative ones from the end.
+                    let j = if i > 0 { i - 1 } else { pts.len() as i64 + i };
+                    let p = usize::try_from(j)
+                        .ok()
+                        .and_then(|j| pts.get(j))
+                        .ok_or_else(|| {
+                            format!(
+                                "line {}: face index {i} names no vertex (there are {})",
+                                k + 1,
+                                pts.len()
+                            )
+                        })?;
+                    idx.push(*p);
+                }
+                if idx.len() < 3 {
+                    return Err(format!("line {}: a face needs three vertices", k + 1));
+                }
+                for w in 1..idx.len() - 1 {
+                    tris.push([idx[0], idx[w], idx[w + 1]]);
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(tris)
 }
 
 fn parse3<'a>(mut it: impl Iterator<Item = &'a str>, line: usize) -> Result<[f64; 3], String> {

@@ -121,6 +121,15 @@ pub struct ModelFlags {
     pub polyhedra: bool,
 }
 
+/// Particles below `z` count as discharged, and are removed if `remove`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Discharge {
+    pub z: f64,
+    pub remove: bool,
+    /// Window of the flow-rate average (s).
+    pub window: f64,
+}
+
 /// A column of `stats.csv`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StatKind {
@@ -134,10 +143,12 @@ pub enum StatKind {
     MaxOverlapRatio,
     MaxSpeed,
     CentreOfMass,
+    /// Needs a `[discharge]` section.
+    Discharge,
 }
 
 impl StatKind {
-    pub const ALL: [StatKind; 10] = [
+    pub const ALL: [StatKind; 11] = [
         StatKind::KeTrans,
         StatKind::KeRot,
         StatKind::PeGrav,
@@ -148,6 +159,7 @@ impl StatKind {
         StatKind::MaxOverlapRatio,
         StatKind::MaxSpeed,
         StatKind::CentreOfMass,
+        StatKind::Discharge,
     ];
 
     pub fn name(self) -> &'static str {
@@ -162,6 +174,7 @@ impl StatKind {
             StatKind::MaxOverlapRatio => "max_overlap_ratio",
             StatKind::MaxSpeed => "max_speed",
             StatKind::CentreOfMass => "centre_of_mass",
+            StatKind::Discharge => "discharge",
         }
     }
 
@@ -182,6 +195,7 @@ impl StatKind {
             StatKind::MaxOverlapRatio => &["max_overlap_per_radius"],
             StatKind::MaxSpeed => &["max_speed_m_per_s"],
             StatKind::CentreOfMass => &["com_x_m", "com_y_m", "com_z_m"],
+            StatKind::Discharge => &["discharged", "discharged_mass_kg", "flow_rate_kg_per_s"],
         }
     }
 }
@@ -197,7 +211,11 @@ pub struct Model {
     /// Type-type contact parameters, `n_types^2`, row-major.
     pub pair_params: Vec<ContactParams<f64>>,
     pub walls: Vec<WallPlane>,
-    /// Wall-type contact parameters, `walls.len() * n_types`.
+    /// Triangle-mesh walls (hoppers, gates, STL/OBJ files); their rows of
+    /// `wall_params` follow the planes'.
+    pub meshes: Vec<crate::mesh::MeshWall>,
+    pub discharge: Option<Discharge>,
+    /// Wall-type contact parameters, `(walls.len() + meshes.len()) * n_types`.
     pub wall_params: Vec<ContactParams<f64>>,
     pub gravity: [f64; 3],
     pub drag: f64,
@@ -210,6 +228,10 @@ pub struct Model {
     pub domain: ([f64; 3], [f64; 3]),
     pub particles: Vec<ParticleInit>,
     pub stats_interval: u64,
+    /// Steps between rendered frames and between VTK snapshots.
+    pub frame_interval: Option<u64>,
+    pub vtk_interval: Option<u64>,
+    pub render: crate::render::RenderSpec,
     pub stats: Vec<StatKind>,
     pub trace: Vec<u32>,
     pub flags: ModelFlags,
@@ -222,5 +244,36 @@ pub struct Model {
 impl Model {
     pub fn n_particles(&self) -> usize {
         self.particles.len()
+    }
+}
+
+impl Model {
+    /// The discharge plane (horizontal, facing up), whether particles below
+    /// it are counted and removed, and where removed particles are parked:
+    /// the middle of the domain's lowest corner cell.
+    pub fn discharge_plane<R: Scalar>(&self) -> (Plane<R>, bool, bool, V3<R>) {
+        let (lo, _) = self.domain;
+        let v = |a: [f64; 3]| V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]));
+        let park = v(lo.map(|c| c + 0.5 * self.cell_size));
+        match self.discharge {
+            Some(d) => (
+                Plane {
+                    point: v([0.0, 0.0, d.z]),
+                    normal: v([0.0, 0.0, 1.0]),
+                },
+                true,
+                d.remove,
+                park,
+            ),
+            None => (
+                Plane {
+                    point: V3::<R>::ZERO,
+                    normal: v([0.0, 0.0, 1.0]),
+                },
+                false,
+                false,
+                park,
+            ),
+        }
     }
 }

@@ -88,6 +88,11 @@ pub fn stats_line(s: &StepStats, kinds: &[StatKind]) -> String {
             StatKind::MaxOverlapRatio => vec![format!("{:.6e}", s.max_overlap_ratio)],
             StatKind::MaxSpeed => vec![format!("{:.6e}", s.max_speed)],
             StatKind::CentreOfMass => s.com.iter().map(|x| format!("{x:.9e}")).collect(),
+            StatKind::Discharge => vec![
+                s.discharged.to_string(),
+                format!("{:.9e}", s.discharged_mass),
+                format!("{:.6e}", s.flow_rate),
+            ],
         };
         for v in vals {
             out.push(',');
@@ -118,4 +123,58 @@ pub fn particle_line(r: &ParticleRow) -> String {
         r.angvel[1],
         r.angvel[2]
     )
+}
+
+/// Reads a snapshot written with [`PARTICLE_HEADER`] (`final.csv`); the
+/// error names the file and the line.
+pub fn read_particles(path: &Path) -> Result<Vec<ParticleRow>> {
+    let bad = |message: String| Error::SceneSyntax {
+        file: path.display().to_string(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let mut lines = text.lines();
+    if lines.next() != Some(PARTICLE_HEADER) {
+        return Err(bad(format!(
+            "not a blaze snapshot: the first line must be {PARTICLE_HEADER}"
+        )));
+    }
+    let mut rows = Vec::new();
+    for (k, l) in lines.enumerate() {
+        let v: Vec<&str> = l.split(',').collect();
+        let num = |i: usize| -> Result<f64> {
+            v.get(i).and_then(|s| s.parse::<f64>().ok()).ok_or_else(|| {
+                bad(format!(
+                    "line {}: column {} is not a number: {l}",
+                    k + 2,
+                    i + 1
+                ))
+            })
+        };
+        if v.len() != 15 {
+            return Err(bad(format!(
+                "line {}: {} values, expected 15",
+                k + 2,
+                v.len()
+            )));
+        }
+        let int = |i: usize| -> Result<u32> {
+            v[i].parse::<u32>().map_err(|_| {
+                bad(format!(
+                    "line {}: column {} is not an id: {l}",
+                    k + 2,
+                    i + 1
+                ))
+            })
+        };
+        rows.push(ParticleRow {
+            id: int(0)?,
+            ptype: int(1)?,
+            pos: [num(2)?, num(3)?, num(4)?],
+            vel: [num(5)?, num(6)?, num(7)?],
+            quat: [num(8)?, num(9)?, num(10)?, num(11)?],
+            angvel: [num(12)?, num(13)?, num(14)?],
+        });
+    }
+    Ok(rows)
 }

@@ -64,11 +64,14 @@ pub fn run_model(
         t.write_line(&format!("step,time_s,{PARTICLE_HEADER}"))?;
         Some(t)
     };
-    let record = |b: &mut dyn Backend,
-                  stats: &mut AtomicFile,
-                  trace: &mut Option<AtomicFile>|
+    let window = model.discharge.map(|d| d.window).unwrap_or(1.0);
+    let mut meter = FlowMeter::default();
+    let mut record = |b: &mut dyn Backend,
+                      stats: &mut AtomicFile,
+                      trace: &mut Option<AtomicFile>|
      -> Result<StepStats> {
-        let s = b.stats()?;
+        let mut s = b.stats()?;
+        s.flow_rate = meter.rate(s.time, s.discharged_mass, window);
         stats.write_line(&stats_line(&s, &model.stats))?;
         if let Some(t) = trace.as_mut() {
             for row in b.trace(&model.trace)? {
@@ -82,6 +85,8 @@ pub fn run_model(
         }
         Ok(s)
     };
+    let mut visuals = Visuals::new(model, dir)?;
+    visuals.maybe(model, 0, backend.as_mut())?;
     let initial = record(backend.as_mut(), &mut stats, &mut trace)?;
     let mut guard = Guard::new(model, &initial);
     guard.check(&initial, backend.as_mut())?;
@@ -91,6 +96,7 @@ pub fn run_model(
     let n = model.n_particles() as f64;
     for step in 1..=model.steps {
         backend.step()?;
+        visuals.maybe(model, step, backend.as_mut())?;
         let recorded = if step % model.stats_interval == 0 || step == model.steps {
             Some(record(backend.as_mut(), &mut stats, &mut trace)?)
         } else {
@@ -121,6 +127,8 @@ pub fn run_model(
         t.commit()?;
     }
     write_final(&dir.join("final.csv"), backend.as_mut())?;
+    visuals.finish()?;
+    crate::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots"))?;
     Ok(RunSummary {
         backend: backend.describe(),
         steps: model.steps,
@@ -129,6 +137,98 @@ pub fn run_model(
         particle_steps_per_s: n * model.steps as f64 / wall_time.as_secs_f64().max(1e-9),
         warnings: guard.warnings,
     })
+}
+
+/// Frames and VTK snapshots every so many steps.
+struct Visuals {
+    frames: Option<(u64, PathBuf)>,
+    vtk: Option<(u64, PathBuf, Vec<(f64, String)>)>,
+}
+
+impl Visuals {
+    fn new(model: &Model, dir: &Path) -> Result<Self> {
+        let mk = |sub: &str| -> Result<PathBuf> {
+            let d = dir.join(sub);
+            std::fs::create_dir_all(&d).map_err(|source| Error::Write {
+                path: d.clone(),
+                source,
+            })?;
+            Ok(d)
+        };
+        Ok(Visuals {
+            frames: match model.frame_interval {
+                Some(k) => Some((k, mk("frames")?)),
+                None => None,
+            },
+            vtk: match model.vtk_interval {
+                Some(k) => Some((k, mk("vtk")?, Vec::new())),
+                None => None,
+            },
+        })
+    }
+
+    fn maybe(&mut self, model: &Model, step: u64, b: &mut dyn Backend) -> Result<()> {
+        let due = |k: u64| step % k == 0 || step == model.steps;
+        let want_frame = self.frames.as_ref().is_some_and(|(k, _)| due(*k));
+        let want_vtk = self.vtk.as_ref().is_some_and(|(k, _, _)| due(*k));
+        if !(want_frame || want_vtk) {
+            return Ok(());
+        }
+        let rows = b.snapshot()?;
+        if let (true, Some((_, d))) = (want_frame, &self.frames) {
+            let img =
+                crate::render::render(model, &rows, &model.render, Some(step as f64 * model.dt))?;
+            crate::render::write_png(&img, &d.join(format!("frame_{step:08}.png")))?;
+        }
+        if let (true, Some((_, d, entries))) = (want_vtk, &mut self.vtk) {
+            let name = format!("snap_{step:08}.vtu");
+            crate::vtk::write_vtu(model, &rows, &d.join(&name))?;
+            entries.push((step as f64 * model.dt, name));
+        }
+        Ok(())
+    }
+
+    fn finish(&self) -> Result<()> {
+        if let Some((_, d, entries)) = &self.vtk {
+            write_atomic(
+                &d.join("series.pvd"),
+                crate::vtk::pvd_text(entries).as_bytes(),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// Discharged mass over time, for the rate over a sliding window.
+#[derive(Default)]
+pub struct FlowMeter {
+    history: Vec<(f64, f64)>,
+}
+
+impl FlowMeter {
+    /// Records (t, mass) and returns (mass(t) - mass(t - w)) / w, with
+    /// mass(t - w) interpolated in the history; before a whole window has
+    /// passed, the rate since the start.
+    pub fn rate(&mut self, t: f64, mass: f64, w: f64) -> f64 {
+        self.history.push((t, mass));
+        let from = t - w;
+        let h = &self.history;
+        let Some(&(t0, m0)) = h.first() else {
+            return 0.0;
+        };
+        if from <= t0 {
+            return if t > t0 { (mass - m0) / (t - t0) } else { 0.0 };
+        }
+        let k = h.partition_point(|&(ti, _)| ti <= from);
+        let (ta, ma) = h[k - 1];
+        let (tb, mb) = h.get(k).copied().unwrap_or((t, mass));
+        let m_from = if tb > ta {
+            ma + (mb - ma) * (from - ta) / (tb - ta)
+        } else {
+            ma
+        };
+        (mass - m_from) / w
+    }
 }
 
 fn write_final(path: &Path, backend: &mut dyn Backend) -> Result<()> {

@@ -13,7 +13,8 @@ use blaze_kernels::params::ContactParams;
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
-use crate::model::{Model, ModelFlags, ParticleInit, StatKind, TypeDef, WallPlane};
+use crate::mesh::{check_mesh, hopper_triangles, HopperSpec, MeshWall};
+use crate::model::{Discharge, Model, ModelFlags, ParticleInit, StatKind, TypeDef, WallPlane};
 use crate::shapes::{builtin, ConvexHull};
 
 #[derive(Debug, Deserialize)]
@@ -34,6 +35,10 @@ struct SceneFile {
     wall: Vec<WallSpec>,
     #[serde(default)]
     particles: Vec<PlacementSpec>,
+    #[serde(default)]
+    discharge: Option<DischargeSpec>,
+    #[serde(default)]
+    render: RenderSection,
 }
 
 #[derive(Debug, Deserialize)]
@@ -93,6 +98,12 @@ struct OutputSpec {
     stats: Option<Vec<String>>,
     #[serde(default)]
     trace: Vec<u64>,
+    /// Steps between rendered frames (frames/frame_STEP.png).
+    #[serde(default)]
+    frame_interval: Option<u64>,
+    /// Steps between VTK snapshots (vtk/snap_STEP.vtu, vtk/series.pvd).
+    #[serde(default)]
+    vtk_interval: Option<u64>,
 }
 
 impl Default for OutputSpec {
@@ -101,8 +112,24 @@ impl Default for OutputSpec {
             stats_interval: default_stats_interval(),
             stats: None,
             trace: Vec::new(),
+            frame_interval: None,
+            vtk_interval: None,
         }
     }
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RenderSection {
+    eye: Option<[f64; 3]>,
+    look_at: Option<[f64; 3]>,
+    up: Option<[f64; 3]>,
+    fov: Option<f64>,
+    width: Option<u32>,
+    height: Option<u32>,
+    color: Option<String>,
+    layers: Option<u32>,
+    speed_max: Option<f64>,
 }
 fn default_stats_interval() -> u64 {
     100
@@ -154,6 +181,44 @@ struct WallSpec {
     max: Option<[f64; 3]>,
     #[serde(default)]
     open_top: bool,
+    /// kind = "mesh": an STL or OBJ file, relative to the scene file.
+    file: Option<String>,
+    #[serde(default = "one")]
+    scale: f64,
+    #[serde(default)]
+    offset: [f64; 3],
+    /// kind = "hopper".
+    outlet_centre: Option<[f64; 3]>,
+    bin: Option<[f64; 2]>,
+    outlet: Option<[f64; 2]>,
+    height: Option<f64>,
+    #[serde(default)]
+    converging_height: f64,
+    #[serde(default)]
+    bottom_angle: f64,
+    /// kind = "mesh" or "hopper": a gate over the outlet (hopper) or the
+    /// whole mesh disappears at this time (s).
+    gate_open: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DischargeSpec {
+    /// Particles below this height count as discharged.
+    z: f64,
+    #[serde(default)]
+    remove: bool,
+    /// Window of the flow-rate average (s).
+    #[serde(default = "default_window")]
+    window: f64,
+}
+
+fn default_window() -> f64 {
+    0.1
 }
 
 #[derive(Debug, Deserialize)]
@@ -548,6 +613,7 @@ impl Resolver<'_> {
 
         // Walls, expanded into planes.
         let mut walls: Vec<WallPlane> = Vec::new();
+        let mut meshes: Vec<MeshWall> = Vec::new();
         for (i, w) in s.wall.iter().enumerate() {
             let material = material_id(format!("wall[{i}].material"), &w.material)?;
             let name = w.name.clone().unwrap_or_else(|| format!("wall[{i}]"));
@@ -627,13 +693,159 @@ impl Resolver<'_> {
                         });
                     }
                 }
+                "mesh" => {
+                    let file = w.file.as_ref().ok_or_else(|| {
+                        self.bad(
+                            format!("wall[{i}].file"),
+                            "missing",
+                            "a mesh wall needs an STL or OBJ file",
+                        )
+                    })?;
+                    self.positive(&format!("wall[{i}].scale"), w.scale)?;
+                    let offset = self.finite3(&format!("wall[{i}].offset"), w.offset)?;
+                    let path = self.base_dir.join(file);
+                    let tris = crate::meshio::read_triangles(&path).map_err(|e| {
+                        self.bad(
+                            format!("wall[{i}].file"),
+                            format!("\"{}\"", path.display()),
+                            e,
+                        )
+                    })?;
+                    let tris: Vec<[[f64; 3]; 3]> = tris
+                        .iter()
+                        .map(|t| t.map(|v| [0, 1, 2].map(|k| v[k] * w.scale + offset[k])))
+                        .collect();
+                    let flags = crate::mesh::check_mesh(&tris).map_err(|e| {
+                        self.bad(
+                            format!("wall[{i}].file"),
+                            format!("\"{}\"", path.display()),
+                            e,
+                        )
+                    })?;
+                    let opens_at = w
+                        .gate_open
+                        .map(|t| self.non_negative(&format!("wall[{i}].gate_open"), t))
+                        .transpose()?;
+                    meshes.push(MeshWall {
+                        name: name.clone(),
+                        material,
+                        wall_index: 0,
+                        triangles: tris,
+                        flags,
+                        opens_at,
+                    });
+                }
+                "hopper" => {
+                    let need = |f: &str| {
+                        self.bad(
+                            format!("wall[{i}].{f}"),
+                            "missing",
+                            "a hopper needs outlet_centre, bin, outlet and height",
+                        )
+                    };
+                    let centre = self.finite3(
+                        &format!("wall[{i}].outlet_centre"),
+                        w.outlet_centre.ok_or_else(|| need("outlet_centre"))?,
+                    )?;
+                    let bin = w.bin.ok_or_else(|| need("bin"))?;
+                    let outlet = w.outlet.ok_or_else(|| need("outlet"))?;
+                    let height = w.height.ok_or_else(|| need("height"))?;
+                    for k in 0..2 {
+                        self.positive(&format!("wall[{i}].bin[{k}]"), bin[k])?;
+                        self.positive(&format!("wall[{i}].outlet[{k}]"), outlet[k])?;
+                        if outlet[k] > bin[k] {
+                            return Err(self.bad(
+                                format!("wall[{i}].outlet[{k}]"),
+                                outlet[k],
+                                format!("must not exceed bin[{k}] = {}", bin[k]),
+                            ));
+                        }
+                    }
+                    self.positive(&format!("wall[{i}].height"), height)?;
+                    self.non_negative(
+                        &format!("wall[{i}].converging_height"),
+                        w.converging_height,
+                    )?;
+                    if !(w.bottom_angle.abs() < 45.0) {
+                        return Err(self.bad(
+                            format!("wall[{i}].bottom_angle"),
+                            w.bottom_angle,
+                            "must lie within (-45, 45) degrees",
+                        ));
+                    }
+                    if w.converging_height > 0.0 && w.bottom_angle != 0.0 {
+                        return Err(self.bad(
+                            format!("wall[{i}].bottom_angle"),
+                            w.bottom_angle,
+                            "a tilted bottom needs converging_height = 0 (a flat bottom)",
+                        ));
+                    }
+                    let spec = HopperSpec {
+                        outlet_centre: centre,
+                        bin,
+                        outlet,
+                        height,
+                        converging_height: w.converging_height,
+                        bottom_angle_deg: w.bottom_angle,
+                    };
+                    let (walls_t, gate_t) = hopper_triangles(&spec);
+                    let flags = check_mesh(&walls_t)
+                        .map_err(|e| self.bad(format!("wall[{i}]"), &name, e))?;
+                    meshes.push(MeshWall {
+                        name: name.clone(),
+                        material,
+                        wall_index: 0,
+                        triangles: walls_t,
+                        flags,
+                        opens_at: None,
+                    });
+                    if let Some(t) = w.gate_open {
+                        let t = self.non_negative(&format!("wall[{i}].gate_open"), t)?;
+                        let flags = check_mesh(&gate_t)
+                            .map_err(|e| self.bad(format!("wall[{i}]"), &name, e))?;
+                        meshes.push(MeshWall {
+                            name: format!("{name}.gate"),
+                            material,
+                            wall_index: 0,
+                            triangles: gate_t,
+                            flags,
+                            opens_at: Some(t),
+                        });
+                    }
+                }
                 other => {
                     return Err(self.bad(
                         format!("wall[{i}].kind"),
                         format!("\"{other}\""),
-                        "unknown wall kind (known: \"plane\", \"box\")",
+                        "unknown wall kind (known: \"plane\", \"box\", \"mesh\", \"hopper\")",
                     ))
                 }
+            }
+            if w.kind != "mesh" && w.file.is_some() {
+                return Err(self.bad(
+                    format!("wall[{i}]"),
+                    &name,
+                    "file belongs to kind = \"mesh\"",
+                ));
+            }
+            if w.kind != "hopper"
+                && (w.outlet_centre.is_some()
+                    || w.bin.is_some()
+                    || w.outlet.is_some()
+                    || w.height.is_some())
+            {
+                return Err(self.bad(
+                    format!("wall[{i}]"),
+                    &name,
+                    "outlet_centre, bin, outlet and height belong to kind = \"hopper\"",
+                ));
+            }
+            if !matches!(w.kind.as_str(), "mesh" | "hopper") && w.gate_open.is_some() {
+                return Err(self.bad(
+                    format!("wall[{i}]"),
+                    &name,
+                    "gate_open belongs to kind = \"mesh\" or \"hopper\"",
+                ));
             }
             if w.kind != "plane" && (w.point.is_some() || w.normal.is_some()) {
                 return Err(self.bad(
@@ -650,16 +862,29 @@ impl Resolver<'_> {
                 ));
             }
         }
-        let mut wall_params = Vec::with_capacity(walls.len() * n_types);
-        for w in &walls {
+        let mut wall_params = Vec::with_capacity((walls.len() + meshes.len()) * n_types);
+        let wall_rows: Vec<(String, usize)> = walls
+            .iter()
+            .map(|w| (format!("wall[{}]", w.wall_index), w.material))
+            .chain(
+                meshes
+                    .iter()
+                    .map(|m| (format!("wall `{}`", m.name), m.material)),
+            )
+            .collect();
+        for (what, material) in &wall_rows {
             for (t, ty) in types.iter().enumerate() {
                 let (ci, c) = law_for(
-                    format!("wall[{}] x particle_type[{t}]", w.wall_index),
-                    w.material,
+                    format!("{what} x particle_type[{t}]"),
+                    *material,
                     ty.material,
                 )?;
                 wall_params.push(resolve_params(ci, c, ty.mass)?);
             }
+        }
+        // Mesh walls' rows follow the planes'.
+        for (k, m) in meshes.iter_mut().enumerate() {
+            m.wall_index = walls.len() + k;
         }
 
         // Particles.
@@ -854,6 +1079,56 @@ impl Resolver<'_> {
             }
         }
 
+        // Particles against mesh walls, by the kernels' own contact tests.
+        if !meshes.is_empty() {
+            use blaze_kernels::forces::MeshView;
+            use blaze_kernels::query::{
+                contact_polyhedron_triangle, contact_sphere_triangle, Pose,
+            };
+            use blaze_kernels::Rotation;
+            let reach = types.iter().map(|t| t.radius).fold(0.0, f64::max);
+            let mesh = crate::mesh::MeshGrid::build(&meshes, reach);
+            let view = MeshView {
+                triangles: &mesh.triangles,
+                grid: mesh.grid,
+                cells: &mesh.cells,
+                items: &mesh.items,
+            };
+            let kshapes: Vec<blaze_kernels::shape::ConvexShape<f64>> =
+                shapes.iter().map(|h| h.to_kernel()).collect();
+            for (idx, p) in particles.iter().enumerate() {
+                let ty = &types[p.ptype as usize];
+                let pos = glam::DVec3::from_array(p.pos);
+                let [w, x, y, z] = p.orientation;
+                let pose = Pose {
+                    pos,
+                    rot: glam::DQuat::from_wxyz(w, x, y, z),
+                };
+                for &t in view.near(pos) {
+                    let tri = &mesh.triangles[t as usize];
+                    let mut hit = false;
+                    if ty.shape == 0 {
+                        hit = contact_sphere_triangle(pos, ty.radius, tri).is_some();
+                    } else if let Some(sh) = kshapes.get(ty.shape as usize - 1) {
+                        contact_polyhedron_triangle(sh, &pose, tri, |_| hit = true);
+                    }
+                    if hit {
+                        let (block, k) = origin_of[idx];
+                        let wall = meshes
+                            .iter()
+                            .find(|m| m.wall_index == tri.wall as usize)
+                            .map(|m| m.name.as_str())
+                            .unwrap_or("?");
+                        return Err(self.bad(
+                            format!("particles[{block}] (particle {k} of the block, id {idx})"),
+                            format!("position {}", fmt3(p.pos)),
+                            format!("overlaps mesh wall `{wall}` (triangle {t})"),
+                        ));
+                    }
+                }
+            }
+        }
+
         // Time.
         let sim = &s.simulation;
         let gravity = self.finite3("simulation.gravity", sim.gravity)?;
@@ -865,7 +1140,12 @@ impl Resolver<'_> {
         if !(dt_safety > 0.0 && dt_safety <= 1.0) {
             return Err(self.bad("simulation.dt_safety", dt_safety, "must lie in (0, 1]"));
         }
-        let (dt_crit, crit_pair) = critical_step(&types, &pair_params, &walls, &wall_params);
+        let wall_names: Vec<String> = walls
+            .iter()
+            .map(|w| w.name.clone())
+            .chain(meshes.iter().map(|m| m.name.clone()))
+            .collect();
+        let (dt_crit, crit_pair) = critical_step(&types, &pair_params, &wall_names, &wall_params);
         let dt = match &sim.dt {
             DtSpec::Seconds(dt) => {
                 let dt = self.positive("simulation.dt", *dt)?;
@@ -926,6 +1206,20 @@ impl Resolver<'_> {
             }
             None => 2.0 * max_radius,
         };
+        let discharge = match &s.discharge {
+            None => None,
+            Some(d) => {
+                if !d.z.is_finite() {
+                    return Err(self.bad("discharge.z", d.z, "must be finite"));
+                }
+                let window = self.positive("discharge.window", d.window)?;
+                Some(Discharge {
+                    z: d.z,
+                    remove: d.remove,
+                    window,
+                })
+            }
+        };
         let domain = match (s.grid.domain_min, s.grid.domain_max) {
             (Some(lo), Some(hi)) => {
                 let lo = self.finite3("grid.domain_min", lo)?;
@@ -939,7 +1233,17 @@ impl Resolver<'_> {
                 }
                 (lo, hi)
             }
-            (None, None) => default_domain(&particles, &walls, &s.wall, cell_size),
+            (None, None) => {
+                let extra: Vec<[f64; 3]> = meshes
+                    .iter()
+                    .flat_map(|m| m.triangles.iter().flatten().copied())
+                    .chain(discharge.iter().map(|d| {
+                        let p = particles.first().map(|p| p.pos).unwrap_or([0.0; 3]);
+                        [p[0], p[1], d.z - cell_size]
+                    }))
+                    .collect();
+                default_domain(&particles, &walls, &s.wall, &extra, cell_size)
+            }
             _ => {
                 return Err(self.bad(
                     "grid",
@@ -955,7 +1259,11 @@ impl Resolver<'_> {
             return Err(self.bad("output.stats_interval", 0, "must be at least 1"));
         }
         let stats = match &out.stats {
-            None => StatKind::ALL.to_vec(),
+            None => StatKind::ALL
+                .iter()
+                .copied()
+                .filter(|k| *k != StatKind::Discharge || discharge.is_some())
+                .collect(),
             Some(names) => {
                 let mut v = Vec::new();
                 for (i, n) in names.iter().enumerate() {
@@ -969,6 +1277,13 @@ impl Resolver<'_> {
                             ),
                         )
                     })?;
+                    if k == StatKind::Discharge && discharge.is_none() {
+                        return Err(self.bad(
+                            format!("output.stats[{i}]"),
+                            format!("\"{n}\""),
+                            "needs a [discharge] section",
+                        ));
+                    }
                     if !v.contains(&k) {
                         v.push(k);
                     }
@@ -976,6 +1291,56 @@ impl Resolver<'_> {
                 v
             }
         };
+        for (f, v) in [
+            ("output.frame_interval", out.frame_interval),
+            ("output.vtk_interval", out.vtk_interval),
+        ] {
+            if v == Some(0) {
+                return Err(self.bad(f, 0, "must be at least 1"));
+            }
+        }
+        let mut render = crate::render::RenderSpec::framing(domain.0, domain.1);
+        let r = &s.render;
+        if let Some(v) = r.eye {
+            render.eye = self.finite3("render.eye", v)?;
+        }
+        if let Some(v) = r.look_at {
+            render.look_at = self.finite3("render.look_at", v)?;
+        }
+        if let Some(v) = r.up {
+            render.up = self.finite3("render.up", v)?;
+        }
+        if let Some(v) = r.fov {
+            if !(v > 0.0 && v < 170.0) {
+                return Err(self.bad("render.fov", v, "must lie in (0, 170) degrees"));
+            }
+            render.fov = v;
+        }
+        for (f, v, slot) in [
+            ("render.width", r.width, &mut render.width),
+            ("render.height", r.height, &mut render.height),
+        ] {
+            if let Some(v) = v {
+                if !(1..=16384).contains(&v) {
+                    return Err(self.bad(f, v, "must lie in 1..=16384 pixels"));
+                }
+                *slot = v;
+            }
+        }
+        if let Some(c) = &r.color {
+            render.color = c
+                .parse()
+                .map_err(|e: String| self.bad("render.color", format!("\"{c}\""), e))?;
+        }
+        if let Some(l) = r.layers {
+            if l == 0 {
+                return Err(self.bad("render.layers", 0, "must be at least 1"));
+            }
+            render.layers = l;
+        }
+        if let Some(v) = r.speed_max {
+            render.speed_max = self.non_negative("render.speed_max", v)?;
+        }
         let mut trace: Vec<u32> = Vec::new();
         for (i, &id) in out.trace.iter().chain(opts.trace.iter()).enumerate() {
             if id >= particles.len() as u64 {
@@ -1018,6 +1383,8 @@ impl Resolver<'_> {
             materials,
             pair_params,
             walls,
+            meshes,
+            discharge,
             wall_params,
             gravity,
             drag,
@@ -1029,6 +1396,9 @@ impl Resolver<'_> {
             domain,
             particles,
             stats_interval: out.stats_interval,
+            frame_interval: out.frame_interval,
+            vtk_interval: out.vtk_interval,
+            render,
             stats,
             trace,
             flags,
@@ -1043,7 +1413,7 @@ impl Resolver<'_> {
 pub fn critical_step(
     types: &[TypeDef],
     pairs: &[ContactParams<f64>],
-    walls: &[WallPlane],
+    wall_names: &[String],
     wall_params: &[ContactParams<f64>],
 ) -> (f64, String) {
     let n = types.len();
@@ -1062,16 +1432,18 @@ pub fn critical_step(
             }
         }
     }
-    for (w, wall) in walls.iter().enumerate() {
+    for (w, wall) in wall_names.iter().enumerate() {
         for (t, ty) in types.iter().enumerate() {
-            let p = &wall_params[w * n + t];
+            let Some(p) = wall_params.get(w * n + t) else {
+                continue;
+            };
             let dt = closed_form::critical_time_step(
                 p.kn,
                 ty.mass,
                 closed_form::damping_ratio(p.eta, p.kn, ty.mass),
             );
             if dt < best.0 {
-                best = (dt, format!("contact {} x wall {}", ty.name, wall.name));
+                best = (dt, format!("contact {} x wall {}", ty.name, wall));
             }
         }
     }
@@ -1085,10 +1457,17 @@ fn default_domain(
     particles: &[ParticleInit],
     walls: &[WallPlane],
     specs: &[WallSpec],
+    extra: &[[f64; 3]],
     cell: f64,
 ) -> ([f64; 3], [f64; 3]) {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
+    for p in extra {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
     for p in particles {
         for k in 0..3 {
             lo[k] = lo[k].min(p.pos[k]);

@@ -8,14 +8,16 @@
 //! drag compiles to a pass without that work.
 
 use crate::force_law::{contact_force, drag_force, predicted_velocity, ContactGeom};
-use crate::grid::for_each_neighbour;
+use crate::grid::{cell_key, for_each_neighbour};
 use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
 use crate::params::{
-    pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane, SHAPE_SPHERE,
+    pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane, Triangle, SHAPE_SPHERE,
+    TRI_ENABLED,
 };
 use crate::query::{
-    contact_polyhedron_plane, contact_polyhedron_polyhedron_flagged, contact_sphere_plane,
-    contact_sphere_polyhedron, contact_sphere_sphere, Pose,
+    contact_polyhedron_plane, contact_polyhedron_polyhedron_flagged, contact_polyhedron_triangle,
+    contact_sphere_plane, contact_sphere_polyhedron, contact_sphere_sphere,
+    contact_sphere_triangle, Pose,
 };
 use crate::shape::ConvexShape;
 
@@ -178,9 +180,44 @@ pub struct WorldInputs<'a, R: Scalar> {
     pub planes: &'a [Plane<R>],
     pub wall_params: &'a [ContactParams<R>],
     pub shapes: &'a [ConvexShape<R>],
+    pub mesh: MeshView<'a, R>,
     pub n_types: u32,
     pub drag: R,
     pub dt: R,
+}
+
+/// Mesh walls: the triangles and their own grid. Cell `k` lists
+/// `items[cells[k]..cells[k + 1]]`, every triangle whose box, grown by the
+/// largest bounding radius, meets the cell; so a particle reads only its
+/// own cell, and sees each triangle once.
+#[derive(Clone, Copy)]
+pub struct MeshView<'a, R: Scalar> {
+    pub triangles: &'a [Triangle<R>],
+    pub grid: GridParams<R>,
+    pub cells: &'a [u32],
+    pub items: &'a [u32],
+}
+
+impl<R: Scalar> MeshView<'_, R> {
+    /// The triangles near `p` (none outside the mesh grid).
+    #[inline(always)]
+    pub fn near(&self, p: V3<R>) -> &[u32] {
+        let rel = (p - self.grid.origin) * self.grid.inv_cell_size;
+        let c = [
+            rel.x().floor_i32(),
+            rel.y().floor_i32(),
+            rel.z().floor_i32(),
+        ];
+        let d = self.grid.dims;
+        if self.triangles.is_empty() || (0..3).any(|k| c[k] < 0 || c[k] >= d[k] as i32) {
+            return &[];
+        }
+        let k = cell_key(c, d) as usize;
+        match (self.cells.get(k), self.cells.get(k + 1)) {
+            (Some(&a), Some(&b)) => self.items.get(a as usize..b as usize).unwrap_or(&[]),
+            _ => &[],
+        }
+    }
 }
 
 /// Velocity of a body's material point at `point`, end-of-step predicted.
@@ -390,6 +427,39 @@ pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool, const P
             }
             None => {
                 let Some(c) = contact_sphere_plane(pos1, type1.radius, plane) else {
+                    continue;
+                };
+                let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point);
+                if FRICTION {
+                    accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);
+                } else {
+                    accumulate::<R, FRICTION, false>(&mut sum, &c, pos1, vel12, params);
+                }
+                sum.wall_contacts += 1;
+            }
+        }
+    }
+    for &t in inp.mesh.near(pos1) {
+        let Some(tri) = inp.mesh.triangles.get(t as usize) else {
+            continue;
+        };
+        if tri.flags & TRI_ENABLED == 0 {
+            continue;
+        }
+        let Some(params) = inp
+            .wall_params
+            .get(wall_index(tri.wall as usize, t1, inp.n_types))
+        else {
+            continue;
+        };
+        match poly {
+            Some(shape) => contact_polyhedron_triangle(shape, &pose1, tri, |c| {
+                let vel12 = point_velocity::<R, true>(vel1, w1, pos1, c.point);
+                accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);
+                sum.wall_contacts += 1;
+            }),
+            None => {
+                let Some(c) = contact_sphere_triangle(pos1, type1.radius, tri) else {
                     continue;
                 };
                 let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point);

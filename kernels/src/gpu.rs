@@ -10,13 +10,14 @@ use core::sync::atomic::{AtomicU32, Ordering};
 
 use glam::{Quat, Vec3};
 
+use crate::discharge::discharge_particle;
 use crate::forces::{
-    particle_contacts, world_contacts, ContactSum, PairInputs, ParticleAos, StateView, Unsorted,
-    WorldInputs,
+    particle_contacts, world_contacts, ContactSum, MeshView, PairInputs, ParticleAos, StateView,
+    Unsorted, WorldInputs,
 };
 use crate::grid::hash_position;
 use crate::integrate::{drift, kick_particle};
-use crate::params::{ContactParams, GridParams, ParticleType, Plane};
+use crate::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
 use crate::shape::ConvexShape;
 use crate::sort::{chunk_scan, chunk_sum, insertion_sort};
 use crate::stats::{chunk_partial, StatsInputs, StatsPartial};
@@ -55,6 +56,33 @@ pub unsafe extern "ptx-kernel" fn blaze_drift(
     }
     let p = pos.add(i);
     *p = drift(*p, *vel.add(i), *acc.add(i), dt);
+}
+
+/// Removes the particles below the discharge plane.
+#[no_mangle]
+pub unsafe extern "ptx-kernel" fn blaze_discharge(
+    n: u32,
+    pos: *mut Vec3,
+    vel: *mut Vec3,
+    acc: *mut Vec3,
+    angvel: *mut Vec3,
+    ptype: *mut u32,
+    plane: Plane<f32>,
+    park: Vec3,
+) {
+    let i = index();
+    if i >= n as usize {
+        return;
+    }
+    discharge_particle(
+        &mut *pos.add(i),
+        &mut *vel.add(i),
+        &mut *acc.add(i),
+        &mut *angvel.add(i),
+        &mut *ptype.add(i),
+        &plane,
+        park,
+    );
 }
 
 /// Cell key of each particle, and its rank among the particles of its cell
@@ -421,8 +449,16 @@ macro_rules! world_entry {
             planes: *const Plane<f32>,
             n_planes: u32,
             wall_params: *const ContactParams<f32>,
+            n_walls: u32,
             shapes: *const ConvexShape<f32>,
             n_shapes: u32,
+            triangles: *const Triangle<f32>,
+            n_triangles: u32,
+            mesh_grid: GridParams<f32>,
+            mesh_cells: *const u32,
+            n_mesh_cells: u32,
+            mesh_items: *const u32,
+            n_mesh_items: u32,
             drag: f32,
             dt: f32,
             sums: *mut ContactSum<f32>,
@@ -442,8 +478,14 @@ macro_rules! world_entry {
                 },
                 types: s(types, n_types),
                 planes: s(planes, n_planes),
-                wall_params: s(wall_params, n_planes * n_types),
+                wall_params: s(wall_params, n_walls * n_types),
                 shapes: s(shapes, n_shapes),
+                mesh: MeshView {
+                    triangles: s(triangles, n_triangles),
+                    grid: mesh_grid,
+                    cells: s(mesh_cells, n_mesh_cells),
+                    items: s(mesh_items, n_mesh_items),
+                },
                 n_types,
                 drag,
                 dt,
@@ -517,6 +559,8 @@ pub unsafe extern "ptx-kernel" fn blaze_stats_partials(
     types: *const ParticleType<f32>,
     n_types: u32,
     gravity: Vec3,
+    discharge: Plane<f32>,
+    count_discharge: u32,
     out: *mut StatsPartial,
     n_chunks: u32,
 ) {
@@ -533,6 +577,8 @@ pub unsafe extern "ptx-kernel" fn blaze_stats_partials(
         sums: s(sums, n),
         types: s(types, n_types),
         gravity,
+        discharge,
+        count_discharge: count_discharge != 0,
     };
     let start = t * chunk as usize;
     let end = (start + chunk as usize).min(n as usize);

@@ -15,6 +15,7 @@
 
 #[cfg(feature = "std")]
 pub mod closed_form;
+pub mod discharge;
 pub mod force_law;
 pub mod forces;
 #[cfg(target_arch = "nvptx64")]

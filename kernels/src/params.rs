@@ -51,6 +51,28 @@ pub struct Plane<R: Scalar> {
 /// Uniform grid over the domain. Positions outside it are clamped into the
 /// border cells: clamping is 1-Lipschitz in cell coordinates, so neighbours
 /// stay neighbours and no contact is lost, only time.
+/// One triangle of a mesh wall, two-sided. `flags`: bit 0 enabled (a gate
+/// clears it when it opens); bits 1-3 this triangle owns edge ab, bc, ca;
+/// bits 4-6 it owns vertex a, b, c. A feature shared by several triangles
+/// is owned by one, so a sphere touching a shared edge or vertex feels one
+/// contact, not one per triangle.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Triangle<R: Scalar> {
+    pub a: V3<R>,
+    pub b: V3<R>,
+    pub c: V3<R>,
+    /// Unit normal, (b - a) x (c - a) normalised.
+    pub normal: V3<R>,
+    /// Row of the wall-parameter table (the mesh's wall index).
+    pub wall: u32,
+    pub flags: u32,
+}
+
+pub const TRI_ENABLED: u32 = 1;
+pub const TRI_OWNS_EDGE0: u32 = 1 << 1;
+pub const TRI_OWNS_VERTEX0: u32 = 1 << 4;
+
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridParams<R: Scalar> {
@@ -113,12 +135,20 @@ macro_rules! pod_f32 {
         unsafe impl bytemuck::Pod for $t<f32> {}
     )*};
 }
-pod_f32!(ParticleType, ContactParams, Plane, GridParams, StepParams);
+pod_f32!(
+    ParticleType,
+    ContactParams,
+    Plane,
+    Triangle,
+    GridParams,
+    StepParams
+);
 
 const _: () = {
     assert!(core::mem::size_of::<ParticleType<f32>>() == 44);
     assert!(core::mem::size_of::<ContactParams<f32>>() == 16);
     assert!(core::mem::size_of::<Plane<f32>>() == 24);
+    assert!(core::mem::size_of::<Triangle<f32>>() == 56);
     assert!(core::mem::size_of::<GridParams<f32>>() == 36);
     assert!(core::mem::size_of::<StepParams<f32>>() == 36);
 };

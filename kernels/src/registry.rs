@@ -32,10 +32,11 @@ pub enum Kernel {
     WorldPolyDrag,
     WorldPolyFrictionDrag,
     KickGeneral,
+    Discharge,
 }
 
 impl Kernel {
-    pub const ALL: [Kernel; 27] = [
+    pub const ALL: [Kernel; 28] = [
         Kernel::Drift,
         Kernel::HashCount,
         Kernel::ScanReduce,
@@ -63,6 +64,7 @@ impl Kernel {
         Kernel::WorldPolyDrag,
         Kernel::WorldPolyFrictionDrag,
         Kernel::KickGeneral,
+        Kernel::Discharge,
     ];
 
     /// The PTX symbol.
@@ -95,6 +97,7 @@ impl Kernel {
             Kernel::WorldPolyDrag => "blaze_world_poly_drag",
             Kernel::WorldPolyFrictionDrag => "blaze_world_poly_friction_drag",
             Kernel::KickGeneral => "blaze_kick_general",
+            Kernel::Discharge => "blaze_discharge",
         }
     }
 }

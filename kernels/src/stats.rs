@@ -1,9 +1,10 @@
 //! Per-particle terms of the recorded statistics. The host (or a GPU
 //! reduction) sums them in a fixed order.
 
+use crate::discharge::{below, REMOVED};
 use crate::forces::ContactSum;
 use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
-use crate::params::ParticleType;
+use crate::params::{ParticleType, Plane};
 
 /// Energy and speed of one particle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -61,6 +62,9 @@ pub struct StatsPartial {
     /// sides, and the slot of one particle in one.
     pub near_parallel: u64,
     pub near_parallel_slot: u64,
+    /// Particles below the discharge plane or removed there, and their mass.
+    pub discharged: u64,
+    pub discharged_mass: f64,
 }
 
 // SAFETY: repr(C) of 8-byte fields only: no padding.
@@ -78,6 +82,9 @@ pub struct StatsInputs<'a, R: Scalar> {
     pub sums: &'a [ContactSum<R>],
     pub types: &'a [ParticleType<R>],
     pub gravity: V3<R>,
+    /// Particles below it count as discharged (when `count_discharge`).
+    pub discharge: Plane<R>,
+    pub count_discharge: bool,
 }
 
 /// Partial sums over particles `start..end`.
@@ -102,9 +109,23 @@ pub fn chunk_partial<R: Scalar>(
         ) else {
             continue;
         };
+        if t & REMOVED != 0 {
+            // Removed: counted, and its potential energy kept, so that the
+            // energy guard's bound stays valid (see crate::discharge).
+            if let Some(ty) = inp.types.get((t & !REMOVED) as usize) {
+                p.discharged += 1;
+                p.discharged_mass += ty.mass.to_f64();
+                p.pe_grav += (-(ty.mass * inp.gravity.dot(pos))).to_f64();
+            }
+            continue;
+        }
         let Some(ty) = inp.types.get(t as usize) else {
             continue;
         };
+        if inp.count_discharge && below(pos, &inp.discharge) {
+            p.discharged += 1;
+            p.discharged_mass += ty.mass.to_f64();
+        }
         if !(pos.is_finite() && vel.is_finite() && w.is_finite()) {
             p.non_finite += 1;
             continue;
@@ -172,4 +193,6 @@ pub fn merge_partial(a: &mut StatsPartial, b: &StatsPartial) {
         a.near_parallel_slot = b.near_parallel_slot;
     }
     a.near_parallel += b.near_parallel;
+    a.discharged += b.discharged;
+    a.discharged_mass += b.discharged_mass;
 }

@@ -7,11 +7,12 @@
 
 use std::time::Instant;
 
+use blaze_kernels::discharge::discharge_particle;
 use blaze_kernels::forces::{
-    particle_contacts, world_contacts, ContactSum, PairInputs, StateView, WorldInputs,
+    particle_contacts, world_contacts, ContactSum, MeshView, PairInputs, StateView, WorldInputs,
 };
 use blaze_kernels::integrate::{acceleration, drift, kick_particle};
-use blaze_kernels::params::{ContactParams, ParticleType, Plane};
+use blaze_kernels::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
 use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
 use blaze_kernels::{Scalar, Vector3, V3};
@@ -22,6 +23,7 @@ use super::{
 };
 use crate::error::{Error, Result};
 use crate::grid::Grid;
+use crate::mesh::MeshGrid;
 use crate::model::{Model, ModelFlags};
 use crate::state::{to_f64x3, v3, State};
 
@@ -44,6 +46,13 @@ pub struct CpuBackend<R: Scalar> {
     sums: Vec<ContactSum<R>>,
     steps: u64,
     times: PhaseTimes,
+    mesh: MeshGrid,
+    triangles: Vec<Triangle<R>>,
+    mesh_grid: GridParams<R>,
+    discharge: Plane<R>,
+    count_discharge: bool,
+    remove: bool,
+    park: V3<R>,
 }
 
 impl<R: Scalar> CpuBackend<R> {
@@ -57,6 +66,9 @@ impl<R: Scalar> CpuBackend<R> {
             mu: R::lit(p.mu),
             gamma: R::lit(p.gamma),
         };
+        let reach = model.types.iter().map(|t| t.radius).fold(0.0, f64::max);
+        let mesh = MeshGrid::build(&model.meshes, reach);
+        let (discharge, count_discharge, remove, park) = model.discharge_plane::<R>();
         let mut b = CpuBackend {
             types: model.types.iter().map(|t| t.to_kernel()).collect(),
             shapes: model.shapes.iter().map(|s| s.to_kernel()).collect(),
@@ -76,6 +88,13 @@ impl<R: Scalar> CpuBackend<R> {
             sums: vec![ContactSum::ZERO; n],
             steps: 0,
             times: PhaseTimes::default(),
+            mesh: mesh.clone(),
+            triangles: mesh.triangles_as::<R>(),
+            mesh_grid: mesh.grid_as::<R>(),
+            discharge,
+            count_discharge,
+            remove,
+            park,
         };
         b.rebuild_grid();
         b.forces();
@@ -165,11 +184,17 @@ impl<R: Scalar> CpuBackend<R> {
             planes: &self.planes,
             wall_params: &self.wall_params,
             shapes: &self.shapes,
+            mesh: MeshView {
+                triangles: &self.triangles,
+                grid: self.mesh_grid,
+                cells: &self.mesh.cells,
+                items: &self.mesh.items,
+            },
             n_types: self.n_types,
             drag: self.drag,
             dt: self.dt,
         };
-        if !self.planes.is_empty() || DRAG {
+        if !self.planes.is_empty() || !self.triangles.is_empty() || DRAG {
             self.sums.par_iter_mut().enumerate().for_each(|(i, out)| {
                 *out = world_contacts::<R, FRICTION, DRAG, POLY>(i, *out, &winp)
             });
@@ -259,6 +284,22 @@ impl<R: Scalar> Backend for CpuBackend<R> {
 
     fn step(&mut self) -> Result<()> {
         self.drift_all();
+        if self.remove {
+            let (plane, park) = (self.discharge, self.park);
+            let s = &mut self.state;
+            (
+                s.pos.par_iter_mut(),
+                s.vel.par_iter_mut(),
+                s.acc.par_iter_mut(),
+                s.angvel.par_iter_mut(),
+                s.ptype.par_iter_mut(),
+            )
+                .into_par_iter()
+                .for_each(|(x, v, a, w, t)| discharge_particle(x, v, a, w, t, &plane, park));
+        }
+        if self.mesh.open_gates((self.steps + 1) as f64 * self.dt_f64) {
+            self.triangles = self.mesh.triangles_as::<R>();
+        }
         if self.steps % self.sort_interval as u64 == 0 {
             self.rebuild_grid();
         }
@@ -280,6 +321,8 @@ impl<R: Scalar> Backend for CpuBackend<R> {
             sums: &self.sums,
             types: &self.types,
             gravity: self.gravity,
+            discharge: self.discharge,
+            count_discharge: self.count_discharge,
         };
         let partials: Vec<StatsPartial> = (0..n.div_ceil(STATS_CHUNK))
             .into_par_iter()

@@ -22,6 +22,8 @@ use blaze_kernels::params::{ContactParams, GridParams, ParticleType, Plane};
 use blaze_kernels::registry::Kernel;
 use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::StatsPartial;
+
+use crate::mesh::MeshGrid;
 use cudarc::driver::{
     sys, CudaContext, CudaEvent, CudaFunction, CudaGraph, CudaModule, CudaSlice, CudaStream,
     DeviceRepr, LaunchConfig, PushKernelArg,
@@ -115,6 +117,8 @@ struct ByValue<T>(T);
 unsafe impl<T: bytemuck::Pod> DeviceRepr for ByValue<T> {}
 
 const BLOCK: u32 = 256;
+/// 4-byte words of one ContactSum<f32>.
+const SUM_WORDS: usize = 10;
 /// u64 words per statistics partial.
 const PARTIAL_WORDS: usize = std::mem::size_of::<StatsPartial>() / 8;
 /// Items per thread in the scan's chunks.
@@ -167,6 +171,16 @@ pub struct CudaBackend {
     n_types: u32,
     n_planes: u32,
     n_shapes: u32,
+    /// Rows of the wall table (planes, then mesh walls).
+    n_walls: u32,
+    mesh: MeshGrid,
+    triangles: CudaSlice<u8>,
+    mesh_cells: CudaSlice<u32>,
+    mesh_items: CudaSlice<u32>,
+    discharge: Plane<f32>,
+    count_discharge: u32,
+    remove: bool,
+    park: [f32; 3],
     gravity: [f32; 3],
     drag: f32,
     dt: f32,
@@ -274,7 +288,13 @@ impl CudaBackend {
             }
         };
         let up_f = |v: &[f32], what: &'static str| stream.clone_htod(v).map_err(oom(what));
-        let up_u = |v: &[u32], what: &'static str| stream.clone_htod(v).map_err(oom(what));
+        let up_u = |v: &[u32], what: &'static str| {
+            if v.is_empty() {
+                stream.alloc_zeros::<u32>(1).map_err(oom(what))
+            } else {
+                stream.clone_htod(v).map_err(oom(what))
+            }
+        };
         let up_b = |v: &[u8], what: &'static str| {
             if v.is_empty() {
                 stream.alloc_zeros::<u8>(4).map_err(oom(what))
@@ -309,6 +329,10 @@ impl CudaBackend {
         let wall_params: Vec<ContactParams<f32>> = model.wall_params.iter().map(conv).collect();
         let planes: Vec<Plane<f32>> = model.walls.iter().map(|w| w.to_kernel()).collect();
         let shapes: Vec<ConvexShape<f32>> = model.shapes.iter().map(|h| h.to_kernel()).collect();
+        let reach = model.types.iter().map(|t| t.radius).fold(0.0, f64::max);
+        let mesh = MeshGrid::build(&model.meshes, reach);
+        let triangles = mesh.triangles_as::<f32>();
+        let (discharge, count_discharge, remove, park) = model.discharge_plane::<f32>();
 
         let mut sizes = vec![n_cells];
         while *sizes.last().unwrap_or(&0) > SCAN_CHUNK {
@@ -339,6 +363,15 @@ impl CudaBackend {
             n_types: types.len() as u32,
             n_planes: planes.len() as u32,
             n_shapes: shapes.len() as u32,
+            n_walls: (model.walls.len() + model.meshes.len()) as u32,
+            triangles: up_b(bytemuck::cast_slice(&triangles), "the mesh walls")?,
+            mesh_cells: up_u(&mesh.cells, "the mesh walls' grid")?,
+            mesh_items: up_u(&mesh.items, "the mesh walls' grid")?,
+            mesh,
+            discharge,
+            count_discharge: count_discharge as u32,
+            remove,
+            park: [park.x, park.y, park.z],
             gravity: model.gravity.map(|g| g as f32),
             drag: model.drag as f32,
             dt: model.dt as f32,
@@ -357,7 +390,7 @@ impl CudaBackend {
             scan_levels,
             zero_offset: u32s(1, "the scan")?,
             sums: stream
-                .alloc_zeros::<f32>(9 * n.max(1))
+                .alloc_zeros::<f32>(SUM_WORDS * n.max(1))
                 .map_err(oom("the force sums"))?,
             partials: stream
                 .alloc_zeros::<u64>(PARTIAL_WORDS * n.div_ceil(STATS_CHUNK).max(1))
@@ -374,7 +407,7 @@ impl CudaBackend {
             stream,
             _ctx: ctx,
         };
-        const _: () = assert!(std::mem::size_of::<ContactSum<f32>>() == 40);
+        const _: () = assert!(std::mem::size_of::<ContactSum<f32>>() == 4 * SUM_WORDS);
         // Initial grid and forces, so the first step has a_0.
         b.rebuild_grid()
             .map_err(|e| b.launch_error("the initial grid", e))?;
@@ -425,6 +458,24 @@ impl CudaBackend {
             .arg(&s.vel)
             .arg(&s.acc)
             .arg(&self.dt);
+        unsafe { l.launch(grid_for(self.n)) }.map(|_| ())
+    }
+
+    fn discharge_launch(&mut self) -> std::result::Result<(), cudarc::driver::DriverError> {
+        let n = self.n as u32;
+        let f = self.f(Kernel::Discharge)?.clone();
+        let plane = ByValue(self.discharge);
+        let park = ByValue(self.park);
+        let s = &mut self.state;
+        let mut l = self.stream.launch_builder(&f);
+        l.arg(&n)
+            .arg(&mut s.pos)
+            .arg(&mut s.vel)
+            .arg(&mut s.acc)
+            .arg(&mut s.angvel)
+            .arg(&mut s.ptype)
+            .arg(&plane)
+            .arg(&park);
         unsafe { l.launch(grid_for(self.n)) }.map(|_| ())
     }
 
@@ -654,7 +705,7 @@ impl CudaBackend {
     }
 
     fn world(&mut self) -> std::result::Result<(), cudarc::driver::DriverError> {
-        if self.n_planes == 0 && !self.flags.drag {
+        if self.n_planes == 0 && self.mesh.triangles.is_empty() && !self.flags.drag {
             return Ok(());
         }
         let k = match (self.flags.friction, self.flags.drag, self.flags.polyhedra) {
@@ -669,6 +720,10 @@ impl CudaBackend {
         };
         let f = self.f(k)?.clone();
         let n = self.n as u32;
+        let n_triangles = self.mesh.triangles.len() as u32;
+        let mesh_grid = ByValue(self.mesh.grid_as::<f32>());
+        let n_mesh_cells = self.mesh.cells.len() as u32;
+        let n_mesh_items = self.mesh.items.len() as u32;
         let s = &self.state;
         let mut l = self.stream.launch_builder(&f);
         l.arg(&n)
@@ -683,8 +738,16 @@ impl CudaBackend {
             .arg(&self.planes)
             .arg(&self.n_planes)
             .arg(&self.wall_params)
+            .arg(&self.n_walls)
             .arg(&self.shapes)
             .arg(&self.n_shapes)
+            .arg(&self.triangles)
+            .arg(&n_triangles)
+            .arg(&mesh_grid)
+            .arg(&self.mesh_cells)
+            .arg(&n_mesh_cells)
+            .arg(&self.mesh_items)
+            .arg(&n_mesh_items)
             .arg(&self.drag)
             .arg(&self.dt)
             .arg(&self.sums);
@@ -749,6 +812,10 @@ impl CudaBackend {
         let ev = |e| ("event", e);
         self.record().map_err(ev)?;
         self.drift().map_err(|e| ("blaze_drift", e))?;
+        if self.remove {
+            self.discharge_launch()
+                .map_err(|e| ("blaze_discharge", e))?;
+        }
         self.record().map_err(ev)?;
         if rebuild {
             self.rebuild_grid()
@@ -962,6 +1029,14 @@ impl Backend for CudaBackend {
     }
 
     fn step(&mut self) -> Result<()> {
+        // Gates open between steps: the triangles are rewritten in place, so
+        // captured graphs stay valid.
+        if self.mesh.open_gates((self.steps + 1) as f64 * self.dt_f64) {
+            let tris = self.mesh.triangles_as::<f32>();
+            self.stream
+                .memcpy_htod(bytemuck::cast_slice::<_, u8>(&tris), &mut self.triangles)
+                .map_err(|e| self.launch_error("opening a gate", e))?;
+        }
         self.step_inner().map_err(|(what, e)| {
             Error::Backend(format!(
                 "CUDA error in {what} at step {} (a fault inside a kernel surfaces at the next launch or sync): {e}",
@@ -978,6 +1053,7 @@ impl Backend for CudaBackend {
         let n_chunks = self.n.div_ceil(STATS_CHUNK);
         let nch = n_chunks as u32;
         let gravity = ByValue(self.gravity);
+        let discharge = ByValue(self.discharge);
         let f = self
             .f(Kernel::StatsPartials)
             .map_err(|e| self.launch_error("statistics", e))?
@@ -995,6 +1071,8 @@ impl Backend for CudaBackend {
             .arg(&self.types)
             .arg(&self.n_types)
             .arg(&gravity)
+            .arg(&discharge)
+            .arg(&self.count_discharge)
             .arg(&self.partials)
             .arg(&nch);
         unsafe { l.launch(grid_for(n_chunks)) }

@@ -49,6 +49,12 @@ pub struct StepStats {
     /// pairs, and the slot of one particle in one.
     pub near_parallel: u64,
     pub near_parallel_slot: u64,
+    /// Particles below the discharge plane or removed there, and their mass.
+    pub discharged: u64,
+    pub discharged_mass: f64,
+    /// Discharge rate over the scene's window (kg/s); filled in by the run
+    /// loop, which keeps the history.
+    pub flow_rate: f64,
 }
 
 /// Wall time spent in each phase of the step.
@@ -110,6 +116,9 @@ pub fn step_stats(t: &StatsPartial, n: usize, step: u64, dt: f64) -> StepStats {
         deepest_slot: t.deepest_slot,
         near_parallel: t.near_parallel.div_ceil(2),
         near_parallel_slot: t.near_parallel_slot,
+        discharged: t.discharged,
+        discharged_mass: t.discharged_mass,
+        flow_rate: 0.0,
     }
 }
 

@@ -1,0 +1,250 @@
+//! Plots of `stats.csv` through plotters: kinetic energy against time, and
+//! where the scene has a discharge, the discharged mass and the flow rate
+//! against time. Each is written as SVG, and as PNG when a TrueType font
+//! for the labels is found (DejaVu Sans, Liberation Sans or FreeSans in the
+//! usual places, or the file `BLAZE_FONT` names).
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::output::write_atomic;
+
+const FONT_PATHS: [&str; 4] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+    "/usr/share/fonts/truetype/freefont/FreeSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+];
+
+/// Registers a font for the bitmap backend once; false when none is found.
+fn font_ready() -> bool {
+    static READY: OnceLock<bool> = OnceLock::new();
+    *READY.get_or_init(|| {
+        let env = std::env::var("BLAZE_FONT").ok();
+        for p in env.iter().map(|s| s.as_str()).chain(FONT_PATHS) {
+            if let Ok(bytes) = std::fs::read(p) {
+                // plotters keeps fonts for the life of the process.
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        false
+    })
+}
+
+/// A parsed `stats.csv`.
+pub struct StatsTable {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl StatsTable {
+    pub fn read(path: &Path) -> Result<StatsTable> {
+        let bad = |reason: String| Error::SceneSyntax {
+            file: path.display().to_string(),
+            message: reason,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+        let mut lines = text.lines();
+        let header: Vec<String> = lines
+            .next()
+            .ok_or_else(|| bad("empty file".into()))?
+            .split(',')
+            .map(String::from)
+            .collect();
+        if header.first().map(String::as_str) != Some("step")
+            || header.get(1).map(String::as_str) != Some("time_s")
+        {
+            return Err(bad(
+                "not a blaze stats.csv (its header must start with step,time_s)".into(),
+            ));
+        }
+        let mut rows = Vec::new();
+        for (k, l) in lines.enumerate() {
+            let row: Vec<f64> = l
+                .split(',')
+                .map(|v| v.parse::<f64>())
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|_| bad(format!("line {}: not a row of numbers: {l}", k + 2)))?;
+            if row.len() != header.len() {
+                return Err(bad(format!(
+                    "line {}: {} values for {} columns",
+                    k + 2,
+                    row.len(),
+                    header.len()
+                )));
+            }
+            rows.push(row);
+        }
+        Ok(StatsTable { header, rows })
+    }
+
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.header.iter().position(|h| h == name)?;
+        Some(self.rows.iter().map(|r| r[k]).collect())
+    }
+}
+
+struct Series {
+    title: &'static str,
+    y_label: &'static str,
+    file: &'static str,
+    points: Vec<(f64, f64)>,
+    log_y: bool,
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    s: &Series,
+) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let (t0, t1) = s
+        .points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.0), b.max(p.0))
+        });
+    let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
+    let mut b = ChartBuilder::on(&root);
+    b.caption(s.title, ("sans-serif", 20))
+        .margin(14)
+        .x_label_area_size(42)
+        .y_label_area_size(80);
+    if s.log_y {
+        let pos: Vec<f64> = s.points.iter().map(|p| p.1).filter(|v| *v > 0.0).collect();
+        let lo = pos.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = pos.iter().cloned().fold(0.0, f64::max);
+        let (lo, hi) = if lo.is_finite() && hi > lo {
+            (lo / 2.0, hi * 2.0)
+        } else {
+            (1e-12, 1.0)
+        };
+        let mut c = b
+            .build_cartesian_2d(t0..t1, (lo..hi).log_scale())
+            .map_err(e)?;
+        c.configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(s.y_label)
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()
+            .map_err(e)?;
+        c.draw_series(LineSeries::new(
+            s.points.iter().copied().filter(|p| p.1 > 0.0),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(e)?;
+    } else {
+        let lo = s.points.iter().map(|p| p.1).fold(0.0, f64::min);
+        let hi = s.points.iter().map(|p| p.1).fold(0.0, f64::max);
+        let hi = if hi > lo { hi * 1.05 } else { lo + 1.0 };
+        let mut c = b.build_cartesian_2d(t0..t1, lo..hi).map_err(e)?;
+        c.configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(s.y_label)
+            .draw()
+            .map_err(e)?;
+        c.draw_series(LineSeries::new(
+            s.points.iter().copied(),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(e)?;
+    }
+    root.present().map_err(e)
+}
+
+/// Writes the plots of `stats` into `dir`; returns the files written.
+pub fn plot_stats(stats: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
+    let t = StatsTable::read(stats)?;
+    let time = t.column("time_s").unwrap_or_default();
+    let mut series = Vec::new();
+    if let (Some(a), Some(b)) = (t.column("ke_trans_J"), t.column("ke_rot_J")) {
+        series.push(Series {
+            title: "kinetic energy",
+            y_label: "kinetic energy (J)",
+            file: "energy",
+            points: time
+                .iter()
+                .zip(a.iter().zip(&b))
+                .map(|(t, (a, b))| (*t, a + b))
+                .collect(),
+            log_y: true,
+        });
+    }
+    if let Some(m) = t.column("discharged_mass_kg") {
+        series.push(Series {
+            title: "discharged mass",
+            y_label: "mass (kg)",
+            file: "discharge",
+            points: time.iter().copied().zip(m).collect(),
+            log_y: false,
+        });
+    }
+    if let Some(q) = t.column("flow_rate_kg_per_s") {
+        series.push(Series {
+            title: "flow rate (sliding window)",
+            y_label: "flow rate (kg/s)",
+            file: "flow_rate",
+            points: time.iter().copied().zip(q).collect(),
+            log_y: false,
+        });
+    }
+    if series.is_empty() {
+        return Err(Error::SceneSyntax {
+            file: stats.display().to_string(),
+            message: "no column to plot (ke_trans_J and ke_rot_J, or discharged_mass_kg)".into(),
+        });
+    }
+    std::fs::create_dir_all(dir).map_err(|source| Error::Write {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let fail = |f: &str, e: String| Error::Backend(format!("cannot draw {f}: {e}"));
+    let png_ok = font_ready();
+    let mut written = Vec::new();
+    for s in &series {
+        let mut svg = String::new();
+        draw(
+            SVGBackend::with_string(&mut svg, (800, 500)).into_drawing_area(),
+            s,
+        )
+        .map_err(|e| fail(s.file, e))?;
+        let p = dir.join(format!("{}.svg", s.file));
+        write_atomic(&p, svg.as_bytes())?;
+        written.push(p);
+        if png_ok {
+            let (w, h) = (800u32, 500u32);
+            let mut buf = vec![0u8; (w * h * 3) as usize];
+            draw(
+                BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area(),
+                s,
+            )
+            .map_err(|e| fail(s.file, e))?;
+            let p = dir.join(format!("{}.png", s.file));
+            crate::render::write_png(
+                &crate::render::Image {
+                    width: w,
+                    height: h,
+                    rgb: buf,
+                },
+                &p,
+            )?;
+            written.push(p);
+        }
+    }
+    Ok(written)
+}
+
+/// Whether PNG plots can be drawn (a font was found).
+pub fn png_available() -> bool {
+    font_ready()
+}
