@@ -28,10 +28,23 @@ struct Toolchain {
 fn main() {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("CARGO_MANIFEST_DIR"));
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
-    for p in ["kernels/src", "kernels/Cargo.toml", "kernels/ptx", "Cargo.lock", "build.rs"] {
+    for p in [
+        "kernels/src",
+        "kernels/Cargo.toml",
+        "kernels/ptx",
+        "Cargo.lock",
+        "build.rs",
+    ] {
         println!("cargo:rerun-if-changed={p}");
     }
-    for v in ["BLAZE_PTX", "BLAZE_PTX_RUSTC", "BLAZE_PTX_CARGO", "BLAZE_PTX_CHECK", "BLAZE_PTX_UPDATE", "BLAZE_LLVM_BITCODE_LINKER"] {
+    for v in [
+        "BLAZE_PTX",
+        "BLAZE_PTX_RUSTC",
+        "BLAZE_PTX_CARGO",
+        "BLAZE_PTX_CHECK",
+        "BLAZE_PTX_UPDATE",
+        "BLAZE_LLVM_BITCODE_LINKER",
+    ] {
         println!("cargo:rerun-if-env-changed={v}");
     }
     let committed = root.join("kernels/ptx");
@@ -65,18 +78,24 @@ fn main() {
             if check {
                 panic!("BLAZE_PTX_CHECK=1 but no PTX toolchain was found (run scripts/install-ptx-toolchain.sh)");
             }
-            let why = if forced { "BLAZE_PTX=committed" } else { "no PTX toolchain found (see scripts/install-ptx-toolchain.sh)" };
+            let why = if forced {
+                "BLAZE_PTX=committed"
+            } else {
+                "no PTX toolchain found (see scripts/install-ptx-toolchain.sh)"
+            };
             println!("cargo:warning={why}: embedding the committed PTX from kernels/ptx/");
             for (name, _) in TARGETS {
                 let file = format!("blaze_kernels.{name}.ptx");
-                let text = std::fs::read_to_string(committed.join(&file))
-                    .unwrap_or_else(|e| panic!("kernels/ptx/{file} is missing ({e}) and no PTX toolchain was found"));
+                let text = std::fs::read_to_string(committed.join(&file)).unwrap_or_else(|e| {
+                    panic!("kernels/ptx/{file} is missing ({e}) and no PTX toolchain was found")
+                });
                 std::fs::write(out.join(&file), text).expect("write PTX to OUT_DIR");
             }
         }
     }
 
-    let mut table = String::from("/// Embedded PTX, oldest target first: (compute capability x 10, text).\n");
+    let mut table =
+        String::from("/// Embedded PTX, oldest target first: (compute capability x 10, text).\n");
     table.push_str("pub static PTX: &[(u32, &str)] = &[\n");
     for (name, cc) in TARGETS {
         table.push_str(&format!(
@@ -84,7 +103,9 @@ fn main() {
         ));
     }
     table.push_str("];\n");
-    table.push_str(&format!("/// Where the embedded PTX came from.\npub const PTX_SOURCE: &str = {source:?};\n"));
+    table.push_str(&format!(
+        "/// Where the embedded PTX came from.\npub const PTX_SOURCE: &str = {source:?};\n"
+    ));
     std::fs::write(out.join("ptx_table.rs"), table).expect("write ptx_table.rs");
 }
 
@@ -95,7 +116,12 @@ fn find_toolchain() -> Option<Toolchain> {
         let cargo = std::env::var("BLAZE_PTX_CARGO")
             .map(PathBuf::from)
             .unwrap_or_else(|_| rustc.with_file_name("cargo"));
-        return Some(Toolchain { label: format!("BLAZE_PTX_RUSTC={}", rustc.display()), rustc, cargo, extra_path: linker_dirs });
+        return Some(Toolchain {
+            label: format!("BLAZE_PTX_RUSTC={}", rustc.display()),
+            rustc,
+            cargo,
+            extra_path: linker_dirs,
+        });
     }
     let debian = Path::new("/usr/bin/rustc");
     if debian.exists()
@@ -113,16 +139,29 @@ fn find_toolchain() -> Option<Toolchain> {
     }
     // A rustup nightly with rust-src and the llvm-bitcode-linker component.
     let which = |tool: &str| -> Option<PathBuf> {
-        let o = Command::new("rustup").args(["which", "--toolchain", "nightly", tool]).output().ok()?;
-        o.status.success().then(|| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim()))
+        let o = Command::new("rustup")
+            .args(["which", "--toolchain", "nightly", tool])
+            .output()
+            .ok()?;
+        o.status
+            .success()
+            .then(|| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim()))
     };
     let (rustc, cargo) = (which("rustc")?, which("cargo")?);
-    let sysroot = Command::new(&rustc).args(["--print", "sysroot"]).output().ok()?;
+    let sysroot = Command::new(&rustc)
+        .args(["--print", "sysroot"])
+        .output()
+        .ok()?;
     let sysroot = PathBuf::from(String::from_utf8_lossy(&sysroot.stdout).trim());
     if !sysroot.join("lib/rustlib/src/rust/library").exists() || !has_nvptx_target(&rustc) {
         return None;
     }
-    Some(Toolchain { rustc, cargo, extra_path: linker_dirs, label: "rustup nightly".into() })
+    Some(Toolchain {
+        rustc,
+        cargo,
+        extra_path: linker_dirs,
+        label: "rustup nightly".into(),
+    })
 }
 
 /// Directories put in front of PATH for the nested build: where
@@ -139,15 +178,23 @@ fn linker_dirs() -> Vec<PathBuf> {
 }
 
 fn linker_found(dirs: &[PathBuf]) -> bool {
-    let path: Vec<PathBuf> = std::env::var_os("PATH").map(|p| std::env::split_paths(&p).collect()).unwrap_or_default();
-    dirs.iter().chain(path.iter()).any(|d| d.join("llvm-bitcode-linker").exists())
+    let path: Vec<PathBuf> = std::env::var_os("PATH")
+        .map(|p| std::env::split_paths(&p).collect())
+        .unwrap_or_default();
+    dirs.iter()
+        .chain(path.iter())
+        .any(|d| d.join("llvm-bitcode-linker").exists())
 }
 
 fn has_nvptx_target(rustc: &Path) -> bool {
     Command::new(rustc)
         .args(["--print", "target-list"])
         .output()
-        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).lines().any(|l| l == "nvptx64-nvidia-cuda"))
+        .is_ok_and(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .any(|l| l == "nvptx64-nvidia-cuda")
+        })
 }
 
 fn build_ptx(tc: &Toolchain, root: &Path, out: &Path, target_cpu: &str) -> String {
@@ -156,12 +203,21 @@ fn build_ptx(tc: &Toolchain, root: &Path, out: &Path, target_cpu: &str) -> Strin
     // The outer build's cargo and rustc settings must not leak in.
     for (k, _) in std::env::vars_os() {
         let k = k.to_string_lossy().into_owned();
-        if (k.starts_with("CARGO") && k != "CARGO_HOME") || (k.starts_with("RUST") && !k.starts_with("RUSTUP")) || k == "OUT_DIR" || k == "TARGET" || k == "HOST" {
+        if (k.starts_with("CARGO") && k != "CARGO_HOME")
+            || (k.starts_with("RUST") && !k.starts_with("RUSTUP"))
+            || k == "OUT_DIR"
+            || k == "TARGET"
+            || k == "HOST"
+        {
             cmd.env_remove(&k);
         }
     }
     let path = std::env::join_paths(
-        tc.extra_path.iter().cloned().chain(std::env::var_os("PATH").map(|p| std::env::split_paths(&p).collect::<Vec<_>>()).unwrap_or_default()),
+        tc.extra_path.iter().cloned().chain(
+            std::env::var_os("PATH")
+                .map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
+                .unwrap_or_default(),
+        ),
     )
     .expect("PATH");
     cmd.current_dir(root.join("kernels"))
@@ -171,9 +227,19 @@ fn build_ptx(tc: &Toolchain, root: &Path, out: &Path, target_cpu: &str) -> Strin
         .env("RUSTFLAGS", format!("-C target-cpu={target_cpu}"))
         .env("CARGO_PROFILE_RELEASE_DEBUG", "false")
         .env("CARGO_PROFILE_RELEASE_PANIC", "abort")
-        .args(["build", "--release", "--locked", "--target", "nvptx64-nvidia-cuda", "-Zbuild-std=core", "--target-dir"])
+        .args([
+            "build",
+            "--release",
+            "--locked",
+            "--target",
+            "nvptx64-nvidia-cuda",
+            "-Zbuild-std=core",
+            "--target-dir",
+        ])
         .arg(&target_dir);
-    let status = cmd.status().unwrap_or_else(|e| panic!("cannot run {} for the PTX build: {e}", tc.cargo.display()));
+    let status = cmd
+        .status()
+        .unwrap_or_else(|e| panic!("cannot run {} for the PTX build: {e}", tc.cargo.display()));
     if !status.success() {
         panic!(
             "the kernels failed to compile to PTX for {target_cpu} with {} ({}). \

@@ -460,6 +460,8 @@ impl Resolver<'_> {
         }
         let mut types: Vec<TypeDef> = Vec::new();
         let mut shapes: Vec<ConvexHull> = Vec::new();
+        // (type index, rotation from the principal frame to the shape's own).
+        let mut principal: Vec<(usize, [f64; 4])> = Vec::new();
         for (i, t) in s.particle_type.iter().enumerate() {
             if types.iter().any(|u| u.name == t.name) {
                 return Err(self.bad(
@@ -546,7 +548,8 @@ impl Resolver<'_> {
                     e.to_string(),
                 )
             })?;
-            let (body, moments) = hull.to_principal_frame();
+            let (body, moments, to_shape) = hull.to_principal_frame_with_rotation();
+            principal.push((types.len(), to_shape));
             types.push(TypeDef::polyhedron(
                 t.name.clone(),
                 &body,
@@ -1039,6 +1042,16 @@ impl Resolver<'_> {
                 "[]",
                 "a scene needs at least one [[particles]] block",
             ));
+        }
+
+        // `orientation` turns the shape as the scene gives it; the engine
+        // carries the principal frame's.
+        for p in particles.iter_mut() {
+            if let Some((_, r)) = principal.iter().find(|(t, _)| *t == p.ptype as usize) {
+                let q = |a: [f64; 4]| glam::DQuat::from_xyzw(a[1], a[2], a[3], a[0]);
+                let c = (q(p.orientation) * q(*r)).normalize();
+                p.orientation = [c.w, c.x, c.y, c.z];
+            }
         }
 
         // Particles against walls: none may start behind or inside a wall.

@@ -201,6 +201,13 @@ impl ConvexHull {
     /// axes along the inertia's eigenvectors. Returns it with the principal
     /// moments at unit density.
     pub fn to_principal_frame(&self) -> (ConvexHull, [f64; 3]) {
+        let (h, m, _) = self.to_principal_frame_with_rotation();
+        (h, m)
+    }
+
+    /// [`ConvexHull::to_principal_frame`], and the rotation (w, x, y, z)
+    /// taking principal-frame directions to the shape's own frame.
+    pub fn to_principal_frame_with_rotation(&self) -> (ConvexHull, [f64; 3], [f64; 4]) {
         let mp = self.mass_properties();
         let (moments, r) = symmetric_eigen(mp.inertia);
         // Body coordinates: R^T (x - c).
@@ -225,6 +232,13 @@ impl ConvexHull {
                 }
             })
             .collect();
+        // Columns of r are the principal axes in the shape's own frame.
+        let m = glam::DMat3::from_cols_array_2d(&[
+            [r[0][0], r[1][0], r[2][0]],
+            [r[0][1], r[1][1], r[2][1]],
+            [r[0][2], r[1][2], r[2][2]],
+        ]);
+        let q = glam::DQuat::from_mat3(&m).normalize();
         (
             ConvexHull {
                 vertices,
@@ -232,6 +246,7 @@ impl ConvexHull {
                 edges: self.edges.clone(),
             },
             moments,
+            [q.w, q.x, q.y, q.z],
         )
     }
 

@@ -1,0 +1,228 @@
+//! Mesh walls, hoppers and discharge: a sphere meets a triangle mesh as it
+//! meets the plane the mesh lies in, also on shared edges and vertices (one
+//! contact, not one per triangle); a cube rests on a mesh at the static
+//! compression of its four corner springs; a hopper's gate holds until it
+//! opens, and every particle is accounted for after discharge. Bad meshes
+//! are refused with the file and the triangle named.
+
+mod common;
+
+use std::path::Path;
+
+use blaze_host::run::{run_model, FlowMeter, RunOptions};
+use blaze_host::scene::{load_scene, LoadOptions};
+use blaze_host::sim::{Device, Precision};
+
+/// A square floor of half-width 0.1 m at z = 0: four triangles fanning from
+/// a centre vertex, so the centre is shared by four and each diagonal by two.
+const FAN_FLOOR: &str = "v 0 0 0\nv -0.1 -0.1 0\nv 0.1 -0.1 0\nv 0.1 0.1 0\nv -0.1 0.1 0\nf 1 2 3\nf 1 3 4\nf 1 4 5\nf 1 5 2\n";
+
+fn bead_scene(wall: &str, x: f64, y: f64) -> String {
+    format!(
+        r#"
+[simulation]
+dt = 1e-5
+duration = 0.07
+[output]
+stats_interval = 100
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = 1.0e4
+restitution = 0.5
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = 0.005
+density = 2500.0
+material = "m"
+{wall}
+[[particles]]
+type = "bead"
+list = [{{ position = [{x:e}, {y:e}, 0.02] }}]
+"#
+    )
+}
+
+fn run_in(dir: &Path, name: &str, text: &str, device: Device, precision: Precision) -> String {
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    let model = load_scene(&path, &LoadOptions::default()).expect("scene loads");
+    let out = dir.join(name);
+    run_model(&model, &RunOptions { out_dir: out.clone(), device, precision }, &mut |_| {}).expect("runs");
+    std::fs::read_to_string(out.join("final.csv")).unwrap()
+}
+
+fn z_and_vz(final_csv: &str) -> (f64, f64) {
+    let v: Vec<f64> = final_csv.lines().nth(1).unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+    (v[4], v[7])
+}
+
+fn sphere_meets_mesh_as_plane(device: Device) {
+    let dir = common::scratch_dir(&format!("mesh-floor-{device:?}"));
+    std::fs::write(dir.join("floor.obj"), FAN_FLOOR).unwrap();
+    let precision = common::best_precision(device);
+    let plane = "[[wall]]\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = \"m\"\n";
+    let mesh = "[[wall]]\nkind = \"mesh\"\nfile = \"floor.obj\"\nmaterial = \"m\"\n";
+    // After 0.07 s the bead has hit the floor (at 0.055 s) and is on its
+    // way up again: its height and speed carry the whole bounce.
+    let (z0, v0) = z_and_vz(&run_in(&dir, "plane", &bead_scene(plane, 0.0, 0.0), device, precision));
+    assert!(v0 > 0.1, "set-up: the bead should be rising after its bounce, v_z = {v0}");
+    let tol = if precision == Precision::F64 { 1e-9 } else { 1e-5 };
+    // Inside a face, on the diagonal two triangles share, on the vertex
+    // four share.
+    for (name, x, y) in [("face", 0.03, 0.01), ("edge", 0.04, 0.04), ("vertex", 0.0, 0.0)] {
+        let (z, v) = z_and_vz(&run_in(&dir, name, &bead_scene(mesh, x, y), device, precision));
+        assert!((z - z0).abs() < tol && (v - v0).abs() < tol * 100.0, "{name}: z {z} v {v}, plane: z {z0} v {v0}");
+    }
+}
+test_device!(sphere_meets_mesh_as_plane_test, sphere_meets_mesh_as_plane);
+
+fn cube_rests_on_mesh(device: Device) {
+    let dir = common::scratch_dir(&format!("mesh-cube-{device:?}"));
+    std::fs::write(dir.join("floor.obj"), FAN_FLOOR).unwrap();
+    let (k, a, rho) = (1.0e4, 0.01, 2500.0);
+    let text = format!(
+        r#"
+[simulation]
+dt = "auto"
+duration = 0.5
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = {k:e}
+restitution = 0.1
+[[particle_type]]
+name = "cube"
+shape = "box"
+half_extents = [{a}, {a}, {a}]
+density = {rho}
+material = "m"
+[[wall]]
+kind = "mesh"
+file = "floor.obj"
+material = "m"
+[[particles]]
+type = "cube"
+list = [{{ position = [0.013, 0.021, {z:e}] }}]
+"#,
+        z = a + 1e-5
+    );
+    let (z, v) = z_and_vz(&run_in(&dir, "cube", &text, device, common::best_precision(device)));
+    // Four corners, each a spring k: static compression m g / (4 k).
+    let m = rho * 8.0 * a * a * a;
+    let delta = m * 9.81 / (4.0 * k);
+    assert!((a - z - delta).abs() < 0.02 * delta && v.abs() < 1e-4, "sunk {} m, expected {delta} m (v {v})", a - z);
+}
+test_device!(cube_rests_on_mesh_test, cube_rests_on_mesh);
+
+fn hopper_scene(gate: f64) -> String {
+    format!(
+        r#"
+[simulation]
+dt = "auto"
+duration = 0.8
+[output]
+stats_interval = 200
+[discharge]
+z = -0.03
+remove = true
+window = 0.1
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = 1.0e4
+restitution = 0.3
+friction = 0.3
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = 0.005
+density = 2500.0
+material = "m"
+[[wall]]
+kind = "hopper"
+material = "m"
+outlet_centre = [0.0, 0.0, 0.0]
+bin = [0.08, 0.08]
+outlet = [0.04, 0.04]
+converging_height = 0.03
+height = 0.1
+gate_open = {gate}
+[[particles]]
+type = "bead"
+grid = {{ origin = [-0.03, -0.03, 0.04], spacing = 0.012, counts = [6, 6, 3], jitter = 0.3, seed = 3 }}
+"#
+    )
+}
+
+fn hopper_gate_and_discharge(device: Device) {
+    let dir = common::scratch_dir(&format!("hopper-{device:?}"));
+    let gate = 0.3;
+    let path = dir.join("hopper.toml");
+    std::fs::write(&path, hopper_scene(gate)).unwrap();
+    let model = load_scene(&path, &LoadOptions::default()).unwrap();
+    let out = dir.join("out");
+    run_model(&model, &RunOptions { out_dir: out.clone(), device, precision: Precision::F32 }, &mut |_| {}).unwrap();
+    let stats = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let head: Vec<&str> = stats.lines().next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let (t, d, m) = (col("time_s"), col("discharged"), col("discharged_mass_kg"));
+    let rows: Vec<Vec<f64>> = stats.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    let mass = model.types[0].mass;
+    for r in &rows {
+        // Nothing leaves while the gate is closed, and the mass is the count's.
+        if r[t] < gate {
+            assert_eq!(r[d], 0.0, "discharge at t = {} before the gate opened", r[t]);
+        }
+        assert!((r[m] - r[d] * mass).abs() < 1e-6 * mass * (1.0 + r[d]), "mass {} for {} particles", r[m], r[d]);
+    }
+    let last = rows.last().unwrap();
+    assert!(last[d] >= 100.0, "only {} of 108 discharged", last[d]);
+    // Every particle is either removed (type with bit 31) or still inside.
+    let fin = std::fs::read_to_string(out.join("final.csv")).unwrap();
+    let removed = fin.lines().skip(1).filter(|l| l.split(',').nth(1).unwrap().parse::<u32>().unwrap() >= 1 << 31).count();
+    assert_eq!(removed as f64, last[d]);
+    let frames = std::fs::read_dir(out.join("plots")).unwrap().count();
+    assert!(frames >= 3, "plots missing");
+}
+test_device!(hopper_gate_and_discharge_test, hopper_gate_and_discharge);
+
+#[test]
+fn flow_meter_is_exact_for_a_steady_flow() {
+    let mut f = FlowMeter::default();
+    // 2 kg/s from t = 0.05 s, sampled unevenly.
+    let mut last = 0.0;
+    for k in 0..200 {
+        let t = 0.001 * k as f64 + 0.0004 * ((k * 7) % 3) as f64;
+        last = f.rate(t, 2.0 * (t - 0.05f64).max(0.0), 0.1);
+        if t > 0.16 {
+            assert!((last - 2.0).abs() < 1e-9, "rate {last} at {t}");
+        }
+    }
+    assert!((last - 2.0).abs() < 1e-9);
+}
+
+fn scene_error(dir: &Path, obj: &str) -> String {
+    std::fs::write(dir.join("bad.obj"), obj).unwrap();
+    let text = bead_scene("[[wall]]\nkind = \"mesh\"\nfile = \"bad.obj\"\nmaterial = \"m\"\n", 0.0, 0.0);
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, text).unwrap();
+    let e = load_scene(&path, &LoadOptions::default()).unwrap_err();
+    assert!(e.is_input_error());
+    e.to_string()
+}
+
+#[test]
+fn bad_meshes_are_refused_by_name() {
+    let dir = common::scratch_dir("bad-mesh");
+    let e = scene_error(&dir, "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 0 0 -1\nf 1 2 3\nf 1 2 4\nf 1 2 5\n");
+    assert!(e.contains("bad.obj") && e.contains("wall[0].file") && e.contains("not manifold") && e.contains("triangle 2"), "{e}");
+    let e = scene_error(&dir, "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n");
+    assert!(e.contains("triangle 0") && e.contains("degenerate"), "{e}");
+    let e = scene_error(&dir, "v 0 0 0\nv 1 0 0\nf 1 2 7\n");
+    assert!(e.contains("line 3") && e.contains("names no vertex"), "{e}");
+}
