@@ -2,7 +2,9 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing]
+# scenes: the GPU tests of walls and hoppers, then the marble and corn
+# hoppers with frames and plots; packing: the million-polyhedra packing.
 set -uo pipefail
 mode="${1:-full}"
 OUT="${OUT:-/tmp/blaze-gpu}"
@@ -19,6 +21,33 @@ run() { # name, command...
   echo "== $name: rc=$rc"; tail -n 25 "$OUT/$name.log"
 }
 nvidia-smi -L
+keep() { # copy a run's plots and a few frames into $OUT/NAME-visuals
+  local d="$1" name="$2"; mkdir -p "$OUT/$name-visuals"
+  cp -r "$d/plots" "$OUT/$name-visuals/" 2>/dev/null
+  ls "$d/frames"/*.png 2>/dev/null | awk 'NR % 3 == 1' | head -n 8 | xargs -r -I{} cp {} "$OUT/$name-visuals/"
+  cp "$d/stats.csv" "$OUT/$name-visuals/" 2>/dev/null
+}
+if [ "$mode" = scenes ]; then
+  run test-mesh-gpu $G/test-mesh --ignored --test-threads=1
+  run test-polyhedra-gpu $G/test-polyhedra --ignored --test-threads=1
+  run test-failure-modes $G/test-failure_modes
+  run beverloo-gpu $G/blaze validate --case hopper-beverloo --device gpu
+  run marble-hopper $G/blaze run scenes/marble-hopper.toml --out "$OUT/marble" --device gpu --quiet
+  keep "$OUT/marble" marble; rm -rf "$OUT/marble/vtk"
+  run corn-hopper $G/blaze run scenes/corn-hopper.toml --out "$OUT/corn" --device gpu --quiet
+  keep "$OUT/corn" corn; rm -rf "$OUT/corn/vtk" "$OUT/corn/frames"
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  grep -h "^done" "$OUT"/marble-hopper.log "$OUT"/corn-hopper.log
+  cat "$OUT"/beverloo-gpu.log
+  exit 0
+fi
+if [ "$mode" = packing ]; then
+  run gravity-packing $G/blaze run scenes/gravity-packing.toml --out "$OUT/gp" --device gpu --quiet
+  keep "$OUT/gp" gravity-packing; rm -rf "$OUT/gp/frames"
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  grep -h "^done" "$OUT"/gravity-packing.log
+  exit 0
+fi
 run info $G/blaze info
 run test-ptx $G/test-ptx
 run test-validate-gpu $G/test-validate --ignored --test-threads=1

@@ -50,12 +50,27 @@ fn run_in(dir: &Path, name: &str, text: &str, device: Device, precision: Precisi
     std::fs::write(&path, text).unwrap();
     let model = load_scene(&path, &LoadOptions::default()).expect("scene loads");
     let out = dir.join(name);
-    run_model(&model, &RunOptions { out_dir: out.clone(), device, precision }, &mut |_| {}).expect("runs");
+    run_model(
+        &model,
+        &RunOptions {
+            out_dir: out.clone(),
+            device,
+            precision,
+        },
+        &mut |_| {},
+    )
+    .expect("runs");
     std::fs::read_to_string(out.join("final.csv")).unwrap()
 }
 
 fn z_and_vz(final_csv: &str) -> (f64, f64) {
-    let v: Vec<f64> = final_csv.lines().nth(1).unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+    let v: Vec<f64> = final_csv
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
     (v[4], v[7])
 }
 
@@ -67,14 +82,40 @@ fn sphere_meets_mesh_as_plane(device: Device) {
     let mesh = "[[wall]]\nkind = \"mesh\"\nfile = \"floor.obj\"\nmaterial = \"m\"\n";
     // After 0.07 s the bead has hit the floor (at 0.055 s) and is on its
     // way up again: its height and speed carry the whole bounce.
-    let (z0, v0) = z_and_vz(&run_in(&dir, "plane", &bead_scene(plane, 0.0, 0.0), device, precision));
-    assert!(v0 > 0.1, "set-up: the bead should be rising after its bounce, v_z = {v0}");
-    let tol = if precision == Precision::F64 { 1e-9 } else { 1e-5 };
+    let (z0, v0) = z_and_vz(&run_in(
+        &dir,
+        "plane",
+        &bead_scene(plane, 0.0, 0.0),
+        device,
+        precision,
+    ));
+    assert!(
+        v0 > 0.1,
+        "set-up: the bead should be rising after its bounce, v_z = {v0}"
+    );
+    let tol = if precision == Precision::F64 {
+        1e-9
+    } else {
+        1e-5
+    };
     // Inside a face, on the diagonal two triangles share, on the vertex
     // four share.
-    for (name, x, y) in [("face", 0.03, 0.01), ("edge", 0.04, 0.04), ("vertex", 0.0, 0.0)] {
-        let (z, v) = z_and_vz(&run_in(&dir, name, &bead_scene(mesh, x, y), device, precision));
-        assert!((z - z0).abs() < tol && (v - v0).abs() < tol * 100.0, "{name}: z {z} v {v}, plane: z {z0} v {v0}");
+    for (name, x, y) in [
+        ("face", 0.03, 0.01),
+        ("edge", 0.04, 0.04),
+        ("vertex", 0.0, 0.0),
+    ] {
+        let (z, v) = z_and_vz(&run_in(
+            &dir,
+            name,
+            &bead_scene(mesh, x, y),
+            device,
+            precision,
+        ));
+        assert!(
+            (z - z0).abs() < tol && (v - v0).abs() < tol * 100.0,
+            "{name}: z {z} v {v}, plane: z {z0} v {v0}"
+        );
     }
 }
 test_device!(sphere_meets_mesh_as_plane_test, sphere_meets_mesh_as_plane);
@@ -110,11 +151,21 @@ list = [{{ position = [0.013, 0.021, {z:e}] }}]
 "#,
         z = a + 1e-5
     );
-    let (z, v) = z_and_vz(&run_in(&dir, "cube", &text, device, common::best_precision(device)));
+    let (z, v) = z_and_vz(&run_in(
+        &dir,
+        "cube",
+        &text,
+        device,
+        common::best_precision(device),
+    ));
     // Four corners, each a spring k: static compression m g / (4 k).
     let m = rho * 8.0 * a * a * a;
     let delta = m * 9.81 / (4.0 * k);
-    assert!((a - z - delta).abs() < 0.02 * delta && v.abs() < 1e-4, "sunk {} m, expected {delta} m (v {v})", a - z);
+    assert!(
+        (a - z - delta).abs() < 0.02 * delta && v.abs() < 1e-4,
+        "sunk {} m, expected {delta} m (v {v})",
+        a - z
+    );
 }
 test_device!(cube_rests_on_mesh_test, cube_rests_on_mesh);
 
@@ -166,25 +217,51 @@ fn hopper_gate_and_discharge(device: Device) {
     std::fs::write(&path, hopper_scene(gate)).unwrap();
     let model = load_scene(&path, &LoadOptions::default()).unwrap();
     let out = dir.join("out");
-    run_model(&model, &RunOptions { out_dir: out.clone(), device, precision: Precision::F32 }, &mut |_| {}).unwrap();
+    run_model(
+        &model,
+        &RunOptions {
+            out_dir: out.clone(),
+            device,
+            precision: Precision::F32,
+        },
+        &mut |_| {},
+    )
+    .unwrap();
     let stats = std::fs::read_to_string(out.join("stats.csv")).unwrap();
     let head: Vec<&str> = stats.lines().next().unwrap().split(',').collect();
     let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
     let (t, d, m) = (col("time_s"), col("discharged"), col("discharged_mass_kg"));
-    let rows: Vec<Vec<f64>> = stats.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    let rows: Vec<Vec<f64>> = stats
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
     let mass = model.types[0].mass;
     for r in &rows {
         // Nothing leaves while the gate is closed, and the mass is the count's.
         if r[t] < gate {
-            assert_eq!(r[d], 0.0, "discharge at t = {} before the gate opened", r[t]);
+            assert_eq!(
+                r[d], 0.0,
+                "discharge at t = {} before the gate opened",
+                r[t]
+            );
         }
-        assert!((r[m] - r[d] * mass).abs() < 1e-6 * mass * (1.0 + r[d]), "mass {} for {} particles", r[m], r[d]);
+        assert!(
+            (r[m] - r[d] * mass).abs() < 1e-6 * mass * (1.0 + r[d]),
+            "mass {} for {} particles",
+            r[m],
+            r[d]
+        );
     }
     let last = rows.last().unwrap();
     assert!(last[d] >= 100.0, "only {} of 108 discharged", last[d]);
     // Every particle is either removed (type with bit 31) or still inside.
     let fin = std::fs::read_to_string(out.join("final.csv")).unwrap();
-    let removed = fin.lines().skip(1).filter(|l| l.split(',').nth(1).unwrap().parse::<u32>().unwrap() >= 1 << 31).count();
+    let removed = fin
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1).unwrap().parse::<u32>().unwrap() >= 1 << 31)
+        .count();
     assert_eq!(removed as f64, last[d]);
     let frames = std::fs::read_dir(out.join("plots")).unwrap().count();
     assert!(frames >= 3, "plots missing");
@@ -208,7 +285,11 @@ fn flow_meter_is_exact_for_a_steady_flow() {
 
 fn scene_error(dir: &Path, obj: &str) -> String {
     std::fs::write(dir.join("bad.obj"), obj).unwrap();
-    let text = bead_scene("[[wall]]\nkind = \"mesh\"\nfile = \"bad.obj\"\nmaterial = \"m\"\n", 0.0, 0.0);
+    let text = bead_scene(
+        "[[wall]]\nkind = \"mesh\"\nfile = \"bad.obj\"\nmaterial = \"m\"\n",
+        0.0,
+        0.0,
+    );
     let path = dir.join("bad.toml");
     std::fs::write(&path, text).unwrap();
     let e = load_scene(&path, &LoadOptions::default()).unwrap_err();
@@ -219,10 +300,60 @@ fn scene_error(dir: &Path, obj: &str) -> String {
 #[test]
 fn bad_meshes_are_refused_by_name() {
     let dir = common::scratch_dir("bad-mesh");
-    let e = scene_error(&dir, "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 0 0 -1\nf 1 2 3\nf 1 2 4\nf 1 2 5\n");
-    assert!(e.contains("bad.obj") && e.contains("wall[0].file") && e.contains("not manifold") && e.contains("triangle 2"), "{e}");
+    let e = scene_error(
+        &dir,
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 0 0 -1\nf 1 2 3\nf 1 2 4\nf 1 2 5\n",
+    );
+    assert!(
+        e.contains("bad.obj")
+            && e.contains("wall[0].file")
+            && e.contains("not manifold")
+            && e.contains("triangle 2"),
+        "{e}"
+    );
     let e = scene_error(&dir, "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n");
     assert!(e.contains("triangle 0") && e.contains("degenerate"), "{e}");
     let e = scene_error(&dir, "v 0 0 0\nv 1 0 0\nf 1 2 7\n");
     assert!(e.contains("line 3") && e.contains("names no vertex"), "{e}");
+}
+
+/// A cube's lowest corner pushed 2 mm into a floor triangle just past the
+/// triangle's edge (as into a floor-wall corner) is a contact of depth
+/// 2 mm; 5 mm past the edge, beyond its depth, it is not.
+#[test]
+fn vertex_just_past_a_concave_edge_is_caught() {
+    use blaze_host::shapes::{builtin, ConvexHull};
+    use blaze_kernels::params::{Triangle, TRI_ENABLED};
+    use blaze_kernels::query::{contact_polyhedron_triangle, Pose};
+    use glam::{DQuat, DVec3};
+    let hull = ConvexHull::from_points(&builtin::cuboid(0.01, 0.01, 0.01)).unwrap();
+    let shape = hull.to_kernel::<f64>();
+    // Floor x >= 0, z = 0, normal up.
+    let tri = Triangle {
+        a: DVec3::new(0.0, -1.0, 0.0),
+        b: DVec3::new(1.0, -1.0, 0.0),
+        c: DVec3::new(0.0, 1.0, 0.0),
+        normal: DVec3::Z,
+        wall: 0,
+        flags: TRI_ENABLED,
+    };
+    // The cube's -x bottom corners at x = -past, its +x ones well inside;
+    // all four 2 mm deep.
+    for (past, expect) in [(1e-4, 4), (5e-3, 2)] {
+        let pose = Pose {
+            pos: DVec3::new(0.01 - past, 0.0, 0.01 - 2e-3),
+            rot: DQuat::IDENTITY,
+        };
+        let mut depths = Vec::new();
+        contact_polyhedron_triangle(&shape, &pose, &tri, |c| depths.push(c.depth));
+        assert!(
+            depths.iter().all(|d| (d - 2e-3).abs() < 1e-12),
+            "{depths:?}"
+        );
+        assert_eq!(
+            depths.len(),
+            expect,
+            "past the edge by {past}: depths {depths:?}"
+        );
+    }
 }

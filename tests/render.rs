@@ -35,7 +35,14 @@ list = [{{ position = [0.0, 0.0, 0.0] }}]
 }
 
 fn row(ptype: u32) -> ParticleRow {
-    ParticleRow { id: 0, ptype, pos: [0.0; 3], vel: [0.0; 3], quat: [1.0, 0.0, 0.0, 0.0], angvel: [0.0; 3] }
+    ParticleRow {
+        id: 0,
+        ptype,
+        pos: [0.0; 3],
+        vel: [0.0; 3],
+        quat: [1.0, 0.0, 0.0, 0.0],
+        angvel: [0.0; 3],
+    }
 }
 
 /// Pixels that are not background (the background is grey: r = g).
@@ -67,19 +74,30 @@ fn sphere_silhouette_is_the_exact_disc() {
     let radius_px = focal * (0.1f64 / d).asin().tan();
     let area = std::f64::consts::PI * radius_px * radius_px;
     let got = covered(&m, &s);
-    assert!((got - area).abs() < 0.01 * area, "{got} pixels, disc of {area}");
+    assert!(
+        (got - area).abs() < 0.01 * area,
+        "{got} pixels, disc of {area}"
+    );
 }
 
 #[test]
 fn cube_face_on_is_its_projected_square() {
     let a = 0.1;
     let m = model(&format!("shape = \"box\"\nhalf_extents = [{a}, {a}, {a}]"));
-    assert_eq!(m.particles[0].orientation, [1.0, 0.0, 0.0, 0.0], "a cube's principal frame is its own");
+    assert_eq!(
+        m.particles[0].orientation,
+        [1.0, 0.0, 0.0, 0.0],
+        "a cube's principal frame is its own"
+    );
     let d = 1.0;
     let focal = 0.5 * 400.0 / (15f64.to_radians()).tan();
     let side = 2.0 * focal * a / (d - a);
     let got = covered(&m, &spec(d));
-    assert!((got - side * side).abs() < 0.01 * side * side, "{got} pixels, square of {}", side * side);
+    assert!(
+        (got - side * side).abs() < 0.01 * side * side,
+        "{got} pixels, square of {}",
+        side * side
+    );
 }
 
 #[test]
@@ -88,10 +106,22 @@ fn vtk_holds_real_polyhedra_and_spheres() {
     // The scene's identity orientation, as the engine carries it (the
     // principal frame turned back to the box's own).
     let quat = m.particles[0].orientation;
-    let rows = [ParticleRow { quat, ..row(0) }, ParticleRow { id: 1, pos: [1.0, 0.0, 0.0], quat, ..row(0) }];
+    let rows = [
+        ParticleRow { quat, ..row(0) },
+        ParticleRow {
+            id: 1,
+            pos: [1.0, 0.0, 0.0],
+            quat,
+            ..row(0)
+        },
+    ];
     let bytes = blaze_host::vtk::vtu_bytes(&m, &rows);
     let text = String::from_utf8_lossy(&bytes);
-    assert!(text.contains("NumberOfPoints=\"16\" NumberOfCells=\"12\""), "{}", &text[..400]);
+    assert!(
+        text.contains("NumberOfPoints=\"16\" NumberOfCells=\"12\""),
+        "{}",
+        &text[..400]
+    );
     // The first appended block is the points: a u64 length, then 16 x 3 f32.
     let start = bytes.windows(2).position(|w| w == b" _").unwrap() + 2;
     let len = u64::from_le_bytes(bytes[start..start + 8].try_into().unwrap());
@@ -102,7 +132,12 @@ fn vtk_holds_real_polyhedra_and_spheres() {
         .collect();
     // Every vertex of the first box is a corner (+-0.1, +-0.2, +-0.3).
     for p in pts.chunks(3).take(8) {
-        assert!([(p[0], 0.1), (p[1], 0.2), (p[2], 0.3)].iter().all(|(v, h)| (v.abs() - h).abs() < 1e-6), "{p:?}");
+        assert!(
+            [(p[0], 0.1), (p[1], 0.2), (p[2], 0.3)]
+                .iter()
+                .all(|(v, h)| (v.abs() - h).abs() < 1e-6),
+            "{p:?}"
+        );
     }
     let pvd = blaze_host::vtk::pvd_text(&[(0.0, "snap_0.vtu".into()), (0.5, "snap_1.vtu".into())]);
     assert_eq!(pvd.matches("<DataSet").count(), 2);
@@ -114,12 +149,22 @@ fn stats_plots_are_written() {
     let csv = "step,time_s,ke_trans_J,ke_rot_J,discharged,discharged_mass_kg,flow_rate_kg_per_s\n0,0,1,0,0,0,0\n1,0.1,0.5,0.1,3,0.3,3\n2,0.2,0.25,0.05,6,0.6,3\n";
     std::fs::write(dir.join("stats.csv"), csv).unwrap();
     let files = blaze_host::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots")).unwrap();
-    let per = if blaze_host::plot::png_available() { 2 } else { 1 };
+    let per = if blaze_host::plot::png_available() {
+        2
+    } else {
+        1
+    };
     assert_eq!(files.len(), 3 * per, "{files:?}");
     for f in files {
-        assert!(std::fs::metadata(&f).unwrap().len() > 1000, "{f:?} is too small");
+        assert!(
+            std::fs::metadata(&f).unwrap().len() > 1000,
+            "{f:?} is too small"
+        );
     }
     std::fs::write(dir.join("bad.csv"), "a,b\n1,2\n").unwrap();
     let e = blaze_host::plot::plot_stats(&dir.join("bad.csv"), &dir.join("p2")).unwrap_err();
-    assert!(e.to_string().contains("bad.csv") && e.to_string().contains("step,time_s"), "{e}");
+    assert!(
+        e.to_string().contains("bad.csv") && e.to_string().contains("step,time_s"),
+        "{e}"
+    );
 }

@@ -1,6 +1,7 @@
 //! Every `blaze validate` case passes on every backend: free fall with drag
 //! (second-order convergence), normal impacts against the spring-dashpot
-//! closed forms, and the grid against brute force.
+//! closed forms, the grid against brute force, and hopper discharge against
+//! Beverloo's correlation.
 
 mod common;
 
@@ -43,6 +44,11 @@ test_device!(free_fall, free_fall_drag);
 test_device!(impact_pair, impact_sphere_sphere);
 test_device!(impact_wall, impact_sphere_wall);
 test_device!(grid, grid_brute_force);
+
+fn hopper_beverloo(d: Device) {
+    assert_case("hopper-beverloo", d)
+}
+test_device!(beverloo, hopper_beverloo);
 
 /// The free-fall case measures what the issue asks: order >= 1.9 over
 /// dt = 1e-2 .. 1e-4 in f64, for both position and velocity.

@@ -1431,10 +1431,21 @@ pub fn critical_step(
 ) -> (f64, String) {
     let n = types.len();
     let mut best = (f64::INFINITY, String::from("no contact"));
+    // A polyhedron's contacts lie off its centre, up to its bounding radius:
+    // a normal spring k there turns it with stiffness up to k R^2 about its
+    // weakest axis, a mode of mass I_min / R^2 that can be lighter than m.
+    let modal = |t: &TypeDef| {
+        if t.shape == 0 {
+            t.mass
+        } else {
+            let i_min = t.inertia.iter().cloned().fold(f64::INFINITY, f64::min);
+            t.mass.min(i_min / (t.radius * t.radius))
+        }
+    };
     for a in 0..n {
         for b in a..n {
             let p = &pairs[a * n + b];
-            let m = closed_form::effective_mass(types[a].mass, types[b].mass);
+            let m = closed_form::effective_mass(modal(&types[a]), modal(&types[b]));
             let dt = closed_form::critical_time_step(
                 p.kn,
                 m,
@@ -1450,10 +1461,11 @@ pub fn critical_step(
             let Some(p) = wall_params.get(w * n + t) else {
                 continue;
             };
+            let m = modal(ty);
             let dt = closed_form::critical_time_step(
                 p.kn,
-                ty.mass,
-                closed_form::damping_ratio(p.eta, p.kn, ty.mass),
+                m,
+                closed_form::damping_ratio(p.eta, p.kn, m),
             );
             if dt < best.0 {
                 best = (dt, format!("contact {} x wall {}", ty.name, wall));

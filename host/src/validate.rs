@@ -65,13 +65,14 @@ impl Check {
 }
 
 /// The cases `blaze validate` knows, in the order it runs them.
-pub const CASES: [&str; 6] = [
+pub const CASES: [&str; 7] = [
     "free-fall-drag",
     "impact-sphere-sphere",
     "impact-sphere-wall",
     "grid-brute-force",
     "cube-at-rest",
     "cube-on-incline",
+    "hopper-beverloo",
 ];
 
 /// Runs one case on `device`.
@@ -83,6 +84,7 @@ pub fn run_case(name: &str, device: Device) -> Result<Vec<Check>> {
         "grid-brute-force" => grid_brute_force(device),
         "cube-at-rest" => cube_at_rest(device),
         "cube-on-incline" => cube_on_incline(device),
+        "hopper-beverloo" => beverloo(device),
         _ => Err(Error::BadOption {
             option: "--case".into(),
             value: name.into(),
@@ -736,4 +738,138 @@ pub fn cube_on_incline_with(device: Device, precision: Precision) -> Result<Vec<
         }
     }
     Ok(checks)
+}
+
+/// Beverloo's correlation for the discharge of coarse, cohesionless grains
+/// through a circular orifice of diameter `D` (Beverloo, Leniger & van de
+/// Velde 1961, Chem. Eng. Sci. 15, 260): `W = C rho_b sqrt(g) (D - k d)^2.5`,
+/// with C = 0.58 (their fit over seeds) and k = 1.4 (Nedderman et al. 1982,
+/// Chem. Eng. Sci. 37, 1597, the value for spheres; the empty annulus is
+/// about k d / 2 wide). Our outlets are square, of side L: D is the circle
+/// of equal area, 2 L / sqrt(pi).
+pub const BEVERLOO_C: f64 = 0.58;
+pub const BEVERLOO_K: f64 = 1.4;
+
+/// Bead diameter and density, and the square outlets (in diameters) of the
+/// hopper discharge case.
+const BEV_D: f64 = 0.006;
+const BEV_RHO: f64 = 2500.0;
+const BEV_OUTLETS: [f64; 3] = [5.0, 6.5, 8.0];
+const BEV_GATE: f64 = 0.25;
+
+fn beverloo_scene(outlet: f64) -> String {
+    let (r, d) = (BEV_D / 2.0, BEV_D);
+    let bin = 24.0 * d;
+    let s = 1.1 * d;
+    let n = 21usize;
+    format!(
+        r#"
+[simulation]
+dt = "auto"
+duration = 1.0
+[discharge]
+z = -0.02
+remove = true
+[[material]]
+name = "glass"
+[[contact]]
+materials = ["glass", "glass"]
+stiffness = 2.0e3
+restitution = 0.5
+friction = 0.5
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = {r}
+density = {BEV_RHO}
+material = "glass"
+[[wall]]
+kind = "hopper"
+material = "glass"
+outlet_centre = [0.0, 0.0, 0.0]
+bin = [{bin}, {bin}]
+outlet = [{outlet}, {outlet}]
+height = 0.25
+gate_open = {BEV_GATE}
+[[particles]]
+type = "bead"
+grid = {{ origin = [{o}, {o}, {z0}], spacing = {s}, counts = [{n}, {n}, 14], jitter = 0.5, seed = 11 }}
+"#,
+        o = -(n as f64 - 1.0) / 2.0 * s,
+        z0 = r + 0.001,
+    )
+}
+
+/// Hopper discharge of monodisperse beads through three square outlets
+/// against Beverloo's correlation: the steady rate (the slope of the
+/// discharged mass from 0.1 s after the gate opens to 60 % of the
+/// discharge) within 20 % of the correlation at each outlet, and the
+/// exponent fitted to log W against log(D - k d) within 0.4 of 2.5. The
+/// bulk density is measured: the settled bed's mass over its volume.
+pub fn beverloo(device: Device) -> Result<Vec<Check>> {
+    const CASE: &str = "hopper-beverloo";
+    let g = 9.81_f64;
+    let mut checks = Vec::new();
+    let mut fit = Vec::new();
+    for &k_outlet in &BEV_OUTLETS {
+        let outlet = k_outlet * BEV_D;
+        let model = scene(&beverloo_scene(outlet), CASE)?;
+        let mut b = build_backend(&model, device, Precision::F32)?;
+        let every = ((0.005 / model.dt).round() as u64).max(1);
+        let mut series = Vec::new();
+        let mut bed_top = 0.0;
+        for step in 1..=model.steps {
+            b.step()?;
+            if step % every == 0 {
+                let s = b.stats()?;
+                series.push((s.time, s.discharged_mass));
+                if s.time < BEV_GATE && s.time + model.dt * every as f64 >= BEV_GATE {
+                    // The settled bed's height: the highest bead top.
+                    bed_top =
+                        b.snapshot()?.iter().map(|r| r.pos[2]).fold(0.0, f64::max) + BEV_D / 2.0;
+                }
+            }
+        }
+        let total: f64 = model.particles.len() as f64 * model.types[0].mass;
+        let bin = 24.0 * BEV_D;
+        let rho_b = total / (bin * bin * bed_top.max(1e-9));
+        let window: Vec<(f64, f64)> = series
+            .iter()
+            .copied()
+            .filter(|(t, m)| *t >= BEV_GATE + 0.1 && *m <= 0.6 * total)
+            .collect();
+        let rate = slope_of(&window);
+        let d_eq = 2.0 * outlet / PI.sqrt();
+        let w_bev = BEVERLOO_C * rho_b * g.sqrt() * (d_eq - BEVERLOO_K * BEV_D).powf(2.5);
+        checks.push(Check {
+            case: CASE.into(),
+            quantity: format!(
+                "flow rate (kg/s), outlet {k_outlet} d (bulk density {rho_b:.0} kg/m3, {} samples)",
+                window.len()
+            ),
+            measured: rate,
+            expected: w_bev,
+            criterion: Criterion::RelErr(0.2),
+        });
+        fit.push(((d_eq - BEVERLOO_K * BEV_D).ln(), rate.max(1e-300).ln()));
+    }
+    checks.push(Check {
+        case: CASE.into(),
+        quantity: format!(
+            "Beverloo exponent fitted over outlets {BEV_OUTLETS:?} d (k = {BEVERLOO_K})"
+        ),
+        measured: slope_of(&fit),
+        expected: 2.5,
+        criterion: Criterion::AbsErr(0.4),
+    });
+    Ok(checks)
+}
+
+fn slope_of(p: &[(f64, f64)]) -> f64 {
+    let (x, y): (Vec<f64>, Vec<f64>) = p.iter().copied().unzip();
+    if p.len() < 2 {
+        f64::NAN
+    } else {
+        slope(&x, &y)
+    }
 }
