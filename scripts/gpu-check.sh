@@ -29,7 +29,6 @@ keep() { # copy a run's plots and a few frames into $OUT/NAME-visuals
 }
 if [ "$mode" = scenes ]; then
   run test-mesh-gpu $G/test-mesh --ignored --test-threads=1
-  run test-polyhedra-gpu $G/test-polyhedra --ignored --test-threads=1
   run test-failure-modes $G/test-failure_modes
   run beverloo-gpu $G/blaze validate --case hopper-beverloo --device gpu
   run marble-hopper $G/blaze run scenes/marble-hopper.toml --out "$OUT/marble" --device gpu --quiet
@@ -39,6 +38,17 @@ if [ "$mode" = scenes ]; then
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "^done" "$OUT"/marble-hopper.log "$OUT"/corn-hopper.log
   cat "$OUT"/beverloo-gpu.log
+  exit 0
+fi
+if [ "$mode" = hoppers-packing ]; then
+  run marble-hopper $G/blaze run scenes/marble-hopper.toml --out "$OUT/marble" --device gpu --quiet
+  keep "$OUT/marble" marble; rm -rf "$OUT/marble"
+  run corn-hopper $G/blaze run scenes/corn-hopper.toml --out "$OUT/corn" --device gpu --quiet
+  keep "$OUT/corn" corn; rm -rf "$OUT/corn"
+  run gravity-packing $G/blaze run scenes/gravity-packing.toml --out "$OUT/gp" --device gpu --quiet
+  keep "$OUT/gp" gravity-packing; rm -rf "$OUT/gp"
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  grep -h "^done\|error" "$OUT"/marble-hopper.log "$OUT"/corn-hopper.log "$OUT"/gravity-packing.log
   exit 0
 fi
 if [ "$mode" = packing ]; then

@@ -313,9 +313,6 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             for p in blaze_host::plot::plot_stats(&stats, &out)? {
                 println!("wrote {}", p.display());
             }
-            if !blaze_host::plot::png_available() {
-                eprintln!("note: no TrueType font found (install fonts-dejavu-core or set BLAZE_FONT): SVG only");
-            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Study {

@@ -149,12 +149,7 @@ fn stats_plots_are_written() {
     let csv = "step,time_s,ke_trans_J,ke_rot_J,discharged,discharged_mass_kg,flow_rate_kg_per_s\n0,0,1,0,0,0,0\n1,0.1,0.5,0.1,3,0.3,3\n2,0.2,0.25,0.05,6,0.6,3\n";
     std::fs::write(dir.join("stats.csv"), csv).unwrap();
     let files = blaze_host::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots")).unwrap();
-    let per = if blaze_host::plot::png_available() {
-        2
-    } else {
-        1
-    };
-    assert_eq!(files.len(), 3 * per, "{files:?}");
+    assert_eq!(files.len(), 6, "{files:?}");
     for f in files {
         assert!(
             std::fs::metadata(&f).unwrap().len() > 1000,

@@ -248,32 +248,13 @@ impl Model {
 }
 
 impl Model {
-    /// The discharge plane (horizontal, facing up), whether particles below
-    /// it are counted and removed, and where removed particles are parked:
-    /// the middle of the domain's lowest corner cell.
-    pub fn discharge_plane<R: Scalar>(&self) -> (Plane<R>, bool, bool, V3<R>) {
-        let (lo, _) = self.domain;
+    /// The discharge plane (horizontal, facing up), and whether particles
+    /// below it are counted and removed.
+    pub fn discharge_plane<R: Scalar>(&self) -> (Plane<R>, bool, bool) {
         let v = |a: [f64; 3]| V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]));
-        let park = v(lo.map(|c| c + 0.5 * self.cell_size));
         match self.discharge {
-            Some(d) => (
-                Plane {
-                    point: v([0.0, 0.0, d.z]),
-                    normal: v([0.0, 0.0, 1.0]),
-                },
-                true,
-                d.remove,
-                park,
-            ),
-            None => (
-                Plane {
-                    point: V3::<R>::ZERO,
-                    normal: v([0.0, 0.0, 1.0]),
-                },
-                false,
-                false,
-                park,
-            ),
+            Some(d) => (Plane { point: v([0.0, 0.0, d.z]), normal: v([0.0, 0.0, 1.0]) }, true, d.remove),
+            None => (Plane { point: V3::<R>::ZERO, normal: v([0.0, 0.0, 1.0]) }, false, false),
         }
     }
 }

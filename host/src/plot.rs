@@ -1,8 +1,6 @@
 //! Plots of `stats.csv` through plotters: kinetic energy against time, and
 //! where the scene has a discharge, the discharged mass and the flow rate
-//! against time. Each is written as SVG, and as PNG when a TrueType font
-//! for the labels is found (DejaVu Sans, Liberation Sans or FreeSans in the
-//! usual places, or the file `BLAZE_FONT` names).
+//! against time, each as SVG and PNG, labelled in an embedded font.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -13,29 +11,14 @@ use plotters::prelude::*;
 use crate::error::{Error, Result};
 use crate::output::write_atomic;
 
-const FONT_PATHS: [&str; 4] = [
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-    "/usr/share/fonts/truetype/freefont/FreeSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-];
+/// The labels' font, embedded (see host/assets/README.md).
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
 
-/// Registers a font for the bitmap backend once; false when none is found.
-fn font_ready() -> bool {
+/// Registers the embedded font with plotters once; every chart (SVG or
+/// PNG) measures its text with it.
+pub fn font_ready() -> bool {
     static READY: OnceLock<bool> = OnceLock::new();
-    *READY.get_or_init(|| {
-        let env = std::env::var("BLAZE_FONT").ok();
-        for p in env.iter().map(|s| s.as_str()).chain(FONT_PATHS) {
-            if let Ok(bytes) = std::fs::read(p) {
-                // plotters keeps fonts for the life of the process.
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
-                    return true;
-                }
-            }
-        }
-        false
-    })
+    *READY.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok())
 }
 
 /// A parsed `stats.csv`.
@@ -210,6 +193,9 @@ pub fn plot_stats(stats: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
     })?;
     let fail = |f: &str, e: String| Error::Backend(format!("cannot draw {f}: {e}"));
     let png_ok = font_ready();
+    if !png_ok {
+        return Err(Error::Backend("the embedded plot font did not load".into()));
+    }
     let mut written = Vec::new();
     for s in &series {
         let mut svg = String::new();
@@ -221,7 +207,7 @@ pub fn plot_stats(stats: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
         let p = dir.join(format!("{}.svg", s.file));
         write_atomic(&p, svg.as_bytes())?;
         written.push(p);
-        if png_ok {
+        {
             let (w, h) = (800u32, 500u32);
             let mut buf = vec![0u8; (w * h * 3) as usize];
             draw(
@@ -242,9 +228,4 @@ pub fn plot_stats(stats: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
         }
     }
     Ok(written)
-}
-
-/// Whether PNG plots can be drawn (a font was found).
-pub fn png_available() -> bool {
-    font_ready()
 }

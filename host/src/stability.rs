@@ -144,6 +144,7 @@ pub fn write_map(points: &[StabilityPoint], dir: &Path) -> Result<()> {
 
 fn chart(points: &[StabilityPoint]) -> std::result::Result<String, Box<dyn std::error::Error>> {
     use plotters::prelude::*;
+    crate::plot::font_ready();
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (720, 480)).into_drawing_area();

@@ -395,6 +395,7 @@ pub fn write_report(r: &StudyReport, dir: &Path) -> Result<()> {
 
 fn chart_svg(r: &StudyReport) -> std::result::Result<String, Box<dyn std::error::Error>> {
     use plotters::prelude::*;
+    crate::plot::font_ready();
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (720, 480)).into_drawing_area();

@@ -68,20 +68,21 @@ pub unsafe extern "ptx-kernel" fn blaze_discharge(
     angvel: *mut Vec3,
     ptype: *mut u32,
     plane: Plane<f32>,
-    park: Vec3,
+    grid: GridParams<f32>,
 ) {
     let i = index();
     if i >= n as usize {
         return;
     }
     discharge_particle(
+        i,
         &mut *pos.add(i),
         &mut *vel.add(i),
         &mut *acc.add(i),
         &mut *angvel.add(i),
         &mut *ptype.add(i),
         &plane,
-        park,
+        &grid,
     );
 }
 

@@ -52,7 +52,6 @@ pub struct CpuBackend<R: Scalar> {
     discharge: Plane<R>,
     count_discharge: bool,
     remove: bool,
-    park: V3<R>,
 }
 
 impl<R: Scalar> CpuBackend<R> {
@@ -68,7 +67,7 @@ impl<R: Scalar> CpuBackend<R> {
         };
         let reach = model.types.iter().map(|t| t.radius).fold(0.0, f64::max);
         let mesh = MeshGrid::build(&model.meshes, reach);
-        let (discharge, count_discharge, remove, park) = model.discharge_plane::<R>();
+        let (discharge, count_discharge, remove) = model.discharge_plane::<R>();
         let mut b = CpuBackend {
             types: model.types.iter().map(|t| t.to_kernel()).collect(),
             shapes: model.shapes.iter().map(|s| s.to_kernel()).collect(),
@@ -94,7 +93,6 @@ impl<R: Scalar> CpuBackend<R> {
             discharge,
             count_discharge,
             remove,
-            park,
         };
         b.rebuild_grid();
         b.forces();
@@ -285,7 +283,7 @@ impl<R: Scalar> Backend for CpuBackend<R> {
     fn step(&mut self) -> Result<()> {
         self.drift_all();
         if self.remove {
-            let (plane, park) = (self.discharge, self.park);
+            let (plane, grid) = (self.discharge, self.grid.params);
             let s = &mut self.state;
             (
                 s.pos.par_iter_mut(),
@@ -295,7 +293,8 @@ impl<R: Scalar> Backend for CpuBackend<R> {
                 s.ptype.par_iter_mut(),
             )
                 .into_par_iter()
-                .for_each(|(x, v, a, w, t)| discharge_particle(x, v, a, w, t, &plane, park));
+                .enumerate()
+                .for_each(|(i, (x, v, a, w, t))| discharge_particle(i, x, v, a, w, t, &plane, &grid));
         }
         if self.mesh.open_gates((self.steps + 1) as f64 * self.dt_f64) {
             self.triangles = self.mesh.triangles_as::<R>();

@@ -180,7 +180,6 @@ pub struct CudaBackend {
     discharge: Plane<f32>,
     count_discharge: u32,
     remove: bool,
-    park: [f32; 3],
     gravity: [f32; 3],
     drag: f32,
     dt: f32,
@@ -332,7 +331,7 @@ impl CudaBackend {
         let reach = model.types.iter().map(|t| t.radius).fold(0.0, f64::max);
         let mesh = MeshGrid::build(&model.meshes, reach);
         let triangles = mesh.triangles_as::<f32>();
-        let (discharge, count_discharge, remove, park) = model.discharge_plane::<f32>();
+        let (discharge, count_discharge, remove) = model.discharge_plane::<f32>();
 
         let mut sizes = vec![n_cells];
         while *sizes.last().unwrap_or(&0) > SCAN_CHUNK {
@@ -371,7 +370,6 @@ impl CudaBackend {
             discharge,
             count_discharge: count_discharge as u32,
             remove,
-            park: [park.x, park.y, park.z],
             gravity: model.gravity.map(|g| g as f32),
             drag: model.drag as f32,
             dt: model.dt as f32,
@@ -465,7 +463,7 @@ impl CudaBackend {
         let n = self.n as u32;
         let f = self.f(Kernel::Discharge)?.clone();
         let plane = ByValue(self.discharge);
-        let park = ByValue(self.park);
+        let park = ByValue(self.grid);
         let s = &mut self.state;
         let mut l = self.stream.launch_builder(&f);
         l.arg(&n)
