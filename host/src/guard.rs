@@ -28,6 +28,13 @@ pub const GUARD_INTERVAL: u64 = 10;
 /// Slack on the energy bound: velocity Verlet's energy oscillates by about
 /// (w dt)^2 / 4 inside contacts, 1 % at the default step.
 pub const ENERGY_SLACK: f64 = 0.1;
+/// Absolute slack, relative to the scene's energy scale (initial kinetic
+/// plus |potential|): the potential energy is summed from f32 positions,
+/// so early in a large scene the energy released (a few ulps of height per
+/// particle, summed over a million) is below its rounding. Measured: the
+/// million-polyhedra packing read 8e-4 J more kinetic energy than released
+/// after 10 steps of free fall, on a scale of 1.3e4 J (6e-8 of it).
+pub const ROUNDING_SLACK: f64 = 1e-6;
 /// Largest step-wise travel, as a fraction of the smallest radius.
 pub const TRAVEL_LIMIT: f64 = 0.5;
 /// Deepest overlap, as a fraction of the radius, before the contact model
@@ -65,7 +72,7 @@ impl Guard {
     pub fn check(&mut self, s: &StepStats, b: &mut dyn Backend) -> Result<()> {
         let ke = s.ke_trans + s.ke_rot;
         let available = self.ke0 + (self.pe0 - s.pe_grav);
-        if ke > (1.0 + ENERGY_SLACK) * available + 1e-9 * self.scale {
+        if ke > (1.0 + ENERGY_SLACK) * available + ROUNDING_SLACK * self.scale {
             let r = b.row_at_slot(s.fastest_slot)?;
             return Err(Error::Simulation {
                 step: s.step,

@@ -253,8 +253,22 @@ impl Model {
     pub fn discharge_plane<R: Scalar>(&self) -> (Plane<R>, bool, bool) {
         let v = |a: [f64; 3]| V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]));
         match self.discharge {
-            Some(d) => (Plane { point: v([0.0, 0.0, d.z]), normal: v([0.0, 0.0, 1.0]) }, true, d.remove),
-            None => (Plane { point: V3::<R>::ZERO, normal: v([0.0, 0.0, 1.0]) }, false, false),
+            Some(d) => (
+                Plane {
+                    point: v([0.0, 0.0, d.z]),
+                    normal: v([0.0, 0.0, 1.0]),
+                },
+                true,
+                d.remove,
+            ),
+            None => (
+                Plane {
+                    point: V3::<R>::ZERO,
+                    normal: v([0.0, 0.0, 1.0]),
+                },
+                false,
+                false,
+            ),
         }
     }
 }

@@ -18,7 +18,9 @@ static FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
 /// PNG) measures its text with it.
 pub fn font_ready() -> bool {
     static READY: OnceLock<bool> = OnceLock::new();
-    *READY.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok())
+    *READY.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
+    })
 }
 
 /// A parsed `stats.csv`.

@@ -294,7 +294,9 @@ impl<R: Scalar> Backend for CpuBackend<R> {
             )
                 .into_par_iter()
                 .enumerate()
-                .for_each(|(i, (x, v, a, w, t))| discharge_particle(i, x, v, a, w, t, &plane, &grid));
+                .for_each(|(i, (x, v, a, w, t))| {
+                    discharge_particle(i, x, v, a, w, t, &plane, &grid)
+                });
         }
         if self.mesh.open_gates((self.steps + 1) as f64 * self.dt_f64) {
             self.triangles = self.mesh.triangles_as::<R>();
