@@ -254,6 +254,22 @@ fn accumulate<R: Scalar, const FRICTION: bool, const SPIN: bool>(
     sum.max_overlap = sum.max_overlap.max(c.depth);
 }
 
+/// One wall contact of a particle: its force (and, with `SPIN`, torque) and
+/// count. `SPIN`: the contact feels rotation (friction, or a polyhedron).
+#[inline(always)]
+fn wall_hit<R: Scalar, const FRICTION: bool, const SPIN: bool>(
+    sum: &mut ContactSum<R>,
+    c: &ContactGeom<R>,
+    vel1: V3<R>,
+    w1: V3<R>,
+    pos1: V3<R>,
+    params: &ContactParams<R>,
+) {
+    let vel12 = point_velocity::<R, SPIN>(vel1, w1, pos1, c.point);
+    accumulate::<R, FRICTION, SPIN>(sum, c, pos1, vel12, params);
+    sum.wall_contacts += 1;
+}
+
 /// The narrow phase for a pair of particle types: spheres, polyhedra, or
 /// one of each, after a bounding-sphere cull; with the contact, whether it
 /// is ill-conditioned.
@@ -420,22 +436,14 @@ pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool, const P
                     continue;
                 }
                 contact_polyhedron_plane(shape, &pose1, plane, |c| {
-                    let vel12 = point_velocity::<R, true>(vel1, w1, pos1, c.point);
-                    accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);
-                    sum.wall_contacts += 1;
+                    wall_hit::<R, FRICTION, true>(&mut sum, &c, vel1, w1, pos1, params)
                 });
             }
             None => {
                 let Some(c) = contact_sphere_plane(pos1, type1.radius, plane) else {
                     continue;
                 };
-                let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point);
-                if FRICTION {
-                    accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);
-                } else {
-                    accumulate::<R, FRICTION, false>(&mut sum, &c, pos1, vel12, params);
-                }
-                sum.wall_contacts += 1;
+                wall_hit::<R, FRICTION, FRICTION>(&mut sum, &c, vel1, w1, pos1, params);
             }
         }
     }
@@ -454,21 +462,13 @@ pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool, const P
         };
         match poly {
             Some(shape) => contact_polyhedron_triangle(shape, &pose1, tri, |c| {
-                let vel12 = point_velocity::<R, true>(vel1, w1, pos1, c.point);
-                accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);
-                sum.wall_contacts += 1;
+                wall_hit::<R, FRICTION, true>(&mut sum, &c, vel1, w1, pos1, params)
             }),
             None => {
                 let Some(c) = contact_sphere_triangle(pos1, type1.radius, tri) else {
                     continue;
                 };
-                let vel12 = point_velocity::<R, FRICTION>(vel1, w1, pos1, c.point);
-                if FRICTION {
-                    accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);
-                } else {
-                    accumulate::<R, FRICTION, false>(&mut sum, &c, pos1, vel12, params);
-                }
-                sum.wall_contacts += 1;
+                wall_hit::<R, FRICTION, FRICTION>(&mut sum, &c, vel1, w1, pos1, params);
             }
         }
     }
