@@ -254,3 +254,25 @@ fn size_ratio_beyond_two_is_reported() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("differ by 4.0x"), "{out}");
 }
+
+/// Every scene shipped in scenes/ loads (the README names them; one once
+/// did not parse).
+#[test]
+fn every_shipped_scene_loads() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            let m = blaze_host::scene::load_scene(&p, &blaze_host::scene::LoadOptions::default());
+            assert!(
+                m.is_ok(),
+                "{}: {}",
+                p.display(),
+                m.err().map(|e| e.to_string()).unwrap_or_default()
+            );
+            n += 1;
+        }
+    }
+    assert!(n >= 10, "only {n} scenes found in {}", dir.display());
+}
