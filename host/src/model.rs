@@ -214,6 +214,9 @@ pub struct Model {
     /// Triangle-mesh walls (hoppers, gates, STL/OBJ files); their rows of
     /// `wall_params` follow the planes'.
     pub meshes: Vec<crate::mesh::MeshWall>,
+    /// Their triangles and grid, built once at load (reach: the largest
+    /// bounding radius).
+    pub mesh_grid: crate::mesh::MeshGrid,
     pub discharge: Option<Discharge>,
     /// Wall-type contact parameters, `(walls.len() + meshes.len()) * n_types`.
     pub wall_params: Vec<ContactParams<f64>>,

@@ -1093,14 +1093,15 @@ impl Resolver<'_> {
         }
 
         // Particles against mesh walls, by the kernels' own contact tests.
+        let reach = types.iter().map(|t| t.radius).fold(0.0, f64::max);
+        let mesh_grid = crate::mesh::MeshGrid::build(&meshes, reach);
         if !meshes.is_empty() {
             use blaze_kernels::forces::MeshView;
             use blaze_kernels::query::{
                 contact_polyhedron_triangle, contact_sphere_triangle, Pose,
             };
             use blaze_kernels::Rotation;
-            let reach = types.iter().map(|t| t.radius).fold(0.0, f64::max);
-            let mesh = crate::mesh::MeshGrid::build(&meshes, reach);
+            let mesh = &mesh_grid;
             let view = MeshView {
                 triangles: &mesh.triangles,
                 grid: mesh.grid,
@@ -1397,6 +1398,7 @@ impl Resolver<'_> {
             pair_params,
             walls,
             meshes,
+            mesh_grid,
             discharge,
             wall_params,
             gravity,

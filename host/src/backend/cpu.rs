@@ -65,8 +65,7 @@ impl<R: Scalar> CpuBackend<R> {
             mu: R::lit(p.mu),
             gamma: R::lit(p.gamma),
         };
-        let reach = model.types.iter().map(|t| t.radius).fold(0.0, f64::max);
-        let mesh = MeshGrid::build(&model.meshes, reach);
+        let mesh = &model.mesh_grid;
         let (discharge, count_discharge, remove) = model.discharge_plane::<R>();
         let mut b = CpuBackend {
             types: model.types.iter().map(|t| t.to_kernel()).collect(),

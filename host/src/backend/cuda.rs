@@ -177,6 +177,7 @@ pub struct CudaBackend {
     triangles: CudaSlice<u8>,
     mesh_cells: CudaSlice<u32>,
     mesh_items: CudaSlice<u32>,
+    mesh_grid: GridParams<f32>,
     discharge: Plane<f32>,
     count_discharge: u32,
     remove: bool,
@@ -328,8 +329,7 @@ impl CudaBackend {
         let wall_params: Vec<ContactParams<f32>> = model.wall_params.iter().map(conv).collect();
         let planes: Vec<Plane<f32>> = model.walls.iter().map(|w| w.to_kernel()).collect();
         let shapes: Vec<ConvexShape<f32>> = model.shapes.iter().map(|h| h.to_kernel()).collect();
-        let reach = model.types.iter().map(|t| t.radius).fold(0.0, f64::max);
-        let mesh = MeshGrid::build(&model.meshes, reach);
+        let mesh = model.mesh_grid.clone();
         let triangles = mesh.triangles_as::<f32>();
         let (discharge, count_discharge, remove) = model.discharge_plane::<f32>();
 
@@ -366,6 +366,7 @@ impl CudaBackend {
             triangles: up_b(bytemuck::cast_slice(&triangles), "the mesh walls")?,
             mesh_cells: up_u(&mesh.cells, "the mesh walls' grid")?,
             mesh_items: up_u(&mesh.items, "the mesh walls' grid")?,
+            mesh_grid: mesh.grid_as::<f32>(),
             mesh,
             discharge,
             count_discharge: count_discharge as u32,
@@ -719,7 +720,7 @@ impl CudaBackend {
         let f = self.f(k)?.clone();
         let n = self.n as u32;
         let n_triangles = self.mesh.triangles.len() as u32;
-        let mesh_grid = ByValue(self.mesh.grid_as::<f32>());
+        let mesh_grid = ByValue(self.mesh_grid);
         let n_mesh_cells = self.mesh.cells.len() as u32;
         let n_mesh_items = self.mesh.items.len() as u32;
         let s = &self.state;
