@@ -18,6 +18,14 @@ use std::process::Command;
 /// dynamic parallelism; sm_70 serves Volta to Ada; sm_90 is Hopper.
 const TARGETS: [(&str, u32); 3] = [("sm_35", 35), ("sm_70", 70), ("sm_90", 90)];
 
+/// (file stem, kernels-crate feature, table name). The dynamic-parallelism
+/// module calls the device runtime, so it loads only once linked with
+/// libcudadevrt.a; the plain one loads anywhere.
+const VARIANTS: [(&str, Option<&str>, &str); 2] = [
+    ("blaze_kernels", None, "PTX"),
+    ("blaze_kernels_dynamic", Some("dynamic"), "PTX_DYNAMIC"),
+];
+
 struct Toolchain {
     rustc: PathBuf,
     cargo: PathBuf,
@@ -57,9 +65,12 @@ fn main() {
     match toolchain {
         Some(tc) => {
             source = tc.label.clone();
-            for (name, _) in TARGETS {
-                let fresh = build_ptx(&tc, &root, &out, name);
-                let file = format!("blaze_kernels.{name}.ptx");
+            for ((name, _), (stem, feature, _)) in TARGETS
+                .iter()
+                .flat_map(|t| VARIANTS.iter().map(move |v| (t, v)))
+            {
+                let fresh = build_ptx(&tc, &root, &out, name, *feature);
+                let file = format!("{stem}.{name}.ptx");
                 let old = std::fs::read_to_string(committed.join(&file)).unwrap_or_default();
                 if check && old != fresh {
                     panic!(
@@ -84,8 +95,11 @@ fn main() {
                 "no PTX toolchain found (see scripts/install-ptx-toolchain.sh)"
             };
             println!("cargo:warning={why}: embedding the committed PTX from kernels/ptx/");
-            for (name, _) in TARGETS {
-                let file = format!("blaze_kernels.{name}.ptx");
+            for ((name, _), (stem, _, _)) in TARGETS
+                .iter()
+                .flat_map(|t| VARIANTS.iter().map(move |v| (t, v)))
+            {
+                let file = format!("{stem}.{name}.ptx");
                 let text = std::fs::read_to_string(committed.join(&file)).unwrap_or_else(|e| {
                     panic!("kernels/ptx/{file} is missing ({e}) and no PTX toolchain was found")
                 });
@@ -94,15 +108,19 @@ fn main() {
         }
     }
 
-    let mut table =
-        String::from("/// Embedded PTX, oldest target first: (compute capability x 10, text).\n");
-    table.push_str("pub static PTX: &[(u32, &str)] = &[\n");
-    for (name, cc) in TARGETS {
+    let mut table = String::new();
+    for (stem, _, var) in VARIANTS {
         table.push_str(&format!(
-            "    ({cc}, include_str!(concat!(env!(\"OUT_DIR\"), \"/blaze_kernels.{name}.ptx\"))),\n"
+            "/// Embedded PTX of {stem}, oldest target first: (compute capability x 10, text).\n"
         ));
+        table.push_str(&format!("pub static {var}: &[(u32, &str)] = &[\n"));
+        for (name, cc) in TARGETS {
+            table.push_str(&format!(
+                "    ({cc}, include_str!(concat!(env!(\"OUT_DIR\"), \"/{stem}.{name}.ptx\"))),\n"
+            ));
+        }
+        table.push_str("];\n");
     }
-    table.push_str("];\n");
     table.push_str(&format!(
         "/// Where the embedded PTX came from.\npub const PTX_SOURCE: &str = {source:?};\n"
     ));
@@ -197,7 +215,14 @@ fn has_nvptx_target(rustc: &Path) -> bool {
         })
 }
 
-fn build_ptx(tc: &Toolchain, root: &Path, out: &Path, target_cpu: &str) -> String {
+fn build_ptx(
+    tc: &Toolchain,
+    root: &Path,
+    out: &Path,
+    target_cpu: &str,
+    feature: Option<&str>,
+) -> String {
+    // Both variants share a target directory: core is built once per target.
     let target_dir = out.join("ptx-build").join(target_cpu);
     let mut cmd = Command::new(&tc.cargo);
     // The outer build's cargo and rustc settings must not leak in.
@@ -237,6 +262,9 @@ fn build_ptx(tc: &Toolchain, root: &Path, out: &Path, target_cpu: &str) -> Strin
             "--target-dir",
         ])
         .arg(&target_dir);
+    if let Some(f) = feature {
+        cmd.args(["--features", f]);
+    }
     let status = cmd
         .status()
         .unwrap_or_else(|e| panic!("cannot run {} for the PTX build: {e}", tc.cargo.display()));

@@ -8,9 +8,12 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use blaze_host::backend::PhaseTimes;
-use blaze_host::bench::{default_steps, run_ablations, run_bench, BenchResult, BenchShape};
+use blaze_host::bench::{
+    default_steps, run_ablations, run_bench, BenchResult, BenchShape, BenchSpec, Packing,
+};
 use blaze_host::run::{run_model, RunOptions};
 use blaze_host::scene::{load_scene, LoadOptions};
+use blaze_host::model::NarrowPhase;
 use blaze_host::sim::{Device, Precision};
 use blaze_host::validate::{run_case, CASES};
 use clap::{Parser, Subcommand};
@@ -55,6 +58,10 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Polyhedron narrow phase on the GPU: flat, dynamic (device-side
+        /// launches) or auto; overrides the scene's simulation.narrow_phase.
+        #[arg(long)]
+        narrow_phase: Option<String>,
     },
     /// Show the embedded PTX targets, the CUDA driver and the devices.
     Info,
@@ -158,9 +165,16 @@ enum Command {
         /// Also write the results as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// Particle shape: sphere or polyhedron (the 8-face prism).
+        /// Particle shape: sphere, polyhedron (the paper's 8-face prism),
+        /// pebble16 or pebble32 (16 and 32 triangular faces).
         #[arg(long, default_value = "sphere")]
         shape: String,
+        /// Start: loose (a colliding fall) or dense (a bed at rest).
+        #[arg(long, default_value = "loose")]
+        packing: String,
+        /// Polyhedron narrow phase on the GPU: flat, dynamic or auto.
+        #[arg(long, default_value = "auto")]
+        narrow_phase: String,
         /// Also run the paper's ablations on the GPU: sorted vs unsorted
         /// state, structure-of-arrays vs array-of-structures.
         #[arg(long)]
@@ -170,7 +184,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    blaze_host::backend::cuda::register_ptx(ptx::PTX);
+    blaze_host::backend::cuda::register_ptx(ptx::PTX, ptx::PTX_DYNAMIC);
     if let Some(t) = cli.threads {
         if let Err(e) = rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -202,10 +216,15 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             trace,
             force_dt,
             quiet,
+            narrow_phase,
         } => {
             let device: Device = device.parse()?;
             let precision: Precision = precision.parse()?;
-            let model = load_scene(&scene, &LoadOptions { force_dt, trace })?;
+            let narrow = narrow_phase.as_deref().map(parse_narrow_phase).transpose()?;
+            let mut model = load_scene(&scene, &LoadOptions { force_dt, trace })?;
+            if let Some(p) = narrow {
+                model.narrow_phase = p;
+            }
             eprintln!(
                 "{}: {} particles, {} steps of {:.3e} s (critical {:.3e} s), grid cell {:.3e} m",
                 model.name,
@@ -507,32 +526,43 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             json,
             ablations,
             shape,
+            packing,
+            narrow_phase,
         } => {
             let device: Device = device.parse()?;
-            let shape = match shape.as_str() {
-                "sphere" => BenchShape::Sphere,
-                "polyhedron" => BenchShape::Polyhedron,
-                other => anyhow::bail!(blaze_host::Error::BadOption {
+            let Some(shape) = BenchShape::parse(&shape) else {
+                anyhow::bail!(blaze_host::Error::BadOption {
                     option: "--shape".into(),
-                    value: other.into(),
-                    reason: "must be sphere or polyhedron".into()
-                }),
+                    value: shape,
+                    reason: "must be sphere, polyhedron, pebble16 or pebble32".into()
+                })
             };
+            let Some(packing) = Packing::parse(&packing) else {
+                anyhow::bail!(blaze_host::Error::BadOption {
+                    option: "--packing".into(),
+                    value: packing,
+                    reason: "must be loose or dense".into()
+                })
+            };
+            let narrow_phase = parse_narrow_phase(&narrow_phase)?;
             let precision: Precision = precision.parse()?;
             let mut results = Vec::new();
             println!(
-                "{:<28} {:>9} {:>6} {:>9} {:>9} {:>12}  {:>5} {:>7} {:>5} {:>9}",
-                "device",
+                "{:<44} {:>7} {:>9} {:>6} {:>9} {:>9} {:>12} {:>6}  {:>5} {:>7} {:>5} {:>9}",
+                "scene",
+                "narrow",
                 "N",
                 "steps",
                 "wall s",
                 "steps/s",
                 "p-steps/s",
+                "z",
                 "sort",
                 "contact",
                 "world",
                 "integrate"
             );
+            let mut last_device = String::new();
             for &size in &n {
                 if size == 0 {
                     anyhow::bail!(blaze_host::Error::BadOption {
@@ -541,18 +571,35 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                         reason: "sizes must be at least 1".into()
                     });
                 }
-                let r = run_bench(
-                    size,
-                    steps.unwrap_or_else(|| default_steps(size)),
+                let r = run_bench(&BenchSpec {
+                    n: size,
+                    steps: steps.unwrap_or_else(|| default_steps(size)),
                     warmup,
                     device,
                     precision,
                     shape,
-                )?;
+                    packing,
+                    narrow_phase,
+                })?;
+                if r.device != last_device {
+                    println!("device: {}", r.device);
+                    last_device = r.device.clone();
+                }
                 let sh = shares(&r.phases);
                 println!(
-                    "{:<28} {:>9} {:>6} {:>9.3} {:>9.2} {:>12.3e}  {:>4.0}% {:>6.0}% {:>4.0}% {:>8.0}%",
-                    r.device, r.n, r.steps, r.wall_s, r.steps_per_s, r.particle_steps_per_s, sh[0], sh[1], sh[2], sh[3]
+                    "{:<44} {:>7} {:>9} {:>6} {:>9.3} {:>9.2} {:>12.3e} {:>6.2}  {:>4.0}% {:>6.0}% {:>4.0}% {:>8.0}%",
+                    r.scene,
+                    r.narrow_phase,
+                    r.n,
+                    r.steps,
+                    r.wall_s,
+                    r.steps_per_s,
+                    r.particle_steps_per_s,
+                    r.coordination,
+                    sh[0],
+                    sh[1],
+                    sh[2],
+                    sh[3]
                 );
                 results.push(r);
             }
@@ -621,12 +668,24 @@ fn shares(p: &PhaseTimes) -> [f64; 4] {
     [p.sort, p.contact, p.world, p.integrate].map(|d| 100.0 * d.as_secs_f64() / t)
 }
 
+fn parse_narrow_phase(s: &str) -> anyhow::Result<NarrowPhase> {
+    NarrowPhase::parse(s).ok_or_else(|| {
+        anyhow::anyhow!(blaze_host::Error::BadOption {
+            option: "--narrow-phase".into(),
+            value: s.into(),
+            reason: "must be flat, dynamic or auto".into(),
+        })
+    })
+}
+
 fn bench_json(r: &BenchResult) -> serde_json::Value {
     let sh = shares(&r.phases);
     serde_json::json!({
         "device": r.device,
         "scene": r.scene,
+        "narrow_phase": r.narrow_phase,
         "n": r.n,
+        "coordination": r.coordination,
         "steps": r.steps,
         "wall_s": r.wall_s,
         "steps_per_s": r.steps_per_s,

@@ -317,35 +317,54 @@ fn bad_meshes_are_refused_by_name() {
     assert!(e.contains("line 3") && e.contains("names no vertex"), "{e}");
 }
 
-/// A cube's lowest corner pushed 2 mm into a floor triangle just past the
-/// triangle's edge (as into a floor-wall corner) is a contact of depth
-/// 2 mm; 5 mm past the edge, beyond its depth, it is not.
-#[test]
-fn vertex_just_past_a_concave_edge_is_caught() {
-    use blaze_host::shapes::{builtin, ConvexHull};
-    use blaze_kernels::params::{Triangle, TRI_ENABLED};
-    use blaze_kernels::query::{contact_polyhedron_triangle, Pose};
-    use glam::{DQuat, DVec3};
-    let hull = ConvexHull::from_points(&builtin::cuboid(0.01, 0.01, 0.01)).unwrap();
-    let shape = hull.to_kernel::<f64>();
-    // Floor x >= 0, z = 0, normal up.
-    let tri = Triangle {
+/// A floor triangle x >= 0, z = 0, normal up, its edge along x = 0 (edge
+/// 2, c-a) marked as `crease` (0: a boundary).
+fn floor_triangle(crease: u32) -> blaze_kernels::params::Triangle<f64> {
+    use blaze_kernels::params::{TRI_ENABLED, TRI_OWNS_EDGE0};
+    use glam::DVec3;
+    blaze_kernels::params::Triangle {
         a: DVec3::new(0.0, -1.0, 0.0),
         b: DVec3::new(1.0, -1.0, 0.0),
         c: DVec3::new(0.0, 1.0, 0.0),
         normal: DVec3::Z,
         wall: 0,
-        flags: TRI_ENABLED,
+        flags: TRI_ENABLED | (7 * TRI_OWNS_EDGE0) | (crease << 2),
+    }
+}
+
+/// The contacts of a cube of half-size 1 cm centred at `pos` with `tri`.
+fn cube_contacts(
+    pos: glam::DVec3,
+    tri: &blaze_kernels::params::Triangle<f64>,
+) -> Vec<blaze_kernels::force_law::ContactGeom<f64>> {
+    use blaze_host::shapes::{builtin, ConvexHull};
+    use blaze_kernels::query::{contact_polyhedron_triangle, Pose};
+    let hull = ConvexHull::from_points(&builtin::cuboid(0.01, 0.01, 0.01)).unwrap();
+    let shape = hull.to_kernel::<f64>();
+    let pose = Pose {
+        pos,
+        rot: glam::DQuat::IDENTITY,
     };
+    let mut out = Vec::new();
+    contact_polyhedron_triangle(&shape, &pose, tri, |c| out.push(c));
+    out
+}
+
+/// A cube's lowest corners pushed 2 mm into a floor triangle just past the
+/// triangle's edge, where a wall rises (a concave crease), are contacts of
+/// depth 2 mm; 5 mm past the edge, beyond their depth, they are not.
+#[test]
+fn vertex_just_past_a_concave_edge_is_caught() {
+    use blaze_kernels::params::TRI_EDGE_ABOVE0;
+    let tri = floor_triangle(TRI_EDGE_ABOVE0);
     // The cube's -x bottom corners at x = -past, its +x ones well inside;
     // all four 2 mm deep.
     for (past, expect) in [(1e-4, 4), (5e-3, 2)] {
-        let pose = Pose {
-            pos: DVec3::new(0.01 - past, 0.0, 0.01 - 2e-3),
-            rot: DQuat::IDENTITY,
-        };
-        let mut depths = Vec::new();
-        contact_polyhedron_triangle(&shape, &pose, &tri, |c| depths.push(c.depth));
+        let depths: Vec<f64> =
+            cube_contacts(glam::DVec3::new(0.01 - past, 0.0, 0.01 - 2e-3), &tri)
+                .iter()
+                .map(|c| c.depth)
+                .collect();
         assert!(
             depths.iter().all(|d| (d - 2e-3).abs() < 1e-12),
             "{depths:?}"
@@ -356,4 +375,92 @@ fn vertex_just_past_a_concave_edge_is_caught() {
             "past the edge by {past}: depths {depths:?}"
         );
     }
+}
+
+/// At a boundary edge (an outlet's rim) the triangle is not grown: corners
+/// just past the rim are free (they are falling into the outlet). The rim
+/// itself, running through the cube, is one edge contact through the
+/// nearest face: the -x face when it is 0.1 mm inside it, the bottom face,
+/// 2 mm deep, when it runs under the cube's centre.
+#[test]
+fn rim_edge_cuts_a_face_and_no_corner_past_it_is_caught() {
+    use glam::DVec3;
+    let tri = floor_triangle(0);
+    let cases = [
+        // (centre, depth, normal of the edge contact)
+        (DVec3::new(0.01 - 1e-4, 0.0, 0.008), 1e-4, DVec3::NEG_X),
+        (DVec3::new(0.0, 0.0, 0.008), 2e-3, DVec3::NEG_Z),
+    ];
+    for (pos, depth, normal) in cases {
+        let cs = cube_contacts(pos, &tri);
+        // The edge's contact lies on the rim's vertical plane, x = 0.
+        let (edge, corners): (Vec<&_>, Vec<&_>) = cs.iter().partition(|c| c.point.x.abs() < 1e-3);
+        // The two +x bottom corners, 2 mm deep, and the edge.
+        assert_eq!(corners.len(), 2, "{cs:?}");
+        for c in &corners {
+            assert!(c.point.x > 0.0 && (c.depth - 2e-3).abs() < 1e-12, "{cs:?}");
+        }
+        assert_eq!(edge.len(), 1, "{cs:?}");
+        assert!((edge[0].depth - depth).abs() < 1e-12, "{cs:?}");
+        assert!((edge[0].normal12 - normal).length() < 1e-12, "{cs:?}");
+        // Halfway between the edge's inside midpoint and the face.
+        let on_edge = DVec3::new(0.0, 0.0, 0.0);
+        let expect = on_edge + normal * (depth / 2.0);
+        assert!((edge[0].point - expect).length() < 1e-12, "{:?}", edge[0]);
+    }
+    // Lifted clear of the floor, the cube meets nothing.
+    assert!(cube_contacts(DVec3::new(0.0, 0.0, 0.0101), &tri).is_empty());
+}
+
+/// A flat-bottomed hopper's mesh is conforming: its only boundary edges are
+/// the outlet's rim and the walls' tops, and every crease where a wall meets
+/// the bottom is concave seen from inside the bin.
+#[test]
+fn hopper_mesh_edges_are_marked() {
+    use blaze_host::mesh::{check_mesh, hopper_triangles, HopperSpec};
+    use blaze_kernels::params::{TRI_EDGE_ABOVE0, TRI_EDGE_BELOW0, TRI_EDGE_FLAT0};
+    let spec = HopperSpec {
+        outlet_centre: [0.0, 0.0, 0.0],
+        bin: [0.4, 0.3],
+        outlet: [0.1, 0.08],
+        height: 0.5,
+        converging_height: 0.0,
+        bottom_angle_deg: 5.0,
+    };
+    let (walls, _gate) = hopper_triangles(&spec);
+    let flags = check_mesh(&walls).unwrap();
+    let (mut rim, mut tops, mut creases) = (0, 0, 0);
+    for (t, f) in walls.iter().zip(&flags) {
+        let n = (glam::DVec3::from(t[1]) - glam::DVec3::from(t[0]))
+            .cross(glam::DVec3::from(t[2]) - glam::DVec3::from(t[0]))
+            .normalize();
+        // Inside the bin: the centre line, half way up.
+        let inside = glam::DVec3::new(0.0, 0.0, 0.25);
+        let facing_in = n.dot(inside - glam::DVec3::from(t[0])) > 0.0;
+        for e in 0..3 {
+            let (p, q) = (glam::DVec3::from(t[e]), glam::DVec3::from(t[(e + 1) % 3]));
+            let bits = (f >> e) & (TRI_EDGE_ABOVE0 | TRI_EDGE_BELOW0 | TRI_EDGE_FLAT0);
+            let on_rim = p.x.abs().max(q.x.abs()) <= 0.05 + 1e-12
+                && p.y.abs().max(q.y.abs()) <= 0.04 + 1e-12
+                && (p.x.abs() == 0.05 && q.x.abs() == 0.05 || p.y.abs() == 0.04 && q.y.abs() == 0.04);
+            let top = p.z > 0.45 && q.z > 0.45;
+            if bits == 0 {
+                assert!(on_rim || top, "boundary edge {p} - {q}");
+                rim += on_rim as usize;
+                tops += top as usize;
+            }
+            let vertical = n.z.abs() < 1e-9;
+            let at_bottom = p.z < 0.1 && q.z < 0.1 && (p - q).z.abs() < 0.05 && !vertical;
+            let wall_floor = (p.x.abs() == 0.2 && q.x.abs() == 0.2) || (p.y.abs() == 0.15 && q.y.abs() == 0.15);
+            if at_bottom && wall_floor {
+                let concave = if facing_in { TRI_EDGE_ABOVE0 } else { TRI_EDGE_BELOW0 };
+                assert_eq!(bits, concave, "floor edge {p} - {q}");
+                creases += 1;
+            }
+        }
+    }
+    // Rim: four sides; tops: four walls cut in three.
+    assert_eq!((rim, tops), (4, 12));
+    // Floor-wall creases: each wall's three bottom pieces.
+    assert_eq!(creases, 12);
 }

@@ -19,37 +19,57 @@ const DEVICE_RUNTIME: [&str; 4] = [
     "__cudaCDP2LaunchDeviceV2",
 ];
 
+/// The plain module holds exactly the registry's kernels; the dynamic one
+/// those and the dynamic narrow phase's.
 #[test]
 fn every_kernel_is_an_entry_of_every_target() {
-    assert_eq!(
-        ptx::PTX.iter().map(|(cc, _)| *cc).collect::<Vec<_>>(),
-        vec![35, 70, 90]
-    );
-    for (cc, text) in ptx::PTX {
-        assert!(
-            text.contains(&format!(".target sm_{cc}")),
-            "sm_{cc} file has another target"
-        );
-        for k in Kernel::ALL {
-            let entry = format!(".entry {}(", k.symbol());
-            assert!(text.contains(&entry), "sm_{cc} PTX lacks {}", k.symbol());
-        }
-        let entries = text.matches(".entry ").count();
+    let modules: [(&str, &[(u32, &str)], Vec<Kernel>); 2] = [
+        ("plain", ptx::PTX, Kernel::ALL.to_vec()),
+        (
+            "dynamic",
+            ptx::PTX_DYNAMIC,
+            Kernel::ALL.iter().chain(&Kernel::DYNAMIC).copied().collect(),
+        ),
+    ];
+    for (module, table, kernels) in modules {
         assert_eq!(
-            entries,
-            Kernel::ALL.len(),
-            "sm_{cc} PTX has entries the registry does not list"
+            table.iter().map(|(cc, _)| *cc).collect::<Vec<_>>(),
+            vec![35, 70, 90]
         );
+        for (cc, text) in table {
+            assert!(
+                text.contains(&format!(".target sm_{cc}")),
+                "{module} sm_{cc} file has another target"
+            );
+            for k in &kernels {
+                let entry = format!(".entry {}(", k.symbol());
+                assert!(text.contains(&entry), "{module} sm_{cc} PTX lacks {}", k.symbol());
+            }
+            let entries = text.matches(".entry ").count();
+            assert_eq!(
+                entries,
+                kernels.len(),
+                "{module} sm_{cc} PTX has entries the registry does not list"
+            );
+        }
     }
 }
 
+/// The plain module loads without the device runtime: it calls nothing
+/// external. The dynamic one calls the device runtime and nothing else.
 #[test]
 fn no_unresolved_externals() {
     for (cc, text) in ptx::PTX {
-        for line in text.lines().filter(|l| l.contains(".extern")) {
+        let ext: Vec<_> = text.lines().filter(|l| l.contains(".extern")).collect();
+        assert!(ext.is_empty(), "plain sm_{cc} PTX calls external functions: {ext:?}");
+    }
+    for (cc, text) in ptx::PTX_DYNAMIC {
+        let ext: Vec<_> = text.lines().filter(|l| l.contains(".extern")).collect();
+        assert!(!ext.is_empty(), "dynamic sm_{cc} PTX launches nothing");
+        for line in ext {
             assert!(
                 DEVICE_RUNTIME.iter().any(|f| line.contains(f)),
-                "sm_{cc} PTX calls an unresolved function: {line}"
+                "dynamic sm_{cc} PTX calls an unresolved function: {line}"
             );
         }
     }

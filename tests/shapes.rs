@@ -150,3 +150,22 @@ fn degenerate_inputs_are_rejected() {
         Err(HullError::OverCap { .. })
     ));
 }
+
+/// The benchmarks' 16- and 32-face pebbles: hulls of 10 and 18 points on
+/// the unit sphere, every point a vertex and every face a triangle (Euler:
+/// F = 2V - 4, E = 3V - 6), inside the unit sphere and touching it.
+#[test]
+fn pebbles_have_their_face_counts() {
+    for (name, v) in [("pebble16", 10), ("pebble32", 18)] {
+        let h = ConvexHull::from_points(&builtin::by_name(name).unwrap()).unwrap();
+        assert_eq!(
+            (h.vertices.len(), h.faces.len(), h.edges.len()),
+            (v, 2 * v - 4, 3 * v - 6),
+            "{name}"
+        );
+        assert!(close(h.bounding_radius(), 1.0, 1e-3), "{name}: {}", h.bounding_radius());
+        // A hull of points on a sphere holds less than the ball.
+        let vol = h.mass_properties().volume;
+        assert!(vol > 0.3 * 4.0 / 3.0 * std::f64::consts::PI && vol < 4.0 / 3.0 * std::f64::consts::PI, "{name}: {vol}");
+    }
+}

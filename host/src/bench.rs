@@ -7,36 +7,106 @@ use std::time::Instant;
 use crate::backend::cuda::{CudaBackend, Layout};
 use crate::backend::{Backend, PhaseTimes};
 use crate::error::Result;
-use crate::model::Model;
+use crate::model::{Model, NarrowPhase};
 use crate::scene::SplitMix64;
 use crate::scene::{parse_scene, LoadOptions};
-use crate::sim::{build_backend, gpu_available, Device, Precision};
+use crate::sim::{build_backend_unchecked, gpu_available, Device, Precision};
 
 /// The benchmark scene: glass beads of 1 cm diameter on a jittered grid
 /// with spacing 1.2 d and random velocities up to 0.5 m/s per axis, in a
 /// closed box with 3 cm of headroom, falling under gravity. The random
 /// velocities make collisions start at once rather than only at the floor.
 pub fn packing_scene(n: usize) -> String {
-    packing_scene_of(n, BenchShape::Sphere)
+    packing_scene_of(n, BenchShape::Sphere, Packing::Loose)
 }
 
-/// The particle shape of a benchmark packing.
+/// The particle shape of a benchmark packing; polyhedra have the spheres'
+/// bounding radius.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BenchShape {
     Sphere,
-    /// The paper's 8-face polyhedron (hexagonal prism), bounding radius 5 mm.
+    /// The paper's 8-face polyhedron (hexagonal prism).
     Polyhedron,
+    /// 16 triangular faces (10 vertices, 24 edges).
+    Pebble16,
+    /// 32 triangular faces (18 vertices, 48 edges).
+    Pebble32,
 }
 
-/// The benchmark packing with spheres or with 8-face polyhedra of the same
-/// bounding radius.
-pub fn packing_scene_of(n: usize, shape: BenchShape) -> String {
+impl BenchShape {
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "sphere" => BenchShape::Sphere,
+            "polyhedron" | "prism8" => BenchShape::Polyhedron,
+            "pebble16" => BenchShape::Pebble16,
+            "pebble32" => BenchShape::Pebble32,
+            _ => return None,
+        })
+    }
+
+    /// The scene's shape name.
+    fn builtin(self) -> &'static str {
+        match self {
+            BenchShape::Sphere => "sphere",
+            BenchShape::Polyhedron => "hexagonal_prism",
+            BenchShape::Pebble16 => "pebble16",
+            BenchShape::Pebble32 => "pebble32",
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            BenchShape::Sphere => "spheres",
+            BenchShape::Polyhedron => "8-face prisms",
+            BenchShape::Pebble16 => "16-face pebbles",
+            BenchShape::Pebble32 => "32-face pebbles",
+        }
+    }
+}
+
+/// How the benchmark's particles start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Packing {
+    /// A jittered grid at 1.2 bounding diameters with random velocities: a
+    /// loose, colliding fall.
+    Loose,
+    /// At rest, turned at random, on a lattice at 0.9 bounding diameters:
+    /// a dense bed whose bounding spheres overlap their six nearest
+    /// neighbours' and whose shapes press into some of them from the first
+    /// step.
+    Dense,
+}
+
+impl Packing {
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "loose" => Some(Packing::Loose),
+            "dense" => Some(Packing::Dense),
+            _ => None,
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Packing::Loose => "loose fall",
+            Packing::Dense => "dense bed",
+        }
+    }
+}
+
+/// The benchmark packing of `n` particles of `shape`.
+pub fn packing_scene_of(n: usize, shape: BenchShape, packing: Packing) -> String {
     let nx = ((n as f64 / 2.0).cbrt().ceil() as usize).max(1);
     let nz = n.div_ceil(nx * nx);
-    let (r, s) = (0.005, 0.012);
+    let r = 0.005;
+    let (spacing, jitter, velocity, random) = match packing {
+        Packing::Loose => ([0.012; 3], 0.5, 0.5, false),
+        Packing::Dense => ([1.8 * r; 3], 0.0, 0.0, shape != BenchShape::Sphere),
+    };
     let margin = 0.01;
-    let w = nx as f64 * s + 2.0 * margin;
-    let h = nz as f64 * s + 2.0 * margin + 0.03;
+    let w = [0, 1].map(|k| nx as f64 * spacing[k] + 2.0 * margin);
+    let h = nz as f64 * spacing[2] + 2.0 * margin + 0.03;
+    let o = spacing.map(|s| margin + s / 2.0);
     format!(
         r#"[simulation]
 name = "bench-packing-{n}"
@@ -68,18 +138,22 @@ material = "glass"
 name = "bin"
 kind = "box"
 min = [0.0, 0.0, 0.0]
-max = [{w}, {w}, {h}]
+max = [{wx}, {wy}, {h}]
 material = "steel"
 [[particles]]
 type = "bead"
 count = {n}
-grid = {{ origin = [{o}, {o}, {o}], spacing = {s}, counts = [{nx}, {nx}, {nz}], jitter = 0.5, seed = 7, velocity_jitter = 0.5 }}
+grid = {{ origin = [{ox}, {oy}, {oz}], spacing = [{sx}, {sy}, {sz}], counts = [{nx}, {nx}, {nz}], jitter = {jitter}, seed = 7, velocity_jitter = {velocity}, random_orientation = {random} }}
 "#,
-        o = margin + s / 2.0,
-        shape_name = match shape {
-            BenchShape::Sphere => "sphere",
-            BenchShape::Polyhedron => "hexagonal_prism",
-        }
+        wx = w[0],
+        wy = w[1],
+        ox = o[0],
+        oy = o[1],
+        oz = o[2],
+        sx = spacing[0],
+        sy = spacing[1],
+        sz = spacing[2],
+        shape_name = shape.builtin(),
     )
 }
 
@@ -87,11 +161,15 @@ grid = {{ origin = [{o}, {o}, {o}], spacing = {s}, counts = [{nx}, {nx}, {nz}], 
 pub struct BenchResult {
     pub device: String,
     pub scene: String,
+    /// The polyhedron narrow phase that ran: flat or dynamic.
+    pub narrow_phase: String,
     pub n: usize,
     pub steps: u64,
     pub wall_s: f64,
     pub steps_per_s: f64,
     pub particle_steps_per_s: f64,
+    /// Particle contacts per particle at the end.
+    pub coordination: f64,
     pub phases: PhaseTimes,
 }
 
@@ -102,34 +180,48 @@ pub fn default_steps(n: usize) -> u64 {
 }
 
 pub fn bench_model(n: usize) -> Result<Model> {
-    bench_model_of(n, BenchShape::Sphere)
+    bench_model_of(n, BenchShape::Sphere, Packing::Loose)
 }
 
-pub fn bench_model_of(n: usize, shape: BenchShape) -> Result<Model> {
+pub fn bench_model_of(n: usize, shape: BenchShape, packing: Packing) -> Result<Model> {
     parse_scene(
-        &packing_scene_of(n, shape),
+        &packing_scene_of(n, shape, packing),
         &format!("<bench:packing-{n}>"),
         &LoadOptions::default(),
     )
 }
 
+/// What one benchmark runs.
+#[derive(Clone, Copy, Debug)]
+pub struct BenchSpec {
+    pub n: usize,
+    pub steps: u64,
+    pub warmup: u64,
+    pub device: Device,
+    pub precision: Precision,
+    pub shape: BenchShape,
+    pub packing: Packing,
+    pub narrow_phase: NarrowPhase,
+}
+
 /// Runs `warmup` untimed steps, then `steps` timed ones. On the GPU the
-/// timed steps are measured with device events and replay CUDA graphs; the
-/// phase shares come from further steps launched one by one with an event
-/// between phases.
-pub fn run_bench(
-    n: usize,
-    steps: u64,
-    warmup: u64,
-    device: Device,
-    precision: Precision,
-    shape: BenchShape,
-) -> Result<BenchResult> {
-    let model = bench_model_of(n, shape)?;
-    let scene_name = match shape {
-        BenchShape::Sphere => "gravity packing, spheres",
-        BenchShape::Polyhedron => "gravity packing, 8-face polyhedra",
-    };
+/// timed steps are measured with device events (and replay CUDA graphs,
+/// except with the dynamic narrow phase); the phase shares come from
+/// further steps launched one by one with an event between phases.
+pub fn run_bench(spec: &BenchSpec) -> Result<BenchResult> {
+    let BenchSpec {
+        n,
+        steps,
+        warmup,
+        device,
+        precision,
+        shape,
+        packing,
+        narrow_phase,
+    } = *spec;
+    let mut model = bench_model_of(n, shape, packing)?;
+    model.narrow_phase = narrow_phase;
+    let scene = format!("gravity packing, {}, {}", shape.label(), packing.label());
     let on_gpu = device == Device::Gpu
         || (device == Device::Auto && precision == Precision::F32 && gpu_available());
     if on_gpu {
@@ -149,19 +241,27 @@ pub fn run_bench(
         for _ in 0..steps.min(50) {
             b.step()?;
         }
-        b.stats()?;
+        let st = b.stats()?;
+        let narrow = match (model.flags.polyhedra, b.dynamic_narrow_phase()) {
+            (false, _) => "-",
+            (true, true) => "dynamic",
+            (true, false) => "flat",
+        };
         return Ok(BenchResult {
             device: b.describe(),
-            scene: scene_name.into(),
+            scene,
+            narrow_phase: narrow.into(),
             n,
             steps,
             wall_s: wall,
             steps_per_s: steps as f64 / wall,
             particle_steps_per_s: n as f64 * steps as f64 / wall,
+            coordination: st.coordination,
             phases: b.phase_times(),
         });
     }
-    let mut b = build_backend(&model, device, precision)?;
+    // The dense bed starts overlapping on purpose: no initial-overlap check.
+    let mut b = build_backend_unchecked(&model, device, precision)?;
     for _ in 0..warmup {
         b.step()?;
     }
@@ -172,15 +272,22 @@ pub fn run_bench(
     }
     let wall = t.elapsed().as_secs_f64();
     // A benchmark that blew up measures nothing: check the state is finite.
-    b.stats()?;
+    let st = b.stats()?;
+    let narrow = match (model.flags.polyhedra, narrow_phase) {
+        (false, _) => "-",
+        (true, NarrowPhase::Dynamic) => "dynamic",
+        (true, _) => "flat",
+    };
     Ok(BenchResult {
         device: b.describe(),
-        scene: "gravity packing, spheres".into(),
+        scene,
+        narrow_phase: narrow.into(),
         n,
         steps,
         wall_s: wall,
         steps_per_s: steps as f64 / wall,
         particle_steps_per_s: n as f64 * steps as f64 / wall,
+        coordination: st.coordination,
         phases: b.phase_times(),
     })
 }

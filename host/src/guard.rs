@@ -49,6 +49,8 @@ pub struct Guard {
     min_radius: f64,
     /// Warnings so far (each cause once).
     pub warnings: Vec<String>,
+    warned_parallel: bool,
+    warned_launches: bool,
 }
 
 impl Guard {
@@ -65,6 +67,8 @@ impl Guard {
                 .map(|t| t.radius)
                 .fold(f64::INFINITY, f64::min),
             warnings: Vec::new(),
+            warned_parallel: false,
+            warned_launches: false,
         }
     }
 
@@ -106,7 +110,16 @@ impl Guard {
                 ),
             });
         }
-        if s.near_parallel > 0 && self.warnings.is_empty() {
+        if s.launch_failures > 0 && !self.warned_launches {
+            self.warned_launches = true;
+            self.warnings.push(format!(
+                "step {}: {} device-side launch(es) of the dynamic narrow phase failed; their pairs ran in \
+                 the parent threads instead (correct, slower)",
+                s.step, s.launch_failures
+            ));
+        }
+        if s.near_parallel > 0 && !self.warned_parallel {
+            self.warned_parallel = true;
             let r = b.row_at_slot(s.near_parallel_slot)?;
             self.warnings.push(format!(
                 "step {}: {} polyhedron contact(s) between near-parallel edges (within {:.1} degrees), particle {} in \

@@ -5,13 +5,19 @@
 
 use std::collections::HashMap;
 
-use blaze_kernels::params::{GridParams, Triangle, TRI_ENABLED, TRI_OWNS_EDGE0, TRI_OWNS_VERTEX0};
+use blaze_kernels::params::{
+    GridParams, Triangle, TRI_EDGE_ABOVE0, TRI_EDGE_BELOW0, TRI_EDGE_FLAT0, TRI_ENABLED,
+    TRI_OWNS_EDGE0, TRI_OWNS_VERTEX0,
+};
 use blaze_kernels::Scalar;
 
 use crate::state::v3;
 
 /// Vertices closer than this fraction of the mesh's size are one vertex.
 pub const WELD_TOLERANCE: f64 = 1e-9;
+/// A neighbour whose far vertex lies within this fraction of the shared
+/// edge's length of a triangle's plane continues that plane.
+pub const FLAT_TOLERANCE: f64 = 1e-6;
 /// A triangle with an area below this fraction of the mesh's size squared is
 /// degenerate.
 pub const AREA_TOLERANCE: f64 = 1e-12;
@@ -47,14 +53,16 @@ fn norm(a: [f64; 3]) -> f64 {
 }
 
 /// Checks a mesh and returns each triangle's flags: a triangle owns an edge
-/// or vertex when it is the first triangle to use it. The error names the
-/// triangle.
+/// or vertex when it is the first triangle to use it, and each edge is
+/// marked by how its neighbour meets it (`TRI_EDGE_*`; edges are matched by
+/// their welded end points, so a T-junction counts as a boundary). The
+/// error names the triangle.
 pub fn check_mesh(tris: &[[[f64; 3]; 3]]) -> Result<Vec<u32>, String> {
     let (lo, hi) = bounds(tris.iter().flatten());
     let size = norm(sub(hi, lo)).max(f64::MIN_POSITIVE);
     let q = |p: [f64; 3]| p.map(|c| (c / (size * WELD_TOLERANCE)).round() as i64);
     let mut vertex_ids: HashMap<[i64; 3], u32> = HashMap::new();
-    let mut edge_users: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut edge_users: HashMap<(u32, u32), Vec<(usize, usize)>> = HashMap::new();
     let mut flags = Vec::with_capacity(tris.len());
     for (k, t) in tris.iter().enumerate() {
         let area = 0.5 * norm(cross(sub(t[1], t[0]), sub(t[2], t[0])));
@@ -80,11 +88,11 @@ pub fn check_mesh(tris: &[[[f64; 3]; 3]]) -> Result<Vec<u32>, String> {
         }
         for e in 0..3 {
             let (a, b) = (ids[e], ids[(e + 1) % 3]);
-            let users = edge_users.entry((a.min(b), a.max(b))).or_insert(0);
-            *users += 1;
-            if *users == 1 {
+            let users = edge_users.entry((a.min(b), a.max(b))).or_default();
+            users.push((k, e));
+            if users.len() == 1 {
                 f |= TRI_OWNS_EDGE0 << e;
-            } else if *users > 2 {
+            } else if users.len() > 2 {
                 return Err(format!(
                     "triangle {k}: its edge {:?}-{:?} is shared by more than two triangles (the mesh is not manifold)",
                     t[e],
@@ -94,7 +102,41 @@ pub fn check_mesh(tris: &[[[f64; 3]; 3]]) -> Result<Vec<u32>, String> {
         }
         flags.push(f);
     }
+    for users in edge_users.values() {
+        for &(k, e) in users {
+            for &(j, _) in users.iter().filter(|u| u.0 != k) {
+                flags[k] |= crease(&tris[k], e, &tris[j]) << e;
+            }
+        }
+    }
     Ok(flags)
+}
+
+/// How triangle `u`, sharing edge `e` of `t`, meets `t`: the side of `t`'s
+/// plane its far vertex lies on (`TRI_EDGE_*0`, to be shifted by `e`).
+fn crease(t: &[[f64; 3]; 3], e: usize, u: &[[f64; 3]; 3]) -> u32 {
+    let n = cross(sub(t[1], t[0]), sub(t[2], t[0]));
+    let n = n.map(|x| x / norm(n));
+    let (p, q) = (t[e], t[(e + 1) % 3]);
+    let len = norm(sub(q, p));
+    // The far vertex: the one farthest from the shared edge's ends.
+    let far = u
+        .iter()
+        .copied()
+        .max_by(|a, b| {
+            let d = |v: [f64; 3]| norm(sub(v, p)).min(norm(sub(v, q)));
+            d(*a).total_cmp(&d(*b))
+        })
+        .unwrap_or(p);
+    let d = sub(far, p);
+    let h = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
+    if h.abs() <= FLAT_TOLERANCE * len {
+        TRI_EDGE_FLAT0
+    } else if h > 0.0 {
+        TRI_EDGE_ABOVE0
+    } else {
+        TRI_EDGE_BELOW0
+    }
 }
 
 fn bounds<'a>(pts: impl Iterator<Item = &'a [f64; 3]>) -> ([f64; 3], [f64; 3]) {
@@ -165,27 +207,29 @@ pub fn hopper_triangles(h: &HopperSpec) -> (Vec<[[f64; 3]; 3]>, Vec<[[f64; 3]; 3
         }
         (None, zt + h.height)
     } else {
-        // A flat bottom round the outlet: strips left and right of it, and
-        // before and behind it.
-        let z = |x: f64| zb(cx + x);
-        let mut strip = |x0: f64, x1: f64, y0: f64, y1: f64| {
-            if x1 - x0 > 0.0 && y1 - y0 > 0.0 {
+        // A flat bottom round the outlet: the eight cells of a 3 x 3 grid
+        // round it, so that every edge is shared whole (no T-junction).
+        let xs = [-bx, -ox, ox, bx];
+        let ys = [-by, -oy, oy, by];
+        for i in 0..3 {
+            for j in 0..3 {
+                let (x0, x1, y0, y1) = (xs[i], xs[i + 1], ys[j], ys[j + 1]);
+                if (i, j) == (1, 1) || !(x1 - x0 > 0.0 && y1 - y0 > 0.0) {
+                    continue;
+                }
                 quad(
                     &mut walls,
-                    p(x0, y0, z(x0)),
-                    p(x1, y0, z(x1)),
-                    p(x1, y1, z(x1)),
-                    p(x0, y1, z(x0)),
+                    p(x0, y0, zb(cx + x0)),
+                    p(x1, y0, zb(cx + x1)),
+                    p(x1, y1, zb(cx + x1)),
+                    p(x0, y1, zb(cx + x0)),
                 );
             }
-        };
-        strip(-bx, -ox, -by, by);
-        strip(ox, bx, -by, by);
-        strip(-ox, ox, -by, -oy);
-        strip(-ox, ox, oy, by);
+        }
         (Some(()), cz + h.height.max(0.0) + slope.abs() * bx)
     };
-    // Vertical walls, from the bottom (or the converging section's rim) up.
+    // Vertical walls, from the bottom (or the converging section's rim) up;
+    // over a flat bottom each is cut where the bottom's grid meets it.
     let zlow = |x: f64| {
         if base_z.is_some() {
             zb(cx + x)
@@ -197,13 +241,26 @@ pub fn hopper_triangles(h: &HopperSpec) -> (Vec<[[f64; 3]; 3]>, Vec<[[f64; 3]; 3
     for k in 0..4 {
         let (x0, y0) = corners[k];
         let (x1, y1) = corners[(k + 1) % 4];
-        quad(
-            &mut walls,
-            p(x0, y0, zlow(x0)),
-            p(x1, y1, zlow(x1)),
-            p(x1, y1, top),
-            p(x0, y0, top),
-        );
+        let cuts: &[f64] = match (base_z.is_some(), k % 2) {
+            (false, _) => &[0.0, 1.0],
+            // Along x: cut at -ox and ox (as fractions of the way).
+            (true, 0) => &[0.0, (bx - ox) / (2.0 * bx), (bx + ox) / (2.0 * bx), 1.0],
+            (true, _) => &[0.0, (by - oy) / (2.0 * by), (by + oy) / (2.0 * by), 1.0],
+        };
+        for w in cuts.windows(2) {
+            let at = |f: f64| (x0 + (x1 - x0) * f, y0 + (y1 - y0) * f);
+            let ((xa, ya), (xb, yb)) = (at(w[0]), at(w[1]));
+            if w[1] - w[0] <= 0.0 {
+                continue;
+            }
+            quad(
+                &mut walls,
+                p(xa, ya, zlow(xa)),
+                p(xb, yb, zlow(xb)),
+                p(xb, yb, top),
+                p(xa, ya, top),
+            );
+        }
     }
     (walls, gate)
 }

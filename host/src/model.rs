@@ -121,6 +121,40 @@ pub struct ModelFlags {
     pub polyhedra: bool,
 }
 
+/// How the GPU runs the polyhedron narrow phase (`--narrow-phase`, or the
+/// scene's `simulation.narrow_phase`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NarrowPhase {
+    /// A thread per particle walks its neighbours and runs every pair.
+    Flat,
+    /// A thread per particle finds its polyhedron candidates; each block
+    /// launches a child grid from the device with a thread per candidate
+    /// pair (dynamic parallelism). On the CPU, the same split runs with
+    /// rayon.
+    Dynamic,
+    /// Whichever the benchmarks found faster (see bench/RESULTS.md).
+    Auto,
+}
+
+impl NarrowPhase {
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "flat" => Some(NarrowPhase::Flat),
+            "dynamic" => Some(NarrowPhase::Dynamic),
+            "auto" => Some(NarrowPhase::Auto),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            NarrowPhase::Flat => "flat",
+            NarrowPhase::Dynamic => "dynamic",
+            NarrowPhase::Auto => "auto",
+        }
+    }
+}
+
 /// Particles below `z` count as discharged, and are removed if `remove`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Discharge {
@@ -227,6 +261,7 @@ pub struct Model {
     pub dt_critical: f64,
     pub steps: u64,
     pub sort_interval: u32,
+    pub narrow_phase: NarrowPhase,
     pub cell_size: f64,
     pub domain: ([f64; 3], [f64; 3]),
     pub particles: Vec<ParticleInit>,

@@ -39,7 +39,9 @@ pub struct RunSummary {
 }
 
 /// Runs `model` and writes `stats.csv`, `final.csv`, `scene.toml` and, when
-/// particles are traced, `trace.csv` into `opts.out_dir`. The backend (and
+/// particles are traced, `trace.csv` into `opts.out_dir`. A run the guard
+/// stops keeps its statistics and traces up to there and writes the state
+/// it stopped in as `failed.csv` instead of `final.csv`. The backend (and
 /// with it every check of the initial state) is built before the directory
 /// is created, so bad input leaves nothing behind.
 pub fn run_model(
@@ -107,7 +109,16 @@ pub fn run_model(
                 Some(s) => s,
                 None => backend.stats()?,
             };
-            guard.check(&s, backend.as_mut())?;
+            if let Err(e) = guard.check(&s, backend.as_mut()) {
+                // What led there is what the user needs to find the cause:
+                // the statistics and traces so far, and the state it stopped in.
+                stats.commit()?;
+                if let Some(t) = trace {
+                    t.commit()?;
+                }
+                write_final(&dir.join("failed.csv"), backend.as_mut())?;
+                return Err(e);
+            }
         }
         let now = Instant::now();
         if now - last_report >= Duration::from_millis(100) || step == model.steps {

@@ -59,6 +59,8 @@ struct SimulationSpec {
     sort_interval: u32,
     #[serde(default = "default_dt_safety")]
     dt_safety: f64,
+    #[serde(default)]
+    narrow_phase: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -249,6 +251,10 @@ struct GridPlacement {
     seed: u64,
     #[serde(default)]
     velocity_jitter: f64,
+    /// Each particle turned at random (uniformly over rotations), after
+    /// the placement's `orientation`.
+    #[serde(default)]
+    random_orientation: bool,
 }
 
 #[derive(Debug, Deserialize)]
@@ -981,6 +987,11 @@ impl Resolver<'_> {
                                         *c += vj * (2.0 * rng.next_f64() - 1.0);
                                     }
                                 }
+                                let orientation = if g.random_orientation {
+                                    random_rotation(&mut rng, orientation)
+                                } else {
+                                    orientation
+                                };
                                 particles.push(ParticleInit {
                                     ptype,
                                     pos,
@@ -1147,6 +1158,16 @@ impl Resolver<'_> {
         let sim = &s.simulation;
         let gravity = self.finite3("simulation.gravity", sim.gravity)?;
         let drag = self.non_negative("simulation.drag", sim.drag)?;
+        let narrow_phase = match &sim.narrow_phase {
+            None => crate::model::NarrowPhase::Auto,
+            Some(v) => crate::model::NarrowPhase::parse(v).ok_or_else(|| {
+                self.bad(
+                    "simulation.narrow_phase",
+                    format!("{v:?}"),
+                    "must be \"flat\", \"dynamic\" or \"auto\"",
+                )
+            })?,
+        };
         if sim.sort_interval == 0 {
             return Err(self.bad("simulation.sort_interval", 0, "must be at least 1"));
         }
@@ -1407,6 +1428,7 @@ impl Resolver<'_> {
             dt_critical: dt_crit,
             steps,
             sort_interval: sim.sort_interval,
+            narrow_phase,
             cell_size,
             domain,
             particles,
@@ -1521,6 +1543,23 @@ fn default_domain(
 /// Deterministic jitter source (SplitMix64), so a seed reproduces a scene
 /// on any machine.
 pub struct SplitMix64(pub u64);
+
+/// A rotation uniform over SO(3) (Shoemake's method), applied after `then`
+/// (both w-x-y-z).
+fn random_rotation(rng: &mut SplitMix64, then: [f64; 4]) -> [f64; 4] {
+    let (u1, u2, u3) = (rng.next_f64(), rng.next_f64(), rng.next_f64());
+    let tau = std::f64::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let r = glam::DQuat::from_xyzw(
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+        b * (tau * u3).cos(),
+    );
+    let t = glam::DQuat::from_xyzw(then[1], then[2], then[3], then[0]);
+    let q = (r * t).normalize();
+    [q.w, q.x, q.y, q.z]
+}
 
 impl SplitMix64 {
     pub fn next_u64(&mut self) -> u64 {

@@ -330,6 +330,8 @@ pub mod builtin {
             "icosahedron" => icosahedron(),
             "hexagonal_prism" => hexagonal_prism(),
             "corn" => corn(),
+            "pebble16" => pebble(10),
+            "pebble32" => pebble(18),
             _ => return None,
         })
     }
@@ -347,6 +349,22 @@ pub mod builtin {
             }
         }
         v
+    }
+
+    /// A rounded stone: the hull of `n` points spread evenly over the unit
+    /// sphere (a Fibonacci lattice), all faces triangles: 2n - 4 faces,
+    /// 3n - 6 edges. `pebble16` is 10 points, `pebble32` 18 (the benchmarks'
+    /// 16- and 32-face shapes).
+    pub fn pebble(n: usize) -> Vec<[f64; 3]> {
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        (0..n)
+            .map(|k| {
+                let z = 1.0 - (2.0 * k as f64 + 1.0) / n as f64;
+                let r = (1.0 - z * z).sqrt();
+                let t = golden * k as f64;
+                [r * t.cos(), r * t.sin(), z]
+            })
+            .collect()
     }
 
     /// An elongated, flattened, tapered corn kernel: a frustum from a broad

@@ -71,6 +71,16 @@ pub fn build_backend(
     precision: Precision,
 ) -> Result<Box<dyn Backend>> {
     check_initial_overlaps(model)?;
+    build_backend_unchecked(model, device, precision)
+}
+
+/// [`build_backend`] without the initial-overlap check (benchmarks and
+/// tests that start overlapping on purpose).
+pub fn build_backend_unchecked(
+    model: &Model,
+    device: Device,
+    precision: Precision,
+) -> Result<Box<dyn Backend>> {
     let cpu = || -> Result<Box<dyn Backend>> {
         Ok(match precision {
             Precision::F32 => Box::new(CpuBackend::<f32>::new(model)?),

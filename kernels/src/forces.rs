@@ -323,6 +323,127 @@ pub fn narrow_phase<R: Scalar, const POLY: bool>(
     }
 }
 
+/// Particle 1 of a pair, as every pair of its reads it.
+#[derive(Clone, Copy)]
+struct Body<'a, R: Scalar> {
+    i: usize,
+    pos: V3<R>,
+    t: TypeId,
+    ty: &'a ParticleType<R>,
+    rot: Q<R>,
+    /// End-of-step predicted velocity.
+    vel: V3<R>,
+    w: V3<R>,
+}
+
+impl<'a, R: Scalar> Body<'a, R> {
+    #[inline(always)]
+    fn read<S: ParticleSource<R>, const POLY: bool>(
+        i: usize,
+        src: &S,
+        inp: &PairInputs<'a, R>,
+    ) -> Option<Self> {
+        let (pos, t) = src.pos_type(i)?;
+        let (v, a, w) = src.motion(i)?;
+        let ty = inp.types.get(t as usize)?;
+        let rot = if POLY {
+            src.rot(i).unwrap_or(Q::<R>::IDENTITY)
+        } else {
+            Q::<R>::IDENTITY
+        };
+        Some(Body {
+            i,
+            pos,
+            t,
+            ty,
+            rot,
+            vel: predicted_velocity(v, a, inp.dt),
+            w,
+        })
+    }
+}
+
+/// One pair's force and torque on its particle 1: what a child thread of
+/// the dynamic narrow phase hands back to the gather.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairForce<R: Scalar> {
+    pub force: V3<R>,
+    pub torque: V3<R>,
+    pub depth: R,
+    /// Bit 0: a contact; bit 1: an ill-conditioned one (near-parallel edges).
+    pub flags: u32,
+}
+
+// SAFETY: repr(C) of 4-byte fields: no padding.
+unsafe impl bytemuck::Zeroable for PairForce<f32> {}
+unsafe impl bytemuck::Pod for PairForce<f32> {}
+const _: () = assert!(core::mem::size_of::<PairForce<f32>>() == 32);
+
+impl<R: Scalar> PairForce<R> {
+    pub const NONE: Self = PairForce {
+        force: V3::<R>::ZERO,
+        torque: V3::<R>::ZERO,
+        depth: R::ZERO,
+        flags: 0,
+    };
+}
+
+impl<R: Scalar> ContactSum<R> {
+    #[inline(always)]
+    pub fn add(&mut self, p: &PairForce<R>) {
+        if p.flags & 1 == 0 {
+            return;
+        }
+        self.force += p.force;
+        self.torque += p.torque;
+        self.max_overlap = self.max_overlap.max(p.depth);
+        self.contacts += 1;
+        self.near_parallel += (p.flags >> 1) & 1;
+    }
+}
+
+/// The contact of particle `j` on `b`: narrow phase, then the force law.
+#[inline(always)]
+fn pair_on<R: Scalar, S: ParticleSource<R>, const FRICTION: bool, const POLY: bool>(
+    b: &Body<'_, R>,
+    j: usize,
+    src: &S,
+    inp: &PairInputs<'_, R>,
+) -> Option<PairForce<R>> {
+    let (pos2, t2) = src.pos_type(j)?;
+    let type2 = inp.types.get(t2 as usize)?;
+    let rot2 = if POLY {
+        src.rot(j).unwrap_or(Q::<R>::IDENTITY)
+    } else {
+        Q::<R>::IDENTITY
+    };
+    let (c, ill) = narrow_phase::<R, POLY>(
+        b.pos, b.ty, b.rot, pos2, type2, rot2, inp.shapes, b.i < j,
+    )?;
+    let params = inp.pairs.get(pair_index(b.t, t2, inp.n_types))?;
+    let (v2, a2, w2) = src.motion(j)?;
+    let vel2 = predicted_velocity(v2, a2, inp.dt);
+    let vel12 = if FRICTION || POLY {
+        point_velocity::<R, true>(b.vel, b.w, b.pos, c.point)
+            - point_velocity::<R, true>(vel2, w2, pos2, c.point)
+    } else {
+        b.vel - vel2
+    };
+    let mut one = ContactSum::ZERO;
+    if FRICTION || POLY {
+        accumulate::<R, FRICTION, true>(&mut one, &c, b.pos, vel12, params);
+    } else {
+        accumulate::<R, FRICTION, false>(&mut one, &c, b.pos, vel12, params);
+    }
+    Some(PairForce {
+        force: one.force,
+        torque: one.torque,
+        depth: c.depth,
+        flags: 1 | ((ill as u32) << 1),
+    })
+}
+
 /// Sum of the contact forces of every other particle on particle `i` (an
 /// index of `src`). `POLY`: the scene has polyhedra.
 #[inline(always)]
@@ -337,19 +458,45 @@ pub fn particle_contacts<
     inp: &PairInputs<'_, R>,
 ) -> ContactSum<R> {
     let mut sum = ContactSum::ZERO;
-    let (Some((pos1, t1)), Some((v1, a1, w1))) = (src.pos_type(i), src.motion(i)) else {
+    let Some(b) = Body::read::<S, POLY>(i, src, inp) else {
         return sum;
     };
-    let Some(type1) = inp.types.get(t1 as usize) else {
-        return sum;
+    for_each_neighbour(b.pos, &inp.grid, inp.cell_start, inp.cell_end, |slot| {
+        let Some(j) = src.slot(slot) else { return };
+        if j == i {
+            return;
+        }
+        if let Some(p) = pair_on::<R, S, FRICTION, POLY>(&b, j, src, inp) {
+            sum.add(&p);
+        }
+    });
+    sum
+}
+
+/// Candidate slots per particle in the dynamic narrow phase: polyhedron
+/// pairs whose bounding spheres overlap, handed to child threads. A dense
+/// bed of flat corn kernels has about 17 within two bounding radii;
+/// candidates beyond this are evaluated in place, so none is lost.
+pub const MAX_CANDIDATES: usize = 32;
+
+/// The first half of the dynamic narrow phase for particle `i`: every pair
+/// with a sphere in it is evaluated here; each polyhedron pair whose
+/// bounding spheres overlap is written to `cand` for a child thread (in the
+/// order the flat pass meets them), or evaluated here once `cand` is full.
+/// Returns the sum so far and the number of candidates written.
+#[inline(always)]
+pub fn particle_contacts_split<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
+    i: usize,
+    src: &S,
+    inp: &PairInputs<'_, R>,
+    cand: &mut [u32],
+) -> (ContactSum<R>, u32) {
+    let mut sum = ContactSum::ZERO;
+    let mut n = 0usize;
+    let Some(b) = Body::read::<S, true>(i, src, inp) else {
+        return (sum, 0);
     };
-    let rot1 = if POLY {
-        src.rot(i).unwrap_or(Q::<R>::IDENTITY)
-    } else {
-        Q::<R>::IDENTITY
-    };
-    let vel1 = predicted_velocity(v1, a1, inp.dt);
-    for_each_neighbour(pos1, &inp.grid, inp.cell_start, inp.cell_end, |slot| {
+    for_each_neighbour(b.pos, &inp.grid, inp.cell_start, inp.cell_end, |slot| {
         let Some(j) = src.slot(slot) else { return };
         if j == i {
             return;
@@ -360,37 +507,44 @@ pub fn particle_contacts<
         let Some(type2) = inp.types.get(t2 as usize) else {
             return;
         };
-        let rot2 = if POLY {
-            src.rot(j).unwrap_or(Q::<R>::IDENTITY)
-        } else {
-            Q::<R>::IDENTITY
-        };
-        let Some((c, ill)) =
-            narrow_phase::<R, POLY>(pos1, type1, rot1, pos2, type2, rot2, inp.shapes, i < j)
-        else {
-            return;
-        };
-        let Some(params) = inp.pairs.get(pair_index(t1, t2, inp.n_types)) else {
-            return;
-        };
-        let Some((v2, a2, w2)) = src.motion(j) else {
-            return;
-        };
-        let vel2 = predicted_velocity(v2, a2, inp.dt);
-        let vel12 = if FRICTION || POLY {
-            point_velocity::<R, true>(vel1, w1, pos1, c.point)
-                - point_velocity::<R, true>(vel2, w2, pos2, c.point)
-        } else {
-            vel1 - vel2
-        };
-        if FRICTION || POLY {
-            accumulate::<R, FRICTION, true>(&mut sum, &c, pos1, vel12, params);
-        } else {
-            accumulate::<R, FRICTION, false>(&mut sum, &c, pos1, vel12, params);
+        if b.ty.shape != SHAPE_SPHERE && type2.shape != SHAPE_SPHERE {
+            let reach = b.ty.radius + type2.radius;
+            if !((pos2 - b.pos).length_squared() < reach * reach) {
+                return;
+            }
+            if let Some(c) = cand.get_mut(n) {
+                *c = j as u32;
+                n += 1;
+                return;
+            }
         }
-        sum.contacts += 1;
-        sum.near_parallel += ill as u32;
+        if let Some(p) = pair_on::<R, S, FRICTION, true>(&b, j, src, inp) {
+            sum.add(&p);
+        }
     });
+    (sum, n as u32)
+}
+
+/// The second half, one pair: the contact of candidate `j` on `i`.
+#[inline(always)]
+pub fn candidate_contact<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
+    i: usize,
+    j: usize,
+    src: &S,
+    inp: &PairInputs<'_, R>,
+) -> PairForce<R> {
+    Body::read::<S, true>(i, src, inp)
+        .and_then(|b| pair_on::<R, S, FRICTION, true>(&b, j, src, inp))
+        .unwrap_or(PairForce::NONE)
+}
+
+/// The gather: the in-place sum, then the candidates' forces in the order
+/// the flat pass met them (for polyhedra alone, the flat pass's own order).
+#[inline(always)]
+pub fn gather_contacts<R: Scalar>(mut sum: ContactSum<R>, pairs: &[PairForce<R>]) -> ContactSum<R> {
+    for p in pairs {
+        sum.add(p);
+    }
     sum
 }
 

@@ -29,12 +29,12 @@ fn panic(_: &core::panic::PanicInfo) -> ! {
 }
 
 #[inline(always)]
-fn index() -> usize {
+pub(crate) fn index() -> usize {
     unsafe { (_block_idx_x() as usize) * (_block_dim_x() as usize) + _thread_idx_x() as usize }
 }
 
 #[inline(always)]
-unsafe fn s<'a, T>(p: *const T, n: u32) -> &'a [T] {
+pub(crate) unsafe fn s<'a, T>(p: *const T, n: u32) -> &'a [T] {
     if p.is_null() {
         &[]
     } else {

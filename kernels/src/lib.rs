@@ -16,10 +16,13 @@
 #[cfg(feature = "std")]
 pub mod closed_form;
 pub mod discharge;
+pub mod dynamic;
 pub mod force_law;
 pub mod forces;
 #[cfg(target_arch = "nvptx64")]
 mod gpu;
+#[cfg(all(target_arch = "nvptx64", feature = "dynamic"))]
+mod gpu_dynamic;
 pub mod grid;
 pub mod integrate;
 #[cfg(feature = "std")]

@@ -48,14 +48,12 @@ pub struct Plane<R: Scalar> {
     pub normal: V3<R>,
 }
 
-/// Uniform grid over the domain. Positions outside it are clamped into the
-/// border cells: clamping is 1-Lipschitz in cell coordinates, so neighbours
-/// stay neighbours and no contact is lost, only time.
 /// One triangle of a mesh wall, two-sided. `flags`: bit 0 enabled (a gate
 /// clears it when it opens); bits 1-3 this triangle owns edge ab, bc, ca;
-/// bits 4-6 it owns vertex a, b, c. A feature shared by several triangles
-/// is owned by one, so a sphere touching a shared edge or vertex feels one
-/// contact, not one per triangle.
+/// bits 4-6 it owns vertex a, b, c; bits 7-15 how each edge meets its
+/// neighbour (`TRI_EDGE_*`). A feature shared by several triangles is owned
+/// by one, so a sphere touching a shared edge or vertex feels one contact,
+/// not one per triangle.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Triangle<R: Scalar> {
@@ -72,7 +70,17 @@ pub struct Triangle<R: Scalar> {
 pub const TRI_ENABLED: u32 = 1;
 pub const TRI_OWNS_EDGE0: u32 = 1 << 1;
 pub const TRI_OWNS_VERTEX0: u32 = 1 << 4;
+/// Edge k's neighbour in the mesh rises to the normal's side of this
+/// triangle (bit `TRI_EDGE_ABOVE0 << k`), falls to the other side, or
+/// continues its plane; an edge with none of the three bits is a boundary.
+/// The crease is concave seen from the side the neighbour rises to.
+pub const TRI_EDGE_ABOVE0: u32 = 1 << 7;
+pub const TRI_EDGE_BELOW0: u32 = 1 << 10;
+pub const TRI_EDGE_FLAT0: u32 = 1 << 13;
 
+/// Uniform grid over the domain. Positions outside it are clamped into the
+/// border cells: clamping is 1-Lipschitz in cell coordinates, so neighbours
+/// stay neighbours and no contact is lost, only time.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridParams<R: Scalar> {

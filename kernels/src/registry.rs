@@ -33,6 +33,11 @@ pub enum Kernel {
     WorldPolyFrictionDrag,
     KickGeneral,
     Discharge,
+    ContactsDynParent,
+    ContactsDynParentFriction,
+    ContactsDynChild,
+    ContactsDynChildFriction,
+    ContactsDynGather,
 }
 
 impl Kernel {
@@ -67,6 +72,16 @@ impl Kernel {
         Kernel::Discharge,
     ];
 
+    /// The dynamic-parallelism narrow phase's entry points: only in the
+    /// dynamic module (which has [`Kernel::ALL`] too).
+    pub const DYNAMIC: [Kernel; 5] = [
+        Kernel::ContactsDynParent,
+        Kernel::ContactsDynParentFriction,
+        Kernel::ContactsDynChild,
+        Kernel::ContactsDynChildFriction,
+        Kernel::ContactsDynGather,
+    ];
+
     /// The PTX symbol.
     pub const fn symbol(self) -> &'static str {
         match self {
@@ -98,6 +113,11 @@ impl Kernel {
             Kernel::WorldPolyFrictionDrag => "blaze_world_poly_friction_drag",
             Kernel::KickGeneral => "blaze_kick_general",
             Kernel::Discharge => "blaze_discharge",
+            Kernel::ContactsDynParent => "blaze_contacts_dyn_parent",
+            Kernel::ContactsDynParentFriction => "blaze_contacts_dyn_parent_friction",
+            Kernel::ContactsDynChild => "blaze_contacts_dyn_child",
+            Kernel::ContactsDynChildFriction => "blaze_contacts_dyn_child_friction",
+            Kernel::ContactsDynGather => "blaze_contacts_dyn_gather",
         }
     }
 }

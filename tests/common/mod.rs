@@ -34,7 +34,7 @@ macro_rules! test_device {
 
 /// Registers the embedded PTX and insists on a usable GPU.
 pub fn init_gpu() {
-    blaze_host::backend::cuda::register_ptx(ptx::PTX);
+    blaze_host::backend::cuda::register_ptx(ptx::PTX, ptx::PTX_DYNAMIC);
     assert!(
         blaze_host::sim::gpu_available(),
         "a GPU test ran on a machine without a usable CUDA device"

@@ -9,7 +9,9 @@ use std::time::Instant;
 
 use blaze_kernels::discharge::discharge_particle;
 use blaze_kernels::forces::{
-    particle_contacts, world_contacts, ContactSum, MeshView, PairInputs, StateView, WorldInputs,
+    candidate_contact, gather_contacts, particle_contacts, particle_contacts_split,
+    world_contacts, ContactSum, MeshView, PairForce, PairInputs, StateView, WorldInputs,
+    MAX_CANDIDATES,
 };
 use blaze_kernels::integrate::{acceleration, drift, kick_particle};
 use blaze_kernels::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
@@ -24,7 +26,7 @@ use super::{
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::mesh::MeshGrid;
-use crate::model::{Model, ModelFlags};
+use crate::model::{Model, ModelFlags, NarrowPhase};
 use crate::state::{to_f64x3, v3, State};
 
 pub struct CpuBackend<R: Scalar> {
@@ -44,6 +46,9 @@ pub struct CpuBackend<R: Scalar> {
     scratch: State<R>,
     grid: Grid<R>,
     sums: Vec<ContactSum<R>>,
+    /// The dynamic narrow phase's split, run with rayon in place of device
+    /// launches (see [`NarrowPhase::Dynamic`]); `None`: the flat pass.
+    split: Option<Split<R>>,
     steps: u64,
     times: PhaseTimes,
     mesh: MeshGrid,
@@ -52,6 +57,13 @@ pub struct CpuBackend<R: Scalar> {
     discharge: Plane<R>,
     count_discharge: bool,
     remove: bool,
+}
+
+/// The candidate rows and their forces, `MAX_CANDIDATES` per particle.
+struct Split<R: Scalar> {
+    cand: Vec<u32>,
+    n_cand: Vec<u32>,
+    pair_out: Vec<PairForce<R>>,
 }
 
 impl<R: Scalar> CpuBackend<R> {
@@ -84,6 +96,13 @@ impl<R: Scalar> CpuBackend<R> {
             scratch: State::default(),
             grid: Grid::new(model.domain, model.cell_size, n),
             sums: vec![ContactSum::ZERO; n],
+            split: (model.narrow_phase == NarrowPhase::Dynamic && model.flags.polyhedra).then(
+                || Split {
+                    cand: vec![0; n * MAX_CANDIDATES],
+                    n_cand: vec![0; n],
+                    pair_out: vec![PairForce::NONE; n * MAX_CANDIDATES],
+                },
+            ),
             steps: 0,
             times: PhaseTimes::default(),
             mesh: mesh.clone(),
@@ -169,10 +188,48 @@ impl<R: Scalar> CpuBackend<R> {
             n_types: self.n_types,
             dt: self.dt,
         };
-        self.sums
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, out)| *out = particle_contacts::<R, _, FRICTION, POLY>(i, &view, &inp));
+        match (&mut self.split, POLY) {
+            (Some(sp), true) => {
+                // Parents: spheres in place, polyhedron candidates to rows.
+                (
+                    self.sums.par_iter_mut(),
+                    sp.cand.par_chunks_mut(MAX_CANDIDATES),
+                    sp.n_cand.par_iter_mut(),
+                )
+                    .into_par_iter()
+                    .enumerate()
+                    .for_each(|(i, (out, cand, n))| {
+                        (*out, *n) =
+                            particle_contacts_split::<R, _, FRICTION>(i, &view, &inp, cand);
+                    });
+                // Children: one task per candidate slot in use.
+                let (cand, n_cand) = (&sp.cand, &sp.n_cand);
+                sp.pair_out
+                    .par_iter_mut()
+                    .enumerate()
+                    .for_each(|(slot, p)| {
+                        let (i, k) = (slot / MAX_CANDIDATES, slot % MAX_CANDIDATES);
+                        if let (Some(&n), Some(&j)) = (n_cand.get(i), cand.get(slot)) {
+                            if (k as u32) < n {
+                                *p = candidate_contact::<R, _, FRICTION>(i, j as usize, &view, &inp);
+                            }
+                        }
+                    });
+                // Gather, in the flat pass's order.
+                (
+                    self.sums.par_iter_mut(),
+                    sp.pair_out.par_chunks(MAX_CANDIDATES),
+                    sp.n_cand.par_iter(),
+                )
+                    .into_par_iter()
+                    .for_each(|(out, pairs, &n)| {
+                        *out = gather_contacts(*out, pairs.get(..n as usize).unwrap_or(pairs));
+                    });
+            }
+            _ => self.sums.par_iter_mut().enumerate().for_each(|(i, out)| {
+                *out = particle_contacts::<R, _, FRICTION, POLY>(i, &view, &inp)
+            }),
+        }
         let t2 = Instant::now();
         self.times.contact += t2 - t;
         let winp = WorldInputs {
@@ -265,9 +322,14 @@ impl<R: Scalar> CpuBackend<R> {
 impl<R: Scalar> Backend for CpuBackend<R> {
     fn describe(&self) -> String {
         format!(
-            "cpu ({} threads, {})",
+            "cpu ({} threads, {}{})",
             rayon::current_num_threads(),
-            R::NAME
+            R::NAME,
+            if self.split.is_some() {
+                ", dynamic narrow phase's split"
+            } else {
+                ""
+            }
         )
     }
 

@@ -24,6 +24,10 @@ use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::StatsPartial;
 
 use crate::mesh::MeshGrid;
+use crate::model::NarrowPhase;
+use super::cuda_dynamic::{find_cudadevrt, link_with_devrt, ptr, DynamicPhase, StatePtrs};
+use blaze_kernels::dynamic::{DynArgs, PARENT_BLOCK};
+use std::path::PathBuf;
 use cudarc::driver::{
     sys, CudaContext, CudaEvent, CudaFunction, CudaGraph, CudaModule, CudaSlice, CudaStream,
     DeviceRepr, LaunchConfig, PushKernelArg,
@@ -40,12 +44,41 @@ use crate::state::State;
 /// Embedded PTX, oldest target first, as (compute capability x 10, text).
 pub type PtxTable = &'static [(u32, &'static str)];
 
-static PTX: OnceLock<PtxTable> = OnceLock::new();
+/// The plain module and the dynamic-parallelism one.
+static PTX: OnceLock<(PtxTable, PtxTable)> = OnceLock::new();
 
 /// Registers the PTX the binary embeds (the root crate's build script makes
-/// it); call once at start-up.
-pub fn register_ptx(table: PtxTable) {
-    let _ = PTX.set(table);
+/// it): the plain module, and the one with the dynamic narrow phase; call
+/// once at start-up.
+pub fn register_ptx(plain: PtxTable, dynamic: PtxTable) {
+    let _ = PTX.set((plain, dynamic));
+}
+
+/// Whether `--narrow-phase auto` runs the dynamic phase for `model`, from
+/// the measurements in bench/RESULTS.md.
+pub fn auto_picks_dynamic(_model: &Model) -> bool {
+    false
+}
+
+/// Links and loads the dynamic module for compute capability `cc`.
+fn load_dynamic(
+    ctx: &Arc<CudaContext>,
+    table: PtxTable,
+    cc: u32,
+) -> std::result::Result<(Arc<CudaModule>, u32, PathBuf), String> {
+    let (target, ptx) = select_ptx(table, cc)
+        .ok_or_else(|| format!("the device (sm_{cc}) is older than sm_35"))?;
+    let devrt = find_cudadevrt().ok_or_else(|| {
+        "libcudadevrt.a not found (looked under CUDA_PATH, CUDA_HOME, /usr/local/cuda*, /opt/cuda)"
+            .to_string()
+    })?;
+    ctx.bind_to_thread()
+        .map_err(|e| format!("binding the context: {e}"))?;
+    let cubin = link_with_devrt(ptx, &devrt)?;
+    let module = ctx
+        .load_module(cudarc::nvrtc::Ptx::from_binary(cubin))
+        .map_err(|e| format!("loading the linked module: {e}"))?;
+    Ok((module, target, devrt))
 }
 
 /// The newest embedded PTX whose target does not exceed `cc` (x 10).
@@ -209,6 +242,8 @@ pub struct CudaBackend {
     /// Which of the two graphs replays next.
     graph_next: usize,
     use_graphs: bool,
+    /// The dynamic narrow phase, when it runs.
+    dynamic: Option<DynamicPhase>,
 }
 
 fn f32s<R: blaze_kernels::Scalar>(v: &[R::Vec3]) -> Vec<f32> {
@@ -226,7 +261,7 @@ impl CudaBackend {
                 "--device gpu: no CUDA driver found (libcuda.so cannot be loaded)".into(),
             ));
         }
-        let table = PTX
+        let (table, dynamic_table) = PTX
             .get()
             .copied()
             .ok_or_else(|| Error::Backend("no PTX is registered in this binary".into()))?;
@@ -245,19 +280,47 @@ impl CudaBackend {
         let (ptx_target, ptx) = select_ptx(table, cc).ok_or_else(|| {
             Error::Backend(format!("the GPU's compute capability {major}.{minor} is older than every embedded PTX target"))
         })?;
-        let device = format!(
-            "{} (sm_{cc}, PTX sm_{ptx_target})",
-            ctx.name().unwrap_or_else(|_| "CUDA device".into())
-        );
+        let card = ctx.name().unwrap_or_else(|_| "CUDA device".into());
         // One stream, so the driver need not track events per buffer.
         // SAFETY: every launch and copy below goes through `stream`.
         unsafe { ctx.disable_event_tracking() };
         let stream = ctx.new_stream().map_err(be("creating a stream"))?;
-        let module = ctx
-            .load_module(cudarc::nvrtc::Ptx::from_src(ptx))
-            .map_err(be("loading the PTX"))?;
+        let want_dynamic = model.flags.polyhedra
+            && layout == Layout::Sorted
+            && match model.narrow_phase {
+                NarrowPhase::Flat => false,
+                NarrowPhase::Dynamic => true,
+                NarrowPhase::Auto => auto_picks_dynamic(model),
+            };
+        let mut dynamic_module = None;
+        if want_dynamic {
+            match load_dynamic(&ctx, dynamic_table, cc) {
+                Ok(m) => dynamic_module = Some(m),
+                Err(why) => eprintln!(
+                    "note: dynamic narrow phase unavailable ({why}); running the flat one"
+                ),
+            }
+        }
+        let dynamic_on = dynamic_module.is_some();
+        let (module, ptx_target, device) = match dynamic_module {
+            Some((m, target, devrt)) => (
+                m,
+                target,
+                format!(
+                    "{card} (sm_{cc}, PTX sm_{target}, dynamic narrow phase, {})",
+                    devrt.display()
+                ),
+            ),
+            None => (
+                ctx.load_module(cudarc::nvrtc::Ptx::from_src(ptx))
+                    .map_err(be("loading the PTX"))?,
+                ptx_target,
+                format!("{card} (sm_{cc}, PTX sm_{ptx_target})"),
+            ),
+        };
         let mut funcs = HashMap::new();
-        for k in Kernel::ALL {
+        let dynamic_kernels: &[Kernel] = if dynamic_on { &Kernel::DYNAMIC } else { &[] };
+        for &k in Kernel::ALL.iter().chain(dynamic_kernels) {
             let f = module
                 .load_function(k.symbol())
                 .map_err(|e| Error::Backend(format!("the PTX lacks kernel {}: {e}", k.symbol())))?;
@@ -401,12 +464,17 @@ impl CudaBackend {
             graphs: None,
             graph_next: 0,
             use_graphs: true,
+            dynamic: None,
             _module: module,
             funcs,
             stream,
             _ctx: ctx,
         };
         const _: () = assert!(std::mem::size_of::<ContactSum<f32>>() == 4 * SUM_WORDS);
+        const _: () = assert!(BLOCK == PARENT_BLOCK);
+        if dynamic_on {
+            b.start_dynamic()?;
+        }
         // Initial grid and forces, so the first step has a_0.
         b.rebuild_grid()
             .map_err(|e| b.launch_error("the initial grid", e))?;
@@ -422,6 +490,93 @@ impl CudaBackend {
 
     pub fn ptx_target(&self) -> u32 {
         self.ptx_target
+    }
+
+    /// Per-slot contact sums of the last force evaluation (for tests).
+    pub fn contact_sums(&self) -> Result<Vec<ContactSum<f32>>> {
+        let raw = self
+            .stream
+            .clone_dtoh(&self.sums)
+            .map_err(|e| self.launch_error("reading the contact sums", e))?;
+        let sums: &[ContactSum<f32>] = bytemuck::cast_slice(&raw[..SUM_WORDS * self.n]);
+        Ok(sums.to_vec())
+    }
+
+    /// Whether the dynamic narrow phase runs.
+    pub fn dynamic_narrow_phase(&self) -> bool {
+        self.dynamic.is_some()
+    }
+
+    /// Allocates the dynamic phase's buffers and argument blocks, and lets
+    /// the device runtime hold a step's child launches (one per parent
+    /// block; beyond the limit it would drop them).
+    fn start_dynamic(&mut self) -> Result<()> {
+        let st = &self.stream;
+        let ptrs = |d: &DeviceState| StatePtrs {
+            pos: ptr(&d.pos, st),
+            vel: ptr(&d.vel, st),
+            acc: ptr(&d.acc, st),
+            angvel: ptr(&d.angvel, st),
+            ptype: ptr(&d.ptype, st),
+            quat: ptr(&d.quat, st),
+        };
+        let base = DynArgs {
+            pos: 0,
+            vel: 0,
+            acc: 0,
+            angvel: 0,
+            ptype: 0,
+            quat: 0,
+            cell_start: ptr(&self.cell_start, st),
+            cell_end: ptr(&self.cell_end, st),
+            types: ptr(&self.types, st),
+            pairs: ptr(&self.pairs, st),
+            shapes: ptr(&self.shapes, st),
+            sums: ptr(&self.sums, st),
+            cand: 0,
+            n_cand: 0,
+            pair_list: 0,
+            block_count: 0,
+            pair_out: 0,
+            failures: 0,
+            n: self.n as u32,
+            n_cells: self.n_cells as u32,
+            n_types: self.n_types,
+            n_shapes: self.n_shapes,
+            dt: self.dt,
+            grid: self.grid,
+        };
+        let d = DynamicPhase::new(st, self.n, base, [ptrs(&self.state), ptrs(&self.scratch)])
+            .map_err(|e| {
+                Error::Backend(format!(
+                    "out of GPU memory for the dynamic narrow phase ({} particles): {e}",
+                    self.n
+                ))
+            })?;
+        let pending = (2 * d.parent_blocks).max(2048);
+        self._ctx
+            .set_limit(
+                sys::CUlimit::CU_LIMIT_DEV_RUNTIME_PENDING_LAUNCH_COUNT,
+                pending,
+            )
+            .map_err(|e| Error::Backend(format!("raising the pending-launch limit to {pending}: {e}")))?;
+        self.dynamic = Some(d);
+        Ok(())
+    }
+
+    /// Device-side launches that failed so far (their pairs ran in the
+    /// parent instead).
+    fn dynamic_failures(&self) -> Result<u64> {
+        match &self.dynamic {
+            None => Ok(0),
+            Some(d) => {
+                let v = self
+                    .stream
+                    .clone_dtoh(&d.failures)
+                    .map_err(|e| self.launch_error("reading the launch failures", e))?;
+                Ok(v.first().copied().unwrap_or(0) as u64)
+            }
+        }
     }
 
     /// Turns per-phase timing on (a sync per phase; for benchmarks).
@@ -624,6 +779,24 @@ impl CudaBackend {
         let nc = self.n_cells as u32;
         let g = ByValue(self.grid);
         let s = &self.state;
+        if let Some(d) = &self.dynamic {
+            let pos = ptr(&s.pos, &self.stream);
+            let args = d
+                .args_for(pos)
+                .ok_or(cudarc::driver::DriverError(sys::CUresult::CUDA_ERROR_INVALID_VALUE))?;
+            let parent = if self.flags.friction {
+                Kernel::ContactsDynParentFriction
+            } else {
+                Kernel::ContactsDynParent
+            };
+            for k in [parent, Kernel::ContactsDynGather] {
+                let f = self.f(k)?.clone();
+                let mut l = self.stream.launch_builder(&f);
+                l.arg(args);
+                unsafe { l.launch(grid_for(self.n)) }?;
+            }
+            return Ok(());
+        }
         match self.layout {
             Layout::Sorted if self.flags.polyhedra => {
                 let k = if self.flags.friction {
@@ -840,6 +1013,7 @@ impl CudaBackend {
         // buffers, so there is one graph per parity. Graphs need a rebuild
         // every step (sort_interval = 1) to keep the parity fixed.
         let graphable = self.use_graphs
+            && self.dynamic.is_none()
             && !self.timing
             && self.sort_interval == 1
             && self.layout == Layout::Sorted;
@@ -1103,7 +1277,9 @@ impl Backend for CudaBackend {
                 reason,
             });
         }
-        Ok(step_stats(&total, self.n, self.steps, self.dt_f64))
+        let mut st = step_stats(&total, self.n, self.steps, self.dt_f64);
+        st.launch_failures = self.dynamic_failures()?;
+        Ok(st)
     }
 
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {

@@ -4,6 +4,7 @@
 
 pub mod cpu;
 pub mod cuda;
+mod cuda_dynamic;
 
 use std::time::Duration;
 
@@ -55,6 +56,9 @@ pub struct StepStats {
     /// Discharge rate over the scene's window (kg/s); filled in by the run
     /// loop, which keeps the history.
     pub flow_rate: f64,
+    /// Device-side launches of the dynamic narrow phase that failed since
+    /// the start (their pairs were evaluated by the parent instead).
+    pub launch_failures: u64,
 }
 
 /// Wall time spent in each phase of the step.
@@ -119,6 +123,7 @@ pub fn step_stats(t: &StatsPartial, n: usize, step: u64, dt: f64) -> StepStats {
         discharged: t.discharged,
         discharged_mass: t.discharged_mass,
         flow_rate: 0.0,
+        launch_failures: 0,
     }
 }
 

@@ -1,0 +1,194 @@
+//! The CUDA backend's dynamic-parallelism narrow phase (see
+//! [`blaze_kernels::dynamic`]): finding the device runtime, linking the
+//! dynamic PTX module with it, the phase's buffers and argument blocks.
+
+use std::ffi::{c_void, CString};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use blaze_kernels::dynamic::{DynArgs, PARENT_BLOCK};
+use blaze_kernels::forces::{PairForce, MAX_CANDIDATES};
+use cudarc::driver::{sys, CudaSlice, CudaStream, DevicePtr, DriverError};
+
+/// Where `libcudadevrt.a` is: under `CUDA_PATH`, then `CUDA_HOME`, then the
+/// usual install locations.
+pub fn find_cudadevrt() -> Option<PathBuf> {
+    const SUBDIRS: [&str; 4] = [
+        "lib64",
+        "lib",
+        "targets/x86_64-linux/lib",
+        "targets/sbsa-linux/lib",
+    ];
+    let mut roots: Vec<PathBuf> = ["CUDA_PATH", "CUDA_HOME"]
+        .iter()
+        .filter_map(std::env::var_os)
+        .map(PathBuf::from)
+        .collect();
+    roots.push(PathBuf::from("/usr/local/cuda"));
+    // Versioned installs, newest name first.
+    if let Ok(dir) = std::fs::read_dir("/usr/local") {
+        let mut versioned: Vec<PathBuf> = dir
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("cuda-"))
+            })
+            .collect();
+        versioned.sort();
+        roots.extend(versioned.into_iter().rev());
+    }
+    roots.push(PathBuf::from("/opt/cuda"));
+    let mut candidates: Vec<PathBuf> = roots
+        .iter()
+        .flat_map(|r| SUBDIRS.iter().map(move |s| r.join(s).join("libcudadevrt.a")))
+        .collect();
+    candidates.push(PathBuf::from("/usr/lib/x86_64-linux-gnu/libcudadevrt.a"));
+    candidates.into_iter().find(|p| p.is_file())
+}
+
+/// Links `ptx` with the device runtime into a cubin for the current
+/// context's device. The error carries the linker's log.
+pub fn link_with_devrt(ptx: &str, devrt: &Path) -> Result<Vec<u8>, String> {
+    let ptx = CString::new(ptx).map_err(|_| "the PTX has a NUL byte".to_string())?;
+    let lib = CString::new(devrt.to_string_lossy().as_bytes())
+        .map_err(|_| format!("{} has a NUL byte in its path", devrt.display()))?;
+    let name = CString::new("blaze_kernels_dynamic").map_err(|e| e.to_string())?;
+    let mut log = vec![0u8; 8192];
+    let mut opts = [
+        sys::CUjit_option::CU_JIT_ERROR_LOG_BUFFER,
+        sys::CUjit_option::CU_JIT_ERROR_LOG_BUFFER_SIZE_BYTES,
+    ];
+    let mut vals = [log.as_mut_ptr() as *mut c_void, log.len() as *mut c_void];
+    let check = |r: sys::CUresult, what: &str, log: &[u8]| -> Result<(), String> {
+        if r == sys::CUresult::CUDA_SUCCESS {
+            return Ok(());
+        }
+        let end = log.iter().position(|&b| b == 0).unwrap_or(log.len());
+        Err(format!(
+            "{what} failed ({r:?}): {}",
+            String::from_utf8_lossy(&log[..end]).trim()
+        ))
+    };
+    // SAFETY: the option arrays, the log buffer and the C strings outlive
+    // the link state, which is destroyed before return; the cubin is copied
+    // out before that.
+    unsafe {
+        let mut state: sys::CUlinkState = std::ptr::null_mut();
+        let r = sys::cuLinkCreate_v2(2, opts.as_mut_ptr(), vals.as_mut_ptr(), &mut state);
+        check(r, "cuLinkCreate", &log)?;
+        let out = (|| {
+            let r = sys::cuLinkAddData_v2(
+                state,
+                sys::CUjitInputType::CU_JIT_INPUT_PTX,
+                ptx.as_ptr() as *mut c_void,
+                ptx.as_bytes_with_nul().len(),
+                name.as_ptr(),
+                0,
+                std::ptr::null_mut(),
+                std::ptr::null_mut(),
+            );
+            check(r, "adding the dynamic PTX", &log)?;
+            let r = sys::cuLinkAddFile_v2(
+                state,
+                sys::CUjitInputType::CU_JIT_INPUT_LIBRARY,
+                lib.as_ptr(),
+                0,
+                std::ptr::null_mut(),
+                std::ptr::null_mut(),
+            );
+            check(r, &format!("adding {}", devrt.display()), &log)?;
+            let mut cubin: *mut c_void = std::ptr::null_mut();
+            let mut size = 0usize;
+            let r = sys::cuLinkComplete(state, &mut cubin, &mut size);
+            check(r, "cuLinkComplete", &log)?;
+            Ok(std::slice::from_raw_parts(cubin as *const u8, size).to_vec())
+        })();
+        sys::cuLinkDestroy(state);
+        out
+    }
+}
+
+/// The dynamic phase's buffers, and an argument block for each of the two
+/// state buffers the sort alternates between.
+pub struct DynamicPhase {
+    _cand: CudaSlice<u32>,
+    _n_cand: CudaSlice<u32>,
+    _pair_list: CudaSlice<u32>,
+    _block_count: CudaSlice<u32>,
+    _pair_out: CudaSlice<f32>,
+    pub failures: CudaSlice<u32>,
+    /// (device pointer of the state's positions, its argument block).
+    args: Vec<(u64, CudaSlice<u8>)>,
+    /// Child grids per step at most: one per parent block.
+    pub parent_blocks: usize,
+}
+
+/// The pointers of one state buffer set, as the argument block wants them.
+pub struct StatePtrs {
+    pub pos: u64,
+    pub vel: u64,
+    pub acc: u64,
+    pub angvel: u64,
+    pub ptype: u64,
+    pub quat: u64,
+}
+
+pub fn ptr<T>(s: &CudaSlice<T>, stream: &Arc<CudaStream>) -> u64 {
+    let (p, _sync) = s.device_ptr(stream);
+    p
+}
+
+impl DynamicPhase {
+    /// `base` holds every field but the state's pointers and the phase's own
+    /// buffers, which this fills in for each of `states`.
+    pub fn new(
+        stream: &Arc<CudaStream>,
+        n: usize,
+        base: DynArgs,
+        states: [StatePtrs; 2],
+    ) -> Result<Self, DriverError> {
+        let k = MAX_CANDIDATES;
+        let parent_blocks = n.div_ceil(PARENT_BLOCK as usize).max(1);
+        let cand = stream.alloc_zeros::<u32>(n.max(1) * k)?;
+        let n_cand = stream.alloc_zeros::<u32>(n.max(1))?;
+        let pair_list = stream.alloc_zeros::<u32>(parent_blocks * PARENT_BLOCK as usize * k)?;
+        let block_count = stream.alloc_zeros::<u32>(parent_blocks)?;
+        let words = std::mem::size_of::<PairForce<f32>>() / 4;
+        let pair_out = stream.alloc_zeros::<f32>(n.max(1) * k * words)?;
+        let failures = stream.alloc_zeros::<u32>(1)?;
+        let mut args = Vec::new();
+        for s in states {
+            let a = DynArgs {
+                pos: s.pos,
+                vel: s.vel,
+                acc: s.acc,
+                angvel: s.angvel,
+                ptype: s.ptype,
+                quat: s.quat,
+                cand: ptr(&cand, stream),
+                n_cand: ptr(&n_cand, stream),
+                pair_list: ptr(&pair_list, stream),
+                block_count: ptr(&block_count, stream),
+                pair_out: ptr(&pair_out, stream),
+                failures: ptr(&failures, stream),
+                ..base
+            };
+            args.push((s.pos, stream.clone_htod(bytemuck::bytes_of(&a))?));
+        }
+        Ok(DynamicPhase {
+            _cand: cand,
+            _n_cand: n_cand,
+            _pair_list: pair_list,
+            _block_count: block_count,
+            _pair_out: pair_out,
+            failures,
+            args,
+            parent_blocks,
+        })
+    }
+
+    /// The argument block of the state whose positions are at `pos`.
+    pub fn args_for(&self, pos: u64) -> Option<&CudaSlice<u8>> {
+        self.args.iter().find(|(p, _)| *p == pos).map(|(_, a)| a)
+    }
+}

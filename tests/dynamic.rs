@@ -1,0 +1,156 @@
+//! The dynamic narrow phase against the flat one: the same contacts and
+//! forces on the same state. On the CPU the split runs with rayon (the
+//! decomposition itself); on the GPU with device-side launches.
+//!
+//! The state is a random, overlapping cloud, so that every kind of pair is
+//! in contact from the first force evaluation: prism-prism and
+//! pebble-pebble (deferred to child threads), sphere-polyhedron and
+//! sphere-sphere (evaluated in place), and a large cube with more
+//! polyhedron neighbours than a candidate row holds (the overflow,
+//! evaluated in place).
+
+mod common;
+
+use blaze_host::model::{Model, NarrowPhase, ParticleInit};
+use blaze_host::scene::{parse_scene, LoadOptions, SplitMix64};
+use blaze_host::sim::Device;
+use blaze_kernels::forces::{ContactSum, MAX_CANDIDATES};
+
+const SCENE: &str = r#"
+[simulation]
+dt = 1.0e-6
+steps = 1
+[grid]
+domain_min = [-0.01, -0.01, -0.01]
+domain_max = [0.11, 0.11, 0.11]
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = 1.0e4
+restitution = 0.5
+friction = 0.4
+[[particle_type]]
+name = "prism"
+shape = "hexagonal_prism"
+radius = 0.005
+density = 2500.0
+material = "m"
+[[particle_type]]
+name = "pebble"
+shape = "pebble32"
+radius = 0.005
+density = 2500.0
+material = "m"
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = 0.004
+density = 2500.0
+material = "m"
+[[particle_type]]
+name = "boulder"
+shape = "cube"
+radius = 0.03
+density = 2500.0
+material = "m"
+[[wall]]
+name = "floor"
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "m"
+[[particles]]
+type = "bead"
+list = [{ position = [0.1, 0.1, 0.1] }]
+"#;
+
+/// A random cloud of 1,500 small particles in a 10 cm box at 60 % of the
+/// spacing that would keep their bounding spheres apart, with the boulder
+/// in the middle.
+fn cloud() -> Model {
+    let mut m = parse_scene(SCENE, "<dynamic test>", &LoadOptions::default()).unwrap();
+    let mut rng = SplitMix64(5);
+    let mut u = || rng.next_f64();
+    let mut ps = vec![ParticleInit {
+        ptype: 3,
+        pos: [0.05, 0.05, 0.05],
+        vel: [0.0; 3],
+        orientation: [1.0, 0.0, 0.0, 0.0],
+        angvel: [0.0, 0.0, 1.0],
+    }];
+    for k in 0..1500 {
+        let q = glam::DQuat::from_xyzw(u() - 0.5, u() - 0.5, u() - 0.5, u() - 0.5).normalize();
+        ps.push(ParticleInit {
+            ptype: [0, 1, 2][k % 3],
+            pos: [0.1 * u(), 0.1 * u(), 0.1 * u()],
+            vel: [u() - 0.5, u() - 0.5, u() - 0.5],
+            orientation: [q.w, q.x, q.y, q.z],
+            angvel: [10.0 * (u() - 0.5), 10.0 * (u() - 0.5), 10.0 * (u() - 0.5)],
+        });
+    }
+    m.particles = ps;
+    m
+}
+
+/// The contact sums of the initial state (the backends evaluate the forces
+/// when built), in slot order, with the phase set.
+fn sums(model: &Model, phase: NarrowPhase, device: Device) -> Vec<ContactSum<f32>> {
+    let mut m = model.clone();
+    m.narrow_phase = phase;
+    match device {
+        Device::Gpu => {
+            let b = blaze_host::backend::cuda::CudaBackend::new(
+                &m,
+                blaze_host::backend::cuda::Layout::Sorted,
+            )
+            .unwrap();
+            assert_eq!(b.dynamic_narrow_phase(), phase == NarrowPhase::Dynamic);
+            b.contact_sums().unwrap()
+        }
+        _ => blaze_host::backend::cpu::CpuBackend::<f32>::new(&m)
+            .unwrap()
+            .contact_sums()
+            .to_vec(),
+    }
+}
+
+fn dynamic_matches_flat(device: Device) {
+    let model = cloud();
+    // The boulder overflows its candidate row.
+    let reach = |a: &ParticleInit, b: &ParticleInit| {
+        let r = |p: &ParticleInit| model.types[p.ptype as usize].radius;
+        let d: f64 = (0..3).map(|k| (a.pos[k] - b.pos[k]).powi(2)).sum::<f64>().sqrt();
+        d < r(a) + r(b)
+    };
+    let boulder = &model.particles[0];
+    let poly_neighbours = model.particles[1..]
+        .iter()
+        .filter(|p| p.ptype != 2 && reach(boulder, p))
+        .count();
+    assert!(poly_neighbours > MAX_CANDIDATES, "{poly_neighbours}");
+
+    let flat = sums(&model, NarrowPhase::Flat, device);
+    let dynamic = sums(&model, NarrowPhase::Dynamic, device);
+    assert_eq!(flat.len(), dynamic.len());
+    let contacts: u32 = flat.iter().map(|s| s.contacts).sum();
+    assert!(contacts > 3000, "only {contacts} contacts");
+    let scale = flat
+        .iter()
+        .map(|s| s.force.length().max(s.torque.length() / 0.005))
+        .fold(0.0f32, f32::max);
+    let mut worst = 0.0f32;
+    for (k, (a, b)) in flat.iter().zip(&dynamic).enumerate() {
+        assert_eq!(a.contacts, b.contacts, "slot {k}");
+        assert_eq!(a.wall_contacts, b.wall_contacts, "slot {k}");
+        assert_eq!(a.near_parallel, b.near_parallel, "slot {k}");
+        assert_eq!(a.max_overlap, b.max_overlap, "slot {k}");
+        worst = worst
+            .max((a.force - b.force).length())
+            .max((a.torque - b.torque).length() / 0.005);
+    }
+    // The two sum the same terms, spheres' first in the dynamic phase: the
+    // difference is rounding.
+    assert!(worst <= 1e-5 * scale, "worst {worst:e} of {scale:e}");
+}
+test_device!(dynamic_narrow_phase_matches_flat, dynamic_matches_flat);
