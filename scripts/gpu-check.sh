@@ -2,25 +2,29 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|dynamic]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|dynamic|final]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
 # dynamic: the narrow phases' GPU tests, then flat against dynamic across
-# N, shape and packing density (issue 5).
+# N, shape and packing density (issue 5); final: those tests, the corn
+# hopper with each narrow phase, and the sweep with few steps per size.
 set -uo pipefail
 mode="${1:-full}"
 OUT="${OUT:-/tmp/blaze-gpu}"
 mkdir -p "$OUT"
+# Per-command logs; the device tool returns at most 8 files, so the modes
+# that run many commands keep logs outside $OUT and tee one summary into it.
+LOGS="$OUT"
 G=.gpu
 declare -a rows
 run() { # name, command...
   local name="$1"; shift
   local t0=$(date +%s%N)
-  "$@" >"$OUT/$name.log" 2>&1
+  "$@" >"$LOGS/$name.log" 2>&1
   local rc=$?
   local ms=$(( ($(date +%s%N) - t0) / 1000000 ))
   rows+=("$(printf '%-28s %-5s %6d.%03d s' "$name" "$([ $rc = 0 ] && echo ok || echo FAIL)" $((ms / 1000)) $((ms % 1000)))")
-  echo "== $name: rc=$rc"; tail -n 25 "$OUT/$name.log"
+  echo "== $name: rc=$rc"; tail -n 25 "$LOGS/$name.log"
 }
 nvidia-smi -L
 keep() { # copy a run's plots and a few frames into $OUT/NAME-visuals
@@ -64,6 +68,43 @@ if [ "$mode" = dynamic ]; then
   grep -h "^done\|error" "$OUT"/corn-short-*.log
   for f in "$OUT"/bench-*.log; do grep -v "^scene\|^device" "$f"; done
   grep -h "^device" "$OUT"/bench-*.log | sort -u
+  exit 0
+fi
+if [ "$mode" = final ]; then
+  # The narrow phases' GPU tests, the corn hopper (0.2 s with each phase,
+  # then the whole run with the dynamic one), and the rest of the flat
+  # against dynamic sweep, each bounded in time.
+  LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
+  exec > >(tee "$OUT/summary.log") 2>&1
+  run test-ptx $G/test-ptx
+  run test-dynamic-gpu $G/test-dynamic --ignored --test-threads=1
+  run test-mesh-gpu $G/test-mesh --ignored --test-threads=1
+  sed -e 's/^duration = 5.0/duration = 0.2/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
+      -e 's/^vtk_interval = .*/vtk_interval = 100000/' scenes/corn-hopper.toml > /tmp/corn-short.toml
+  for np in flat dynamic; do
+    run corn-short-$np timeout 60 $G/blaze run /tmp/corn-short.toml --out "/tmp/corn-$np" --device gpu --quiet --narrow-phase $np
+  done
+  sed -e 's/^frame_interval = .*/frame_interval = 10000/' -e 's/^vtk_interval = .*/vtk_interval = 100000/' \
+      scenes/corn-hopper.toml > /tmp/corn.toml
+  run corn-hopper timeout "${CORN_LIMIT:-300}" $G/blaze run /tmp/corn.toml --out /tmp/corn --device gpu --quiet --narrow-phase dynamic
+  mkdir -p "$OUT/corn"
+  cp /tmp/corn/stats.csv "$OUT/corn/" 2>/dev/null
+  cp /tmp/corn/plots/discharge*.png "$OUT/corn/" 2>/dev/null || cp "$(ls /tmp/corn/plots/*.png 2>/dev/null | head -n 1)" "$OUT/corn/" 2>/dev/null
+  for f in 00010000 00030000 00050000; do cp "/tmp/corn/frames/frame_$f.png" "$OUT/corn/" 2>/dev/null; done
+  for shape in polyhedron pebble32; do
+    for packing in loose dense; do
+      for np in flat dynamic; do
+        for ns in 10000:100 100000:20 1000000:4; do
+          [ "$SECONDS" -lt "${DEADLINE:-520}" ] || continue
+          run bench-$shape-$packing-$np-${ns%%:*} timeout 40 $G/blaze bench --device gpu --shape $shape \
+            --packing $packing --narrow-phase $np --n ${ns%%:*} --steps ${ns##*:} --warmup 2
+        done
+      done
+    done
+  done
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  grep -h "^done\|error" "$LOGS"/corn-*.log
+  grep -h "gravity packing" "$LOGS"/bench-*.log
   exit 0
 fi
 if [ "$mode" = hoppers-packing ]; then

@@ -377,28 +377,32 @@ fn vertex_just_past_a_concave_edge_is_caught() {
     }
 }
 
-/// At a boundary edge (an outlet's rim) the triangle is not grown: corners
-/// just past the rim are free (they are falling into the outlet). The rim
-/// itself, running through the cube, is one edge contact through the
-/// nearest face: the -x face when it is 0.1 mm inside it, the bottom face,
-/// 2 mm deep, when it runs under the cube's centre.
+/// At a boundary edge (an outlet's rim) the triangle is not grown: a corner
+/// past the rim is a contact only if the segment from the centre to it went
+/// through the sheet (the cube resting on the floor, its face 0.1 mm over
+/// the rim), not once the centre is over the rim (the cube tipping into the
+/// outlet). The rim itself, running through the cube, is one edge contact
+/// through the nearest face: the -x face when it is 0.1 mm inside it, the
+/// bottom face, 2 mm deep, when it runs under the cube's centre.
 #[test]
 fn rim_edge_cuts_a_face_and_no_corner_past_it_is_caught() {
     use glam::DVec3;
     let tri = floor_triangle(0);
     let cases = [
-        // (centre, depth, normal of the edge contact)
-        (DVec3::new(0.01 - 1e-4, 0.0, 0.008), 1e-4, DVec3::NEG_X),
-        (DVec3::new(0.0, 0.0, 0.008), 2e-3, DVec3::NEG_Z),
+        // (centre, depth and normal of the edge contact, corners in contact)
+        (DVec3::new(0.01 - 1e-4, 0.0, 0.008), 1e-4, DVec3::NEG_X, 4),
+        (DVec3::new(0.0, 0.0, 0.008), 2e-3, DVec3::NEG_Z, 2),
     ];
-    for (pos, depth, normal) in cases {
+    for (pos, depth, normal, n_corners) in cases {
         let cs = cube_contacts(pos, &tri);
-        // The edge's contact lies on the rim's vertical plane, x = 0.
-        let (edge, corners): (Vec<&_>, Vec<&_>) = cs.iter().partition(|c| c.point.x.abs() < 1e-3);
-        // The two +x bottom corners, 2 mm deep, and the edge.
-        assert_eq!(corners.len(), 2, "{cs:?}");
+        // The edge's contact is at the middle of its inside part, y = 0;
+        // the corners are at y = +-1 cm.
+        let (edge, corners): (Vec<&_>, Vec<&_>) = cs.iter().partition(|c| c.point.y.abs() < 1e-9);
+        // The bottom corners, 2 mm deep, and the edge.
+        assert_eq!(corners.len(), n_corners, "{cs:?}");
         for c in &corners {
-            assert!(c.point.x > 0.0 && (c.depth - 2e-3).abs() < 1e-12, "{cs:?}");
+            assert!((c.depth - 2e-3).abs() < 1e-12, "{cs:?}");
+            assert!(n_corners == 4 || c.point.x > 0.0, "{cs:?}");
         }
         assert_eq!(edge.len(), 1, "{cs:?}");
         assert!((edge[0].depth - depth).abs() < 1e-12, "{cs:?}");
