@@ -44,7 +44,9 @@ list = [{{ position = [0.0, 0.0, 0.02], velocity = [{:e}, {:e}, {:e}] }}]
     )
 }
 
-/// Runs a scene and returns the failure's step and message.
+/// Runs a scene and returns the failure's step and message. Every stopped
+/// run leaves its statistics up to the stop (the last row at or before the
+/// step it stopped at) and the state it stopped in, and no `final.csv`.
 fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
     let model = parse_scene(
         text,
@@ -61,10 +63,23 @@ fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
         device: Device::Cpu,
         precision: Precision::F32,
     };
-    match run_model(&model, &opts, &mut |_| {}) {
+    let (step, reason) = match run_model(&model, &opts, &mut |_| {}) {
         Err(Error::Simulation { step, reason }) => (step, reason),
         other => panic!("{name}: expected a detected failure, got {other:?}"),
-    }
+    };
+    let dir = out.join("o");
+    let stats = std::fs::read_to_string(dir.join("stats.csv")).expect("stats.csv kept");
+    let last: u64 = stats
+        .lines()
+        .last()
+        .and_then(|l| l.split(',').next())
+        .and_then(|v| v.parse().ok())
+        .expect("a statistics row");
+    assert!(last <= step, "{name}: stats to step {last}, stopped at {step}");
+    let failed = std::fs::read_to_string(dir.join("failed.csv")).expect("failed.csv written");
+    assert_eq!(failed.lines().count(), model.n_particles() + 1, "{name}");
+    assert!(!dir.join("final.csv").exists(), "{name}");
+    (step, reason)
 }
 
 #[test]

@@ -96,29 +96,34 @@ pub fn run_model(
     let start = Instant::now();
     let mut last_report = start;
     let n = model.n_particles() as f64;
+    let mut stopped = None;
     for step in 1..=model.steps {
-        backend.step()?;
-        visuals.maybe(model, step, backend.as_mut())?;
-        let recorded = if step % model.stats_interval == 0 || step == model.steps {
-            Some(record(backend.as_mut(), &mut stats, &mut trace)?)
-        } else {
-            None
-        };
-        if step % GUARD_INTERVAL == 0 || recorded.is_some() {
-            let s = match recorded {
-                Some(s) => s,
-                None => backend.stats()?,
+        // A simulation failure (a guard, a non-finite state) stops the loop;
+        // any other error (I/O, the device) returns at once.
+        let checked = (|| -> Result<()> {
+            backend.step()?;
+            visuals.maybe(model, step, backend.as_mut())?;
+            let recorded = if step % model.stats_interval == 0 || step == model.steps {
+                Some(record(backend.as_mut(), &mut stats, &mut trace)?)
+            } else {
+                None
             };
-            if let Err(e) = guard.check(&s, backend.as_mut()) {
-                // What led there is what the user needs to find the cause:
-                // the statistics and traces so far, and the state it stopped in.
-                stats.commit()?;
-                if let Some(t) = trace {
-                    t.commit()?;
-                }
-                write_final(&dir.join("failed.csv"), backend.as_mut())?;
-                return Err(e);
+            if step % GUARD_INTERVAL == 0 || recorded.is_some() {
+                let s = match recorded {
+                    Some(s) => s,
+                    None => backend.stats()?,
+                };
+                guard.check(&s, backend.as_mut())?;
             }
+            Ok(())
+        })();
+        match checked {
+            Ok(()) => {}
+            Err(e @ Error::Simulation { .. }) => {
+                stopped = Some(e);
+                break;
+            }
+            Err(e) => return Err(e),
         }
         let now = Instant::now();
         if now - last_report >= Duration::from_millis(100) || step == model.steps {
@@ -130,6 +135,16 @@ pub fn run_model(
                 particle_steps_per_s: rate,
             });
         }
+    }
+    if let Some(e) = stopped {
+        // What led there is what the user needs to find the cause: the
+        // statistics and traces so far, and the state it stopped in.
+        stats.commit()?;
+        if let Some(t) = trace {
+            t.commit()?;
+        }
+        write_final(&dir.join("failed.csv"), backend.as_mut())?;
+        return Err(e);
     }
     let wall_time = start.elapsed();
 

@@ -55,9 +55,12 @@ pub fn register_ptx(plain: PtxTable, dynamic: PtxTable) {
 }
 
 /// Whether `--narrow-phase auto` runs the dynamic phase for `model`, from
-/// the measurements in bench/RESULTS.md.
-pub fn auto_picks_dynamic(_model: &Model) -> bool {
-    false
+/// the measurements in bench/RESULTS.md (H100): in dense beds it won at
+/// every size measured (10^4 to 10^6, 1.4x to 3.6x), in loose falls it won
+/// 3x at 10^4 and lost 2-8 % from 10^5 up. Polyhedron scenes settle into
+/// beds, so any scene with polyhedra takes it.
+pub fn auto_picks_dynamic(model: &Model) -> bool {
+    model.flags.polyhedra
 }
 
 /// Links and loads the dynamic module for compute capability `cc`.
