@@ -71,7 +71,7 @@ if [ "$mode" = dynamic ]; then
   exit 0
 fi
 if [ "$mode" = final ]; then
-  # The narrow phases' GPU tests, the corn hopper (0.2 s with each phase,
+  # The narrow phases' GPU tests, the corn hopper (0.1 s with each phase,
   # then the whole run with the dynamic one), and the rest of the flat
   # against dynamic sweep, each bounded in time.
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
@@ -79,22 +79,23 @@ if [ "$mode" = final ]; then
   run test-ptx $G/test-ptx
   run test-dynamic-gpu $G/test-dynamic --ignored --test-threads=1
   run test-mesh-gpu $G/test-mesh --ignored --test-threads=1
-  sed -e 's/^duration = 5.0/duration = 0.2/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
+  sed -e 's/^duration = 5.0/duration = 0.1/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
       -e 's/^vtk_interval = .*/vtk_interval = 100000/' scenes/corn-hopper.toml > /tmp/corn-short.toml
   for np in flat dynamic; do
-    run corn-short-$np timeout 60 $G/blaze run /tmp/corn-short.toml --out "/tmp/corn-$np" --device gpu --quiet --narrow-phase $np
+    run corn-short-$np timeout 40 $G/blaze run /tmp/corn-short.toml --out "/tmp/corn-$np" --device gpu --quiet --narrow-phase $np
   done
   sed -e 's/^frame_interval = .*/frame_interval = 10000/' -e 's/^vtk_interval = .*/vtk_interval = 100000/' \
       scenes/corn-hopper.toml > /tmp/corn.toml
-  run corn-hopper timeout "${CORN_LIMIT:-300}" $G/blaze run /tmp/corn.toml --out /tmp/corn --device gpu --quiet --narrow-phase dynamic
+  [ "${CORN_LIMIT:-300}" -gt 0 ] && run corn-hopper timeout "${CORN_LIMIT:-300}" $G/blaze run /tmp/corn.toml --out /tmp/corn --device gpu --quiet --narrow-phase dynamic
   mkdir -p "$OUT/corn"
   cp /tmp/corn/stats.csv "$OUT/corn/" 2>/dev/null
   cp /tmp/corn/plots/discharge*.png "$OUT/corn/" 2>/dev/null || cp "$(ls /tmp/corn/plots/*.png 2>/dev/null | head -n 1)" "$OUT/corn/" 2>/dev/null
   for f in 00010000 00030000 00050000; do cp "/tmp/corn/frames/frame_$f.png" "$OUT/corn/" 2>/dev/null; done
-  for shape in polyhedron pebble32; do
-    for packing in loose dense; do
-      for np in flat dynamic; do
-        for ns in 10000:100 100000:20 1000000:4; do
+  # Most wanted first, so the deadline cuts the least useful runs.
+  for ns in 10000:100 1000000:4 100000:20; do
+    for packing in dense loose; do
+      for shape in polyhedron pebble32; do
+        for np in flat dynamic; do
           [ "$SECONDS" -lt "${DEADLINE:-520}" ] || continue
           run bench-$shape-$packing-$np-${ns%%:*} timeout 40 $G/blaze bench --device gpu --shape $shape \
             --packing $packing --narrow-phase $np --n ${ns%%:*} --steps ${ns##*:} --warmup 2

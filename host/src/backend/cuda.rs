@@ -523,31 +523,21 @@ impl CudaBackend {
             ptype: ptr(&d.ptype, st),
             quat: ptr(&d.quat, st),
         };
+        // The state's and the phase's own pointers are DynamicPhase's to fill.
         let base = DynArgs {
-            pos: 0,
-            vel: 0,
-            acc: 0,
-            angvel: 0,
-            ptype: 0,
-            quat: 0,
             cell_start: ptr(&self.cell_start, st),
             cell_end: ptr(&self.cell_end, st),
             types: ptr(&self.types, st),
             pairs: ptr(&self.pairs, st),
             shapes: ptr(&self.shapes, st),
             sums: ptr(&self.sums, st),
-            cand: 0,
-            n_cand: 0,
-            pair_list: 0,
-            block_count: 0,
-            pair_out: 0,
-            failures: 0,
             n: self.n as u32,
             n_cells: self.n_cells as u32,
             n_types: self.n_types,
             n_shapes: self.n_shapes,
             dt: self.dt,
             grid: self.grid,
+            ..bytemuck::Zeroable::zeroed()
         };
         let d = DynamicPhase::new(st, self.n, base, [ptrs(&self.state), ptrs(&self.scratch)])
             .map_err(|e| {
