@@ -97,8 +97,11 @@ if [ "$mode" = final ]; then
       for shape in polyhedron pebble32; do
         for np in flat dynamic; do
           [ "$SECONDS" -lt "${DEADLINE:-520}" ] || continue
+          # A loose fall is timed once the particles meet (after 300 steps
+          # at every N); a dense bed is in contact from the start.
+          warm=2; [ $packing = loose ] && warm=300
           run bench-$shape-$packing-$np-${ns%%:*} timeout 40 $G/blaze bench --device gpu --shape $shape \
-            --packing $packing --narrow-phase $np --n ${ns%%:*} --steps ${ns##*:} --warmup 2
+            --packing $packing --narrow-phase $np --n ${ns%%:*} --steps ${ns##*:} --warmup $warm
         done
       done
     done
