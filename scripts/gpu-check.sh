@@ -2,12 +2,12 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|dynamic|final]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
-# dynamic: the narrow phases' GPU tests, then flat against dynamic across
-# N, shape and packing density (issue 5); final: those tests, the corn
-# hopper with each narrow phase, and the sweep with few steps per size.
+# final: the narrow phases' GPU tests, the corn hopper with each narrow
+# phase, and flat against dynamic across N, shape and packing density
+# (issue 5), few steps per size, under a deadline, one summary log.
 set -uo pipefail
 mode="${1:-full}"
 OUT="${OUT:-/tmp/blaze-gpu}"
@@ -44,30 +44,6 @@ if [ "$mode" = scenes ]; then
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "^done" "$OUT"/marble-hopper.log "$OUT"/corn-hopper.log
   cat "$OUT"/beverloo-gpu.log
-  exit 0
-fi
-if [ "$mode" = dynamic ]; then
-  run test-ptx $G/test-ptx
-  run test-dynamic-gpu $G/test-dynamic --ignored --test-threads=1
-  run test-mesh-gpu $G/test-mesh --ignored --test-threads=1
-  # The corn hopper's first 0.1 s (2,000 steps), each phase.
-  sed -e 's/^duration = 5.0/duration = 0.1/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
-      -e 's/^vtk_interval = .*/vtk_interval = 100000/' scenes/corn-hopper.toml > /tmp/corn-short.toml
-  for np in flat dynamic; do
-    run corn-short-$np $G/blaze run /tmp/corn-short.toml --out "/tmp/corn-$np" --device gpu --quiet --narrow-phase $np
-  done
-  for shape in polyhedron pebble16 pebble32; do
-    for packing in loose dense; do
-      for np in flat dynamic; do
-        run bench-$shape-$packing-$np $G/blaze bench --device gpu --shape $shape --packing $packing \
-          --narrow-phase $np --n 10000,100000,1000000 --warmup 3 --json "$OUT/bench-$shape-$packing-$np.json"
-      done
-    done
-  done
-  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
-  grep -h "^done\|error" "$OUT"/corn-short-*.log
-  for f in "$OUT"/bench-*.log; do grep -v "^scene\|^device" "$f"; done
-  grep -h "^device" "$OUT"/bench-*.log | sort -u
   exit 0
 fi
 if [ "$mode" = final ]; then
