@@ -20,41 +20,48 @@ impl<R: Scalar> Pose<R> {
     }
 }
 
-/// Vertices of `s`, posed by `from`, in the body frame of `to`.
-#[inline(always)]
-fn vertices_in<R: Scalar>(
-    s: &ConvexShape<R>,
-    from: &Pose<R>,
-    to: &Pose<R>,
-) -> [V3<R>; MAX_VERTICES] {
-    let mut out = [V3::<R>::ZERO; MAX_VERTICES];
-    let mut k = 0;
-    while k < s.n_vertices as usize && k < MAX_VERTICES {
-        if let (Some(v), Some(o)) = (s.vertex(k), out.get_mut(k)) {
-            *o = to.to_body(from.to_world(v));
-        }
-        k += 1;
-    }
-    out
+/// The map from one body's frame to another's (`x_to = rot x_from +
+/// trans`). The queries below carry this instead of copies of the other
+/// body's vertices: per-thread arrays live in local memory on the GPU,
+/// whose traffic, not arithmetic, bounded the pair test.
+#[derive(Clone, Copy)]
+struct Relative<R: Scalar> {
+    rot: Q<R>,
+    trans: V3<R>,
 }
 
-/// Largest separation of `b` (vertices `vb` in `a`'s frame) from a face
-/// plane of `a`, and that face. Positive: separated.
+impl<R: Scalar> Relative<R> {
+    /// From `from`'s body frame to `to`'s.
+    #[inline(always)]
+    fn between(from: &Pose<R>, to: &Pose<R>) -> Self {
+        Relative {
+            rot: to.rot.conjugate().compose(from.rot),
+            trans: to.rot.inverse_rotate(from.pos - to.pos),
+        }
+    }
+    #[inline(always)]
+    fn point(&self, v: V3<R>) -> V3<R> {
+        self.rot.rotate(v) + self.trans
+    }
+}
+
+/// Largest separation of `b` (posed in `a`'s frame by `ba`) from a face
+/// plane of `a`, and that face. Positive: separated. Each face normal is
+/// turned into `b`'s frame once, so `b`'s vertices are read as stored.
 #[inline(always)]
-fn face_query<R: Scalar>(a: &ConvexShape<R>, vb: &[V3<R>; MAX_VERTICES], nb: usize) -> (R, usize) {
+fn face_query<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R>) -> (R, usize) {
     let mut best = (-R::MAX, 0usize);
     let mut f = 0;
     while f < a.n_faces as usize {
         if let Some((n, d)) = a.face(f) {
+            let n_b = ba.rot.inverse_rotate(n);
             let mut lowest = R::MAX;
             let mut k = 0;
-            while k < nb {
-                if let Some(v) = vb.get(k) {
-                    lowest = lowest.min(n.dot(*v));
-                }
+            while let Some(v) = b.vertex(k) {
+                lowest = lowest.min(n_b.dot(v));
                 k += 1;
             }
-            let sep = lowest - d;
+            let sep = lowest + n.dot(ba.trans) - d;
             if sep > best.0 {
                 best = (sep, f);
             }
@@ -62,24 +69,6 @@ fn face_query<R: Scalar>(a: &ConvexShape<R>, vb: &[V3<R>; MAX_VERTICES], nb: usi
         f += 1;
     }
     best
-}
-
-/// Gauss-map test: do the arcs (a, b) and (c, d) of two edges cross, making
-/// the edge pair a face of the Minkowski difference (Gregorius)?
-#[inline(always)]
-fn is_minkowski_face<R: Scalar>(
-    a: V3<R>,
-    b: V3<R>,
-    b_x_a: V3<R>,
-    c: V3<R>,
-    d: V3<R>,
-    d_x_c: V3<R>,
-) -> bool {
-    let cba = c.dot(b_x_a);
-    let dba = d.dot(b_x_a);
-    let adc = a.dot(d_x_c);
-    let bdc = b.dot(d_x_c);
-    cba * dba < R::ZERO && adc * bdc < R::ZERO && cba * bdc > R::ZERO
 }
 
 struct EdgeHit<R: Scalar> {
@@ -97,63 +86,74 @@ struct EdgeHit<R: Scalar> {
 /// over the sine. About 3 degrees.
 pub const NEAR_PARALLEL_SIN: f64 = 0.05;
 
+/// An edge of `b` in `a`'s frame: its ends, and its faces' normals negated
+/// (the Minkowski difference's Gauss map) with their cross product.
+#[inline(always)]
+fn posed_edge<R: Scalar>(
+    b: &ConvexShape<R>,
+    j: usize,
+    ba: &Relative<R>,
+) -> Option<(V3<R>, V3<R>, V3<R>, V3<R>, V3<R>)> {
+    let eb = b.edges.get(j)?;
+    let fb = b.edge_faces.get(j)?;
+    let b0 = ba.point(b.vertex(eb[0] as usize)?);
+    let b1 = ba.point(b.vertex(eb[1] as usize)?);
+    let (mc, _) = b.face(fb[0] as usize)?;
+    let (md, _) = b.face(fb[1] as usize)?;
+    let c = -ba.rot.rotate(mc);
+    let d = -ba.rot.rotate(md);
+    Some((b0, b1, c, d, d.cross(c)))
+}
+
 /// Largest separation over the edge pairs that form Minkowski faces, all in
-/// `a`'s frame, and the smallest gap between near-parallel edges. Exactly
-/// parallel pairs are skipped: their cross product has no direction, and a
-/// face axis covers them.
+/// `a`'s frame, or the first positive one found. Exactly parallel pairs are skipped: their cross product has
+/// no direction, and a face axis covers them.
+///
+/// `b`'s edges are the outer loop, posed once each; the inner loop reads
+/// `a`'s edges as stored and rejects a pair on half the Gauss-map test (two
+/// dot products, Gregorius) before it touches a vertex, which is where
+/// almost every pair ends.
 #[inline(always)]
 fn edge_query<R: Scalar>(
     a: &ConvexShape<R>,
     b: &ConvexShape<R>,
-    vb: &[V3<R>; MAX_VERTICES],
-    b_rot: Q<R>,
-) -> (Option<EdgeHit<R>>, R) {
+    ba: &Relative<R>,
+) -> Option<EdgeHit<R>> {
     let mut best: Option<EdgeHit<R>> = None;
-    let mut parallel_gap = R::MAX;
-    let mut i = 0;
-    while i < a.n_edges as usize {
-        let (Some(ea), Some(fa)) = (a.edges.get(i), a.edge_faces.get(i)) else {
+    let mut j = 0;
+    while j < b.n_edges as usize {
+        let Some((b0, b1, c, d, d_x_c)) = posed_edge(b, j, ba) else {
             break;
         };
-        i += 1;
-        let (Some(a0), Some(a1)) = (a.vertex(ea[0] as usize), a.vertex(ea[1] as usize)) else {
-            continue;
-        };
-        let (Some((na, _)), Some((nb, _))) = (a.face(fa[0] as usize), a.face(fa[1] as usize))
-        else {
-            continue;
-        };
-        let da = a1 - a0;
-        let mut j = 0;
-        while j < b.n_edges as usize {
-            let (Some(eb), Some(fb)) = (b.edges.get(j), b.edge_faces.get(j)) else {
+        j += 1;
+        let db = b1 - b0;
+        let mut i = 0;
+        while i < a.n_edges as usize {
+            let (Some(ea), Some(fa)) = (a.edges.get(i), a.edge_faces.get(i)) else {
                 break;
             };
-            j += 1;
-            let (Some(&b0), Some(&b1)) = (vb.get(eb[0] as usize), vb.get(eb[1] as usize)) else {
-                continue;
-            };
-            let (Some((mc, _)), Some((md, _))) = (b.face(fb[0] as usize), b.face(fb[1] as usize))
+            i += 1;
+            let (Some((na, _)), Some((nb, _))) = (a.face(fa[0] as usize), a.face(fa[1] as usize))
             else {
                 continue;
             };
-            // b's face normals in a's frame, negated (the Minkowski difference).
-            let c = -b_rot.rotate(mc);
-            let d = -b_rot.rotate(md);
-            let db = b1 - b0;
-            let cross = da.cross(db);
-            if cross.length_squared()
-                < R::lit(NEAR_PARALLEL_SIN * NEAR_PARALLEL_SIN)
-                    * da.length_squared()
-                    * db.length_squared()
-            {
-                let (p, q) = segment_closest::<R>(a0, a1, b0, b1);
-                parallel_gap = parallel_gap.min((p - q).length());
-            }
-            if !is_minkowski_face::<R>(na, nb, nb.cross(na), c, d, d.cross(c)) {
+            // Do the arcs (na, nb) and (c, d) cross on the Gauss map?
+            let adc = na.dot(d_x_c);
+            let bdc = nb.dot(d_x_c);
+            if !(adc * bdc < R::ZERO) {
                 continue;
             }
-            let axis = cross;
+            let b_x_a = nb.cross(na);
+            let cba = c.dot(b_x_a);
+            let dba = d.dot(b_x_a);
+            if !(cba * dba < R::ZERO && cba * bdc > R::ZERO) {
+                continue;
+            }
+            let (Some(a0), Some(a1)) = (a.vertex(ea[0] as usize), a.vertex(ea[1] as usize)) else {
+                continue;
+            };
+            let da = a1 - a0;
+            let axis = da.cross(db);
             let len = axis.length();
             if !(len > R::lit(1e-5) * da.length() * db.length()) {
                 continue;
@@ -173,10 +173,76 @@ fn edge_query<R: Scalar>(
                     b0,
                     b1,
                 });
+                // A separating axis settles it; no need for the largest.
+                if sep > R::ZERO {
+                    return best;
+                }
             }
         }
     }
-    (best, parallel_gap)
+    best
+}
+
+/// Whether an edge of `a` and an edge of `b` within [`NEAR_PARALLEL_SIN`]
+/// of parallel lie within `reach` of each other. Asked only of bodies in
+/// contact, so a separated pair never pays for it.
+#[inline(always)]
+fn parallel_edges_within<R: Scalar>(
+    a: &ConvexShape<R>,
+    b: &ConvexShape<R>,
+    ba: &Relative<R>,
+    reach: R,
+) -> bool {
+    let sin2 = R::lit(NEAR_PARALLEL_SIN * NEAR_PARALLEL_SIN);
+    let mut j = 0;
+    while j < b.n_edges as usize {
+        let Some(eb) = b.edges.get(j) else {
+            break;
+        };
+        j += 1;
+        let (Some(v0), Some(v1)) = (b.vertex(eb[0] as usize), b.vertex(eb[1] as usize)) else {
+            continue;
+        };
+        let (b0, b1) = (ba.point(v0), ba.point(v1));
+        if !segment_within(a, b0, b1, reach) {
+            continue;
+        }
+        let db = b1 - b0;
+        let mut i = 0;
+        while i < a.n_edges as usize {
+            let Some(ea) = a.edges.get(i) else {
+                break;
+            };
+            i += 1;
+            let (Some(a0), Some(a1)) = (a.vertex(ea[0] as usize), a.vertex(ea[1] as usize)) else {
+                continue;
+            };
+            let da = a1 - a0;
+            if da.cross(db).length_squared() < sin2 * da.length_squared() * db.length_squared() {
+                let (p, q) = segment_closest::<R>(a0, a1, b0, b1);
+                if (p - q).length() <= reach {
+                    return true;
+                }
+            }
+        }
+    }
+    false
+}
+
+/// False when the segment b0-b1 is certainly farther than `reach` from the
+/// convex body `a`: both ends lie beyond one face plane by more than that.
+/// Most of a body's edges are far from the contact, and this rejects them
+/// with a dot product a face.
+#[inline(always)]
+fn segment_within<R: Scalar>(a: &ConvexShape<R>, b0: V3<R>, b1: V3<R>, reach: R) -> bool {
+    let mut f = 0;
+    while let Some((n, d)) = a.face(f) {
+        if n.dot(b0) - d > reach && n.dot(b1) - d > reach {
+            return false;
+        }
+        f += 1;
+    }
+    true
 }
 
 /// Closest points of segments p0-p1 and q0-q1.
@@ -221,40 +287,36 @@ fn segment_closest<R: Scalar>(p0: V3<R>, p1: V3<R>, q0: V3<R>, q1: V3<R>) -> (V3
 const CLIP_MAX: usize = 2 * MAX_VERTICES;
 
 /// One contact point for a face-face or edge-face patch: the incident face
-/// of `inc` (vertices `vi`, in `refs`'s frame, rotation `inc_rot`) clipped
-/// by the side planes of face `f` of `refs`; the centroid of the clipped
-/// points below the face plane, lifted half their mean depth. `None` when
-/// nothing survives (then the caller uses the deepest vertex).
+/// of `inc` (posed in `refs`'s frame by `ir`) clipped by the side planes of
+/// face `f` of `refs`; the centroid of the clipped points below the face
+/// plane, lifted half their mean depth. `None` when nothing survives (then
+/// the caller uses the deepest vertex).
 #[inline(always)]
 fn clipped_patch<R: Scalar>(
     refs: &ConvexShape<R>,
     f: usize,
     inc: &ConvexShape<R>,
-    vi: &[V3<R>; MAX_VERTICES],
-    inc_rot: Q<R>,
+    ir: &Relative<R>,
 ) -> Option<V3<R>> {
     let (n, d) = refs.face(f)?;
     // Incident face: most anti-parallel to n.
+    let n_inc = ir.rot.inverse_rotate(n);
     let mut inc_face = 0;
     let mut lowest = R::MAX;
     let mut k = 0;
-    while k < inc.n_faces as usize {
-        if let Some((m, _)) = inc.face(k) {
-            let c = inc_rot.rotate(m).dot(n);
-            if c < lowest {
-                lowest = c;
-                inc_face = k;
-            }
+    while let Some((m, _)) = inc.face(k) {
+        let c = m.dot(n_inc);
+        if c < lowest {
+            lowest = c;
+            inc_face = k;
         }
         k += 1;
     }
     let mut buf_a = [V3::<R>::ZERO; CLIP_MAX];
     let mut buf_b = [V3::<R>::ZERO; CLIP_MAX];
     let mut len = 0;
-    let first = *inc.face_first.get(inc_face)? as usize;
     while len < inc.face_len(inc_face) && len < CLIP_MAX {
-        let slot = *inc.face_slots.get(first + len)? as usize;
-        *buf_a.get_mut(len)? = *vi.get(slot)?;
+        *buf_a.get_mut(len)? = ir.point(inc.face_vertex(inc_face, len)?);
         len += 1;
     }
     let m = refs.face_len(f);
@@ -311,23 +373,23 @@ fn clipped_patch<R: Scalar>(
     Some(sum / c + n * (R::HALF * depth / c))
 }
 
-/// Deepest vertex of `vi` below face `f` of `refs`, lifted half its depth.
+/// Deepest vertex of `inc` (posed by `ir`) below face `f` of `refs`, lifted
+/// half its depth.
 #[inline(always)]
 fn deepest_point<R: Scalar>(
     refs: &ConvexShape<R>,
     f: usize,
-    vi: &[V3<R>; MAX_VERTICES],
-    ni: usize,
+    inc: &ConvexShape<R>,
+    ir: &Relative<R>,
 ) -> V3<R> {
     let (n, d) = refs.face(f).unwrap_or((V3::<R>::ZERO, R::ZERO));
     let mut best = (R::MAX, V3::<R>::ZERO);
     let mut k = 0;
-    while k < ni {
-        if let Some(&v) = vi.get(k) {
-            let h = n.dot(v) - d;
-            if h < best.0 {
-                best = (h, v);
-            }
+    while let Some(v) = inc.vertex(k) {
+        let v = ir.point(v);
+        let h = n.dot(v) - d;
+        if h < best.0 {
+            best = (h, v);
         }
         k += 1;
     }
@@ -370,19 +432,17 @@ pub fn contact_polyhedron_polyhedron_flagged<R: Scalar>(
     s2: &ConvexShape<R>,
     pose2: &Pose<R>,
 ) -> Option<(ContactGeom<R>, bool)> {
-    let v2in1 = vertices_in(s2, pose2, pose1);
-    let (sep1, f1) = face_query(s1, &v2in1, s2.n_vertices as usize);
+    let r21 = Relative::between(pose2, pose1);
+    let (sep1, f1) = face_query(s1, s2, &r21);
     if sep1 > R::ZERO {
         return None;
     }
-    let v1in2 = vertices_in(s1, pose1, pose2);
-    let (sep2, f2) = face_query(s2, &v1in2, s1.n_vertices as usize);
+    let r12 = Relative::between(pose1, pose2);
+    let (sep2, f2) = face_query(s2, s1, &r12);
     if sep2 > R::ZERO {
         return None;
     }
-    // Rotation taking body-2 directions to body-1 directions.
-    let rot21 = pose1.rot.conjugate().compose(pose2.rot);
-    let (edge, parallel_gap) = edge_query(s1, s2, &v2in1, rot21);
+    let edge = edge_query(s1, s2, &r21);
     if let Some(h) = &edge {
         if h.sep > R::ZERO {
             return None;
@@ -390,7 +450,7 @@ pub fn contact_polyhedron_polyhedron_flagged<R: Scalar>(
     }
     let tol = R::lit(1e-3) * (s1.bound_radius + s2.bound_radius) * R::lit(1e-2);
     let face_best = sep1.max(sep2);
-    let flag = |depth: R| parallel_gap <= R::TWO * depth + tol;
+    let flag = |depth: R| parallel_edges_within(s1, s2, &r21, R::TWO * depth + tol);
     if let Some(h) = edge {
         if h.sep > face_best + tol {
             let (p, q) = segment_closest::<R>(h.a0, h.a1, h.b0, h.b1);
@@ -403,9 +463,7 @@ pub fn contact_polyhedron_polyhedron_flagged<R: Scalar>(
         }
     }
     if sep1 + tol >= sep2 {
-        let rot21 = pose1.rot.conjugate().compose(pose2.rot);
-        let p = clipped_patch(s1, f1, s2, &v2in1, rot21)
-            .unwrap_or_else(|| deepest_point(s1, f1, &v2in1, s2.n_vertices as usize));
+        let p = clipped_patch(s1, f1, s2, &r21).unwrap_or_else(|| deepest_point(s1, f1, s2, &r21));
         let (n, _) = s1.face(f1)?;
         Some((
             ContactGeom {
@@ -416,9 +474,7 @@ pub fn contact_polyhedron_polyhedron_flagged<R: Scalar>(
             flag(-sep1),
         ))
     } else {
-        let rot12 = pose2.rot.conjugate().compose(pose1.rot);
-        let p = clipped_patch(s2, f2, s1, &v1in2, rot12)
-            .unwrap_or_else(|| deepest_point(s2, f2, &v1in2, s1.n_vertices as usize));
+        let p = clipped_patch(s2, f2, s1, &r12).unwrap_or_else(|| deepest_point(s2, f2, s1, &r12));
         let (n, _) = s2.face(f2)?;
         Some((
             ContactGeom {
