@@ -2,12 +2,13 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
-# final: the narrow phases' GPU tests, the corn hopper with each narrow
-# phase, and flat against dynamic across N, shape and packing density
-# (issue 5), few steps per size, under a deadline, one summary log.
+# final: the narrow phases' GPU tests, and flat against dynamic across N,
+# shape and packing density (issue 5), few steps per size, under a
+# deadline, one summary log; hoppers: the corn hopper with each narrow
+# phase, then whole, then optionally the start of the million-prism packing.
 set -uo pipefail
 mode="${1:-full}"
 OUT="${OUT:-/tmp/blaze-gpu}"
@@ -47,30 +48,17 @@ if [ "$mode" = scenes ]; then
   exit 0
 fi
 if [ "$mode" = final ]; then
-  # The narrow phases' GPU tests, the corn hopper (0.1 s with each phase,
-  # then the whole run with the dynamic one), and the rest of the flat
-  # against dynamic sweep, each bounded in time.
+  # The narrow phases' GPU tests, then flat against dynamic across N, shape
+  # and packing density, each bounded in time, most wanted first so that
+  # the deadline cuts the least useful runs.
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
   run test-ptx $G/test-ptx
   run test-dynamic-gpu $G/test-dynamic --ignored --test-threads=1
   run test-mesh-gpu $G/test-mesh --ignored --test-threads=1
-  sed -e 's/^duration = 5.0/duration = 0.1/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
-      -e 's/^vtk_interval = .*/vtk_interval = 100000/' scenes/corn-hopper.toml > /tmp/corn-short.toml
-  for np in flat dynamic; do
-    run corn-short-$np timeout 40 $G/blaze run /tmp/corn-short.toml --out "/tmp/corn-$np" --device gpu --quiet --narrow-phase $np
-  done
-  sed -e 's/^frame_interval = .*/frame_interval = 10000/' -e 's/^vtk_interval = .*/vtk_interval = 100000/' \
-      scenes/corn-hopper.toml > /tmp/corn.toml
-  [ "${CORN_LIMIT:-300}" -gt 0 ] && run corn-hopper timeout "${CORN_LIMIT:-300}" $G/blaze run /tmp/corn.toml --out /tmp/corn --device gpu --quiet --narrow-phase dynamic
-  mkdir -p "$OUT/corn"
-  cp /tmp/corn/stats.csv "$OUT/corn/" 2>/dev/null
-  cp /tmp/corn/plots/discharge*.png "$OUT/corn/" 2>/dev/null || cp "$(ls /tmp/corn/plots/*.png 2>/dev/null | head -n 1)" "$OUT/corn/" 2>/dev/null
-  for f in 00010000 00030000 00050000; do cp "/tmp/corn/frames/frame_$f.png" "$OUT/corn/" 2>/dev/null; done
-  # Most wanted first, so the deadline cuts the least useful runs.
   for ns in 10000:100 1000000:4 100000:20; do
     for packing in dense loose; do
-      for shape in polyhedron pebble32; do
+      for shape in polyhedron pebble32 pebble16; do
         for np in flat dynamic; do
           [ "$SECONDS" -lt "${DEADLINE:-520}" ] || continue
           # A loose fall is timed once the particles meet (after 300 steps
@@ -83,8 +71,33 @@ if [ "$mode" = final ]; then
     done
   done
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
-  grep -h "^done\|error" "$LOGS"/corn-*.log
   grep -h "gravity packing" "$LOGS"/bench-*.log
+  exit 0
+fi
+if [ "$mode" = hoppers ]; then
+  # The corn hopper: 0.1 s with each narrow phase, then the whole 5 s with
+  # the dynamic one (bounded by CORN_LIMIT seconds); then the million-prism
+  # packing for PACKING_LIMIT seconds, if any.
+  LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
+  exec > >(tee "$OUT/summary.log") 2>&1
+  sed -e 's/^duration = 5.0/duration = 0.1/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
+      -e 's/^vtk_interval = .*/vtk_interval = 100000/' scenes/corn-hopper.toml > /tmp/corn-short.toml
+  for np in flat dynamic; do
+    run corn-short-$np timeout 60 $G/blaze run /tmp/corn-short.toml --out "/tmp/corn-$np" --device gpu --quiet --narrow-phase $np
+  done
+  sed -e 's/^frame_interval = .*/frame_interval = 10000/' -e 's/^vtk_interval = .*/vtk_interval = 100000/' \
+      scenes/corn-hopper.toml > /tmp/corn.toml
+  [ "${CORN_LIMIT:-300}" -gt 0 ] && run corn-hopper timeout "${CORN_LIMIT:-300}" $G/blaze run /tmp/corn.toml --out /tmp/corn --device gpu --quiet --narrow-phase dynamic
+  mkdir -p "$OUT/corn"
+  cp /tmp/corn/stats.csv "$OUT/corn/" 2>/dev/null
+  cp /tmp/corn/plots/discharge*.png "$OUT/corn/" 2>/dev/null
+  for f in 00010000 00030000 00050000; do cp "/tmp/corn/frames/frame_$f.png" "$OUT/corn/" 2>/dev/null; done
+  if [ "${PACKING_LIMIT:-0}" -gt 0 ]; then
+    run gravity-packing timeout "$PACKING_LIMIT" $G/blaze run scenes/gravity-packing.toml --out /tmp/gp --device gpu --narrow-phase dynamic
+    tail -c 3000 "$LOGS/gravity-packing.log"
+  fi
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  grep -h "^done\|error" "$LOGS"/corn-*.log
   exit 0
 fi
 if [ "$mode" = hoppers-packing ]; then

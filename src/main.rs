@@ -254,9 +254,23 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 device,
                 precision,
             };
+            // Without a terminal (a log, a batch job) the bar is hidden, so a
+            // plain line every half minute says how far a long run got.
+            let plain = !quiet && !std::io::stderr().is_terminal();
+            let mut last_line = std::time::Instant::now();
             let summary = run_model(&model, &opts, &mut |p| {
                 bar.set_position(p.steps_done);
                 bar.set_message(format!("{:.3e} particle-steps/s", p.particle_steps_per_s));
+                if plain && last_line.elapsed().as_secs() >= 30 {
+                    last_line = std::time::Instant::now();
+                    eprintln!(
+                        "step {}/{} (t = {:.4} s), {:.3e} particle-steps/s",
+                        p.steps_done,
+                        p.steps_total,
+                        p.steps_done as f64 * model.dt,
+                        p.particle_steps_per_s
+                    );
+                }
             })?;
             bar.finish_and_clear();
             for w in &summary.warnings {
