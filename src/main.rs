@@ -11,9 +11,9 @@ use blaze_host::backend::PhaseTimes;
 use blaze_host::bench::{
     default_steps, run_ablations, run_bench, BenchResult, BenchShape, BenchSpec, Packing,
 };
+use blaze_host::model::NarrowPhase;
 use blaze_host::run::{run_model, RunOptions};
 use blaze_host::scene::{load_scene, LoadOptions};
-use blaze_host::model::NarrowPhase;
 use blaze_host::sim::{Device, Precision};
 use blaze_host::validate::{run_case, CASES};
 use clap::{Parser, Subcommand};
@@ -220,7 +220,10 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
         } => {
             let device: Device = device.parse()?;
             let precision: Precision = precision.parse()?;
-            let narrow = narrow_phase.as_deref().map(parse_narrow_phase).transpose()?;
+            let narrow = narrow_phase
+                .as_deref()
+                .map(parse_narrow_phase)
+                .transpose()?;
             let mut model = load_scene(&scene, &LoadOptions { force_dt, trace })?;
             if let Some(p) = narrow {
                 model.narrow_phase = p;

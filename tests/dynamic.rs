@@ -120,7 +120,10 @@ fn dynamic_matches_flat(device: Device) {
     // The boulder overflows its candidate row.
     let reach = |a: &ParticleInit, b: &ParticleInit| {
         let r = |p: &ParticleInit| model.types[p.ptype as usize].radius;
-        let d: f64 = (0..3).map(|k| (a.pos[k] - b.pos[k]).powi(2)).sum::<f64>().sqrt();
+        let d: f64 = (0..3)
+            .map(|k| (a.pos[k] - b.pos[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
         d < r(a) + r(b)
     };
     let boulder = &model.particles[0];

@@ -75,7 +75,10 @@ fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
         .and_then(|l| l.split(',').next())
         .and_then(|v| v.parse().ok())
         .expect("a statistics row");
-    assert!(last <= step, "{name}: stats to step {last}, stopped at {step}");
+    assert!(
+        last <= step,
+        "{name}: stats to step {last}, stopped at {step}"
+    );
     let failed = std::fs::read_to_string(dir.join("failed.csv")).expect("failed.csv written");
     assert_eq!(failed.lines().count(), model.n_particles() + 1, "{name}");
     assert!(!dir.join("final.csv").exists(), "{name}");

@@ -360,11 +360,10 @@ fn vertex_just_past_a_concave_edge_is_caught() {
     // The cube's -x bottom corners at x = -past, its +x ones well inside;
     // all four 2 mm deep.
     for (past, expect) in [(1e-4, 4), (5e-3, 2)] {
-        let depths: Vec<f64> =
-            cube_contacts(glam::DVec3::new(0.01 - past, 0.0, 0.01 - 2e-3), &tri)
-                .iter()
-                .map(|c| c.depth)
-                .collect();
+        let depths: Vec<f64> = cube_contacts(glam::DVec3::new(0.01 - past, 0.0, 0.01 - 2e-3), &tri)
+            .iter()
+            .map(|c| c.depth)
+            .collect();
         assert!(
             depths.iter().all(|d| (d - 2e-3).abs() < 1e-12),
             "{depths:?}"
@@ -446,7 +445,8 @@ fn hopper_mesh_edges_are_marked() {
             let bits = (f >> e) & (TRI_EDGE_ABOVE0 | TRI_EDGE_BELOW0 | TRI_EDGE_FLAT0);
             let on_rim = p.x.abs().max(q.x.abs()) <= 0.05 + 1e-12
                 && p.y.abs().max(q.y.abs()) <= 0.04 + 1e-12
-                && (p.x.abs() == 0.05 && q.x.abs() == 0.05 || p.y.abs() == 0.04 && q.y.abs() == 0.04);
+                && (p.x.abs() == 0.05 && q.x.abs() == 0.05
+                    || p.y.abs() == 0.04 && q.y.abs() == 0.04);
             let top = p.z > 0.45 && q.z > 0.45;
             if bits == 0 {
                 assert!(on_rim || top, "boundary edge {p} - {q}");
@@ -455,9 +455,14 @@ fn hopper_mesh_edges_are_marked() {
             }
             let vertical = n.z.abs() < 1e-9;
             let at_bottom = p.z < 0.1 && q.z < 0.1 && (p - q).z.abs() < 0.05 && !vertical;
-            let wall_floor = (p.x.abs() == 0.2 && q.x.abs() == 0.2) || (p.y.abs() == 0.15 && q.y.abs() == 0.15);
+            let wall_floor =
+                (p.x.abs() == 0.2 && q.x.abs() == 0.2) || (p.y.abs() == 0.15 && q.y.abs() == 0.15);
             if at_bottom && wall_floor {
-                let concave = if facing_in { TRI_EDGE_ABOVE0 } else { TRI_EDGE_BELOW0 };
+                let concave = if facing_in {
+                    TRI_EDGE_ABOVE0
+                } else {
+                    TRI_EDGE_BELOW0
+                };
                 assert_eq!(bits, concave, "floor edge {p} - {q}");
                 creases += 1;
             }

@@ -28,7 +28,11 @@ fn every_kernel_is_an_entry_of_every_target() {
         (
             "dynamic",
             ptx::PTX_DYNAMIC,
-            Kernel::ALL.iter().chain(&Kernel::DYNAMIC).copied().collect(),
+            Kernel::ALL
+                .iter()
+                .chain(&Kernel::DYNAMIC)
+                .copied()
+                .collect(),
         ),
     ];
     for (module, table, kernels) in modules {
@@ -43,7 +47,11 @@ fn every_kernel_is_an_entry_of_every_target() {
             );
             for k in &kernels {
                 let entry = format!(".entry {}(", k.symbol());
-                assert!(text.contains(&entry), "{module} sm_{cc} PTX lacks {}", k.symbol());
+                assert!(
+                    text.contains(&entry),
+                    "{module} sm_{cc} PTX lacks {}",
+                    k.symbol()
+                );
             }
             let entries = text.matches(".entry ").count();
             assert_eq!(
@@ -61,7 +69,10 @@ fn every_kernel_is_an_entry_of_every_target() {
 fn no_unresolved_externals() {
     for (cc, text) in ptx::PTX {
         let ext: Vec<_> = text.lines().filter(|l| l.contains(".extern")).collect();
-        assert!(ext.is_empty(), "plain sm_{cc} PTX calls external functions: {ext:?}");
+        assert!(
+            ext.is_empty(),
+            "plain sm_{cc} PTX calls external functions: {ext:?}"
+        );
     }
     for (cc, text) in ptx::PTX_DYNAMIC {
         let ext: Vec<_> = text.lines().filter(|l| l.contains(".extern")).collect();

@@ -163,9 +163,16 @@ fn pebbles_have_their_face_counts() {
             (v, 2 * v - 4, 3 * v - 6),
             "{name}"
         );
-        assert!(close(h.bounding_radius(), 1.0, 1e-3), "{name}: {}", h.bounding_radius());
+        assert!(
+            close(h.bounding_radius(), 1.0, 1e-3),
+            "{name}: {}",
+            h.bounding_radius()
+        );
         // A hull of points on a sphere holds less than the ball.
         let vol = h.mass_properties().volume;
-        assert!(vol > 0.3 * 4.0 / 3.0 * std::f64::consts::PI && vol < 4.0 / 3.0 * std::f64::consts::PI, "{name}: {vol}");
+        assert!(
+            vol > 0.3 * 4.0 / 3.0 * std::f64::consts::PI && vol < 4.0 / 3.0 * std::f64::consts::PI,
+            "{name}: {vol}"
+        );
     }
 }

@@ -418,9 +418,8 @@ fn pair_on<R: Scalar, S: ParticleSource<R>, const FRICTION: bool, const POLY: bo
     } else {
         Q::<R>::IDENTITY
     };
-    let (c, ill) = narrow_phase::<R, POLY>(
-        b.pos, b.ty, b.rot, pos2, type2, rot2, inp.shapes, b.i < j,
-    )?;
+    let (c, ill) =
+        narrow_phase::<R, POLY>(b.pos, b.ty, b.rot, pos2, type2, rot2, inp.shapes, b.i < j)?;
     let params = inp.pairs.get(pair_index(b.t, t2, inp.n_types))?;
     let (v2, a2, w2) = src.motion(j)?;
     let vel2 = predicted_velocity(v2, a2, inp.dt);

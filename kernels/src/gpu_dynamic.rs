@@ -11,8 +11,8 @@ use glam::{Quat, Vec3};
 
 use crate::dynamic::{DynArgs, CHILD_BLOCK};
 use crate::forces::{
-    candidate_contact, gather_contacts, particle_contacts_split, ContactSum, PairForce,
-    PairInputs, StateView, MAX_CANDIDATES,
+    candidate_contact, gather_contacts, particle_contacts_split, ContactSum, PairForce, PairInputs,
+    StateView, MAX_CANDIDATES,
 };
 use crate::gpu::{index, s};
 use crate::params::{ContactParams, ParticleType};
@@ -28,8 +28,12 @@ struct Dim3 {
 
 extern "C" {
     // The CUDA device runtime (libcudadevrt.a), linked at module load.
-    fn cudaGetParameterBufferV2(func: *const c_void, grid: Dim3, block: Dim3, shmem: u32)
-        -> *mut c_void;
+    fn cudaGetParameterBufferV2(
+        func: *const c_void,
+        grid: Dim3,
+        block: Dim3,
+        shmem: u32,
+    ) -> *mut c_void;
     fn cudaLaunchDeviceV2(buffer: *mut c_void, stream: *mut c_void) -> u32;
 }
 
@@ -65,7 +69,10 @@ unsafe fn views(a: &DynArgs) -> (StateView<'_, f32>, PairInputs<'_, f32>) {
 #[inline(always)]
 unsafe fn child_pair<const FRICTION: bool>(a: &DynArgs, list: *const u32, t: u32) {
     let slot = *list.add(t as usize) as usize;
-    let (i, j) = (slot / MAX_CANDIDATES, *(a.cand as *const u32).add(slot) as usize);
+    let (i, j) = (
+        slot / MAX_CANDIDATES,
+        *(a.cand as *const u32).add(slot) as usize,
+    );
     let (view, inp) = views(a);
     *(a.pair_out as *mut PairForce<f32>).add(slot) =
         candidate_contact::<f32, _, FRICTION>(i, j, &view, &inp);
@@ -75,7 +82,11 @@ macro_rules! child_entry {
     ($name:ident, $friction:literal) => {
         /// A thread per candidate pair of one parent block.
         #[no_mangle]
-        pub unsafe extern "ptx-kernel" fn $name(args: *const DynArgs, list: *const u32, total: u32) {
+        pub unsafe extern "ptx-kernel" fn $name(
+            args: *const DynArgs,
+            list: *const u32,
+            total: u32,
+        ) {
             let t = index() as u32;
             if t < total {
                 child_pair::<$friction>(&*args, list, t);

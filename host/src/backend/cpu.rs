@@ -9,9 +9,8 @@ use std::time::Instant;
 
 use blaze_kernels::discharge::discharge_particle;
 use blaze_kernels::forces::{
-    candidate_contact, gather_contacts, particle_contacts, particle_contacts_split,
-    world_contacts, ContactSum, MeshView, PairForce, PairInputs, StateView, WorldInputs,
-    MAX_CANDIDATES,
+    candidate_contact, gather_contacts, particle_contacts, particle_contacts_split, world_contacts,
+    ContactSum, MeshView, PairForce, PairInputs, StateView, WorldInputs, MAX_CANDIDATES,
 };
 use blaze_kernels::integrate::{acceleration, drift, kick_particle};
 use blaze_kernels::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
@@ -211,7 +210,8 @@ impl<R: Scalar> CpuBackend<R> {
                         let (i, k) = (slot / MAX_CANDIDATES, slot % MAX_CANDIDATES);
                         if let (Some(&n), Some(&j)) = (n_cand.get(i), cand.get(slot)) {
                             if (k as u32) < n {
-                                *p = candidate_contact::<R, _, FRICTION>(i, j as usize, &view, &inp);
+                                *p =
+                                    candidate_contact::<R, _, FRICTION>(i, j as usize, &view, &inp);
                             }
                         }
                     });

@@ -23,15 +23,15 @@ use blaze_kernels::registry::Kernel;
 use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::StatsPartial;
 
+use super::cuda_dynamic::{find_cudadevrt, link_with_devrt, ptr, DynamicPhase, StatePtrs};
 use crate::mesh::MeshGrid;
 use crate::model::NarrowPhase;
-use super::cuda_dynamic::{find_cudadevrt, link_with_devrt, ptr, DynamicPhase, StatePtrs};
 use blaze_kernels::dynamic::{DynArgs, PARENT_BLOCK};
-use std::path::PathBuf;
 use cudarc::driver::{
     sys, CudaContext, CudaEvent, CudaFunction, CudaGraph, CudaModule, CudaSlice, CudaStream,
     DeviceRepr, LaunchConfig, PushKernelArg,
 };
+use std::path::PathBuf;
 
 use super::{
     reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK,
@@ -69,8 +69,8 @@ fn load_dynamic(
     table: PtxTable,
     cc: u32,
 ) -> std::result::Result<(Arc<CudaModule>, u32, PathBuf), String> {
-    let (target, ptx) = select_ptx(table, cc)
-        .ok_or_else(|| format!("the device (sm_{cc}) is older than sm_35"))?;
+    let (target, ptx) =
+        select_ptx(table, cc).ok_or_else(|| format!("the device (sm_{cc}) is older than sm_35"))?;
     let devrt = find_cudadevrt().ok_or_else(|| {
         "libcudadevrt.a not found (looked under CUDA_PATH, CUDA_HOME, /usr/local/cuda*, /opt/cuda)"
             .to_string()
@@ -552,7 +552,11 @@ impl CudaBackend {
                 sys::CUlimit::CU_LIMIT_DEV_RUNTIME_PENDING_LAUNCH_COUNT,
                 pending,
             )
-            .map_err(|e| Error::Backend(format!("raising the pending-launch limit to {pending}: {e}")))?;
+            .map_err(|e| {
+                Error::Backend(format!(
+                    "raising the pending-launch limit to {pending}: {e}"
+                ))
+            })?;
         self.dynamic = Some(d);
         Ok(())
     }
@@ -774,9 +778,9 @@ impl CudaBackend {
         let s = &self.state;
         if let Some(d) = &self.dynamic {
             let pos = ptr(&s.pos, &self.stream);
-            let args = d
-                .args_for(pos)
-                .ok_or(cudarc::driver::DriverError(sys::CUresult::CUDA_ERROR_INVALID_VALUE))?;
+            let args = d.args_for(pos).ok_or(cudarc::driver::DriverError(
+                sys::CUresult::CUDA_ERROR_INVALID_VALUE,
+            ))?;
             let parent = if self.flags.friction {
                 Kernel::ContactsDynParentFriction
             } else {

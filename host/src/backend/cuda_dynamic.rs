@@ -40,7 +40,11 @@ pub fn find_cudadevrt() -> Option<PathBuf> {
     roots.push(PathBuf::from("/opt/cuda"));
     let mut candidates: Vec<PathBuf> = roots
         .iter()
-        .flat_map(|r| SUBDIRS.iter().map(move |s| r.join(s).join("libcudadevrt.a")))
+        .flat_map(|r| {
+            SUBDIRS
+                .iter()
+                .map(move |s| r.join(s).join("libcudadevrt.a"))
+        })
         .collect();
     candidates.push(PathBuf::from("/usr/lib/x86_64-linux-gnu/libcudadevrt.a"));
     candidates.into_iter().find(|p| p.is_file())

@@ -1,9 +1,7 @@
 use super::Pose;
 use crate::force_law::ContactGeom;
 use crate::math::{Rotation, Scalar, Vector3, V3};
-use crate::params::{
-    Triangle, TRI_EDGE_ABOVE0, TRI_EDGE_BELOW0, TRI_EDGE_FLAT0, TRI_OWNS_EDGE0,
-};
+use crate::params::{Triangle, TRI_EDGE_ABOVE0, TRI_EDGE_BELOW0, TRI_EDGE_FLAT0, TRI_OWNS_EDGE0};
 use crate::shape::ConvexShape;
 
 /// Contacts of a polyhedron (body 1) with a triangle of a mesh wall
@@ -89,7 +87,10 @@ pub fn contact_polyhedron_triangle<R: Scalar, F: FnMut(ContactGeom<R>)>(
             // plane (height + depth > 0 here).
             let through = depth > R::ZERO
                 && depth < s1.bound_radius
-                && inside(pose1.pos + (w - pose1.pos) * (height / (height + depth)), depth);
+                && inside(
+                    pose1.pos + (w - pose1.pos) * (height / (height + depth)),
+                    depth,
+                );
             if through {
                 f(ContactGeom {
                     normal12: -n,
