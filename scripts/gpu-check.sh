@@ -2,7 +2,7 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
 # final: the narrow phases' GPU tests, and flat against dynamic across N,
@@ -56,6 +56,7 @@ if [ "$mode" = final ]; then
   run test-ptx $G/test-ptx
   run test-dynamic-gpu $G/test-dynamic --ignored --test-threads=1
   run test-mesh-gpu $G/test-mesh --ignored --test-threads=1
+  run test-restart-gpu $G/test-restart --ignored --test-threads=1
   for ns in 10000:100 1000000:4 100000:20; do
     for packing in dense loose; do
       for shape in polyhedron pebble32 pebble16; do
@@ -72,6 +73,50 @@ if [ "$mode" = final ]; then
   done
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "gravity packing" "$LOGS"/bench-*.log
+  exit 0
+fi
+if [ "$mode" = all ]; then
+  # One call for when device time is short: the narrow phases' and the
+  # restart's GPU tests, the sweep until SWEEP_END seconds, then the corn
+  # hopper for as much of its 5 s as fits before END (its rate measured
+  # on 0.1 s first; --until makes the cut a clean end with all outputs).
+  LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
+  exec > >(tee "$OUT/summary.log") 2>&1
+  run test-ptx $G/test-ptx
+  run test-dynamic-gpu timeout 90 $G/test-dynamic --ignored --test-threads=1
+  run test-restart-gpu timeout 60 $G/test-restart --ignored --test-threads=1
+  run test-mesh-gpu timeout 90 $G/test-mesh --ignored --test-threads=1
+  for ns in 10000:100 1000000:4 100000:20; do
+    for packing in dense loose; do
+      for shape in polyhedron pebble32 pebble16; do
+        for np in flat dynamic; do
+          [ "$SECONDS" -lt "${SWEEP_END:-330}" ] || continue
+          warm=2; [ $packing = loose ] && warm=300
+          run bench-$shape-$packing-$np-${ns%%:*} timeout 40 $G/blaze bench --device gpu --shape $shape \
+            --packing $packing --narrow-phase $np --n ${ns%%:*} --steps ${ns##*:} --warmup $warm
+        done
+      done
+    done
+  done
+  sed -e 's/^duration = 5.0/duration = 0.1/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
+      -e 's/^vtk_interval = .*/vtk_interval = 100000/' scenes/corn-hopper.toml > /tmp/corn-short.toml
+  run corn-short-dynamic timeout 60 $G/blaze run /tmp/corn-short.toml --out /tmp/corn-short --device gpu --quiet --narrow-phase dynamic
+  rate=$(sed -n 's/^done: \([0-9]*\) steps in \([0-9.]*\) s.*/\1 \2/p' "$LOGS/corn-short-dynamic.log" | awk '{ printf "%d", $1 / $2 }')
+  left=$(( ${END:-560} - SECONDS - 15 ))
+  until=$(awk -v r="${rate:-0}" -v s="$left" 'BEGIN { t = 0.85 * r * s * 1e-4; if (t > 5.0) t = 5.0; printf "%.2f", t }')
+  echo "corn hopper: $rate steps/s over 0.1 s; $left s left: running to t = $until s"
+  sed -e 's/^frame_interval = .*/frame_interval = 10000/' -e 's/^vtk_interval = .*/vtk_interval = 100000/' \
+      scenes/corn-hopper.toml > /tmp/corn.toml
+  if awk -v u="$until" 'BEGIN { exit !(u > 0.35) }'; then
+    run corn-hopper timeout "$left" $G/blaze run /tmp/corn.toml --out /tmp/corn --device gpu --quiet --narrow-phase dynamic --until "$until"
+  fi
+  mkdir -p "$OUT/corn"
+  cp /tmp/corn/stats.csv "$OUT/corn/" 2>/dev/null
+  cp /tmp/corn/plots/discharge*.png "$OUT/corn/" 2>/dev/null
+  for f in 00010000 00030000 00050000; do cp "/tmp/corn/frames/frame_$f.png" "$OUT/corn/" 2>/dev/null; done
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  grep -h "gravity packing" "$LOGS"/bench-*.log
+  grep -h "^done\|error" "$LOGS"/corn-*.log
   exit 0
 fi
 if [ "$mode" = hoppers ]; then

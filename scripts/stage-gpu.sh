@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 cargo build --release -q
 mkdir -p .gpu
 cp target/release/blaze .gpu/blaze
-for t in validate physics agreement ptx polyhedra mesh failure_modes dynamic; do
+for t in validate physics agreement ptx polyhedra mesh failure_modes dynamic restart; do
   exe=$(cargo test --release --no-run --test "$t" --message-format=json 2>/dev/null | python3 -c '
 import json, sys
 for line in sys.stdin:

@@ -62,6 +62,14 @@ enum Command {
         /// launches) or auto; overrides the scene's simulation.narrow_phase.
         #[arg(long)]
         narrow_phase: Option<String>,
+        /// Carry on from the run of this scene in DIR (its final.csv and
+        /// stats.csv), so a long run can be done in pieces.
+        #[arg(long, value_name = "DIR")]
+        resume: Option<PathBuf>,
+        /// Stop at this simulated time (s); final.csv is then a checkpoint
+        /// that --resume carries on from.
+        #[arg(long, value_name = "SECONDS")]
+        until: Option<f64>,
     },
     /// Show the embedded PTX targets, the CUDA driver and the devices.
     Info,
@@ -217,6 +225,8 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             force_dt,
             quiet,
             narrow_phase,
+            resume,
+            until,
         } => {
             let device: Device = device.parse()?;
             let precision: Precision = precision.parse()?;
@@ -227,6 +237,31 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             let mut model = load_scene(&scene, &LoadOptions { force_dt, trace })?;
             if let Some(p) = narrow {
                 model.narrow_phase = p;
+            }
+            let resume = match &resume {
+                Some(dir) => {
+                    if dir.canonicalize().ok() == out.canonicalize().ok() {
+                        return Err(blaze_host::Error::BadOption {
+                            option: "--resume".into(),
+                            value: dir.display().to_string(),
+                            reason: "the same directory as --out; write the next piece elsewhere"
+                                .into(),
+                        }
+                        .into());
+                    }
+                    Some(blaze_host::restart::resume(&mut model, dir)?)
+                }
+                None => None,
+            };
+            if let Some(t) = until {
+                blaze_host::restart::stop_at(&mut model, t)?;
+            }
+            if model.start_step > 0 {
+                eprintln!(
+                    "resuming at step {} (t = {:.6} s)",
+                    model.start_step,
+                    model.start_step as f64 * model.dt
+                );
             }
             eprintln!(
                 "{}: {} particles, {} steps of {:.3e} s (critical {:.3e} s), grid cell {:.3e} m",
@@ -256,6 +291,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 out_dir: out.clone(),
                 device,
                 precision,
+                resume,
             };
             // Without a terminal (a log, a batch job) the bar is hidden, so a
             // plain line every half minute says how far a long run got.

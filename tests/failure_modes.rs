@@ -62,6 +62,7 @@ fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
         out_dir: out.join("o"),
         device: Device::Cpu,
         precision: Precision::F32,
+        resume: None,
     };
     let (step, reason) = match run_model(&model, &opts, &mut |_| {}) {
         Err(Error::Simulation { step, reason }) => (step, reason),
@@ -214,6 +215,7 @@ list = [{{ position = [0.0, 0.0, 0.0], orientation = {} }}, {{ position = [0.0, 
         out_dir: common::scratch_dir(&name).join("o"),
         device: Device::Cpu,
         precision: Precision::F32,
+        resume: None,
     };
     let touch = (gap / speed / model.dt).ceil() as u64;
     let warnings = run_model(&model, &opts, &mut |_| {})

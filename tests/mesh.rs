@@ -56,6 +56,7 @@ fn run_in(dir: &Path, name: &str, text: &str, device: Device, precision: Precisi
             out_dir: out.clone(),
             device,
             precision,
+            resume: None,
         },
         &mut |_| {},
     )
@@ -223,6 +224,7 @@ fn hopper_gate_and_discharge(device: Device) {
             out_dir: out.clone(),
             device,
             precision: Precision::F32,
+            resume: None,
         },
         &mut |_| {},
     )

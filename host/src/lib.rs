@@ -13,6 +13,7 @@ pub mod model;
 pub mod output;
 pub mod plot;
 pub mod render;
+pub mod restart;
 pub mod run;
 pub mod scene;
 pub mod shapes;

@@ -259,7 +259,11 @@ pub struct Model {
     pub dt: f64,
     /// The critical step of the stiffest contact on the lightest pair.
     pub dt_critical: f64,
+    /// The step the run ends at (the scene's duration over dt, or `--until`).
     pub steps: u64,
+    /// Steps already done when the run starts: 0 from a scene, more for a
+    /// run resumed from a checkpoint (`--resume`, [`crate::restart`]).
+    pub start_step: u64,
     pub sort_interval: u32,
     pub narrow_phase: NarrowPhase,
     pub cell_size: f64,

@@ -17,6 +17,9 @@ pub struct RunOptions {
     pub out_dir: PathBuf,
     pub device: Device,
     pub precision: Precision,
+    /// The run this one continues (`--resume`); the model's `start_step`
+    /// says where.
+    pub resume: Option<crate::restart::Resume>,
 }
 
 /// Progress, reported about ten times a second.
@@ -59,6 +62,9 @@ pub fn run_model(
 
     let mut stats = AtomicFile::create(&dir.join("stats.csv"))?;
     stats.write_line(&stats_header(&model.stats))?;
+    for row in opts.resume.iter().flat_map(|r| &r.stats_rows) {
+        stats.write_line(row)?;
+    }
     let mut trace = if model.trace.is_empty() {
         None
     } else {
@@ -88,7 +94,7 @@ pub fn run_model(
         Ok(s)
     };
     let mut visuals = Visuals::new(model, dir)?;
-    visuals.maybe(model, 0, backend.as_mut())?;
+    visuals.maybe(model, model.start_step, backend.as_mut())?;
     let initial = record(backend.as_mut(), &mut stats, &mut trace)?;
     let mut guard = Guard::new(model, &initial);
     guard.check(&initial, backend.as_mut())?;
@@ -97,7 +103,7 @@ pub fn run_model(
     let mut last_report = start;
     let n = model.n_particles() as f64;
     let mut stopped = None;
-    for step in 1..=model.steps {
+    for step in model.start_step + 1..=model.steps {
         // A simulation failure (a guard, a non-finite state) stops the loop;
         // any other error (I/O, the device) returns at once.
         let checked = (|| -> Result<()> {
@@ -128,7 +134,7 @@ pub fn run_model(
         let now = Instant::now();
         if now - last_report >= Duration::from_millis(100) || step == model.steps {
             last_report = now;
-            let rate = n * step as f64 / (now - start).as_secs_f64().max(1e-9);
+            let rate = n * (step - model.start_step) as f64 / (now - start).as_secs_f64().max(1e-9);
             progress(Progress {
                 steps_done: step,
                 steps_total: model.steps,
@@ -155,12 +161,13 @@ pub fn run_model(
     write_final(&dir.join("final.csv"), backend.as_mut())?;
     visuals.finish()?;
     crate::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots"))?;
+    let steps = model.steps - model.start_step;
     Ok(RunSummary {
         backend: backend.describe(),
-        steps: model.steps,
+        steps,
         particles: model.n_particles(),
         wall_time,
-        particle_steps_per_s: n * model.steps as f64 / wall_time.as_secs_f64().max(1e-9),
+        particle_steps_per_s: n * steps as f64 / wall_time.as_secs_f64().max(1e-9),
         warnings: guard.warnings,
     })
 }

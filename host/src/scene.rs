@@ -1427,6 +1427,7 @@ impl Resolver<'_> {
             dt,
             dt_critical: dt_crit,
             steps,
+            start_step: 0,
             sort_interval: sim.sort_interval,
             narrow_phase,
             cell_size,

@@ -70,7 +70,10 @@ pub fn build_backend(
     device: Device,
     precision: Precision,
 ) -> Result<Box<dyn Backend>> {
-    check_initial_overlaps(model)?;
+    // A resumed run starts from a state in contact, not a placement.
+    if model.start_step == 0 {
+        check_initial_overlaps(model)?;
+    }
     build_backend_unchecked(model, device, precision)
 }
 

@@ -102,7 +102,7 @@ impl<R: Scalar> CpuBackend<R> {
                     pair_out: vec![PairForce::NONE; n * MAX_CANDIDATES],
                 },
             ),
-            steps: 0,
+            steps: model.start_step,
             times: PhaseTimes::default(),
             mesh: mesh.clone(),
             triangles: mesh.triangles_as::<R>(),

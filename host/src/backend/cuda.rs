@@ -460,7 +460,7 @@ impl CudaBackend {
             partials: stream
                 .alloc_zeros::<u64>(PARTIAL_WORDS * n.div_ceil(STATS_CHUNK).max(1))
                 .map_err(oom("the statistics"))?,
-            steps: 0,
+            steps: model.start_step,
             timing: false,
             times: PhaseTimes::default(),
             events: Vec::new(),
