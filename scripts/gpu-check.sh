@@ -28,6 +28,23 @@ run() { # name, command...
   echo "== $name: rc=$rc"; tail -n 25 "$LOGS/$name.log"
 }
 nvidia-smi -L
+sweep() { # end: flat against dynamic across N, packing and shape, most
+  # wanted first; none starts after `end` seconds of this script.
+  for ns in 10000:100 1000000:4 100000:20; do
+    for packing in dense loose; do
+      for shape in polyhedron pebble32 pebble16; do
+        for np in flat dynamic; do
+          [ "$SECONDS" -lt "$1" ] || continue
+          # A loose fall is timed once the particles meet (after 300 steps
+          # at every N); a dense bed is in contact from the start.
+          warm=2; [ $packing = loose ] && warm=300
+          run bench-$shape-$packing-$np-${ns%%:*} timeout 40 $G/blaze bench --device gpu --shape $shape \
+            --packing $packing --narrow-phase $np --n ${ns%%:*} --steps ${ns##*:} --warmup $warm
+        done
+      done
+    done
+  done
+}
 keep() { # copy a run's plots and a few frames into $OUT/NAME-visuals
   local d="$1" name="$2"; mkdir -p "$OUT/$name-visuals"
   cp -r "$d/plots" "$OUT/$name-visuals/" 2>/dev/null
@@ -57,20 +74,7 @@ if [ "$mode" = final ]; then
   run test-dynamic-gpu $G/test-dynamic --ignored --test-threads=1
   run test-mesh-gpu $G/test-mesh --ignored --test-threads=1
   run test-restart-gpu $G/test-restart --ignored --test-threads=1
-  for ns in 10000:100 1000000:4 100000:20; do
-    for packing in dense loose; do
-      for shape in polyhedron pebble32 pebble16; do
-        for np in flat dynamic; do
-          [ "$SECONDS" -lt "${DEADLINE:-520}" ] || continue
-          # A loose fall is timed once the particles meet (after 300 steps
-          # at every N); a dense bed is in contact from the start.
-          warm=2; [ $packing = loose ] && warm=300
-          run bench-$shape-$packing-$np-${ns%%:*} timeout 40 $G/blaze bench --device gpu --shape $shape \
-            --packing $packing --narrow-phase $np --n ${ns%%:*} --steps ${ns##*:} --warmup $warm
-        done
-      done
-    done
-  done
+  sweep "${DEADLINE:-520}"
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "gravity packing" "$LOGS"/bench-*.log
   exit 0
@@ -86,18 +90,7 @@ if [ "$mode" = all ]; then
   run test-dynamic-gpu timeout 90 $G/test-dynamic --ignored --test-threads=1
   run test-restart-gpu timeout 60 $G/test-restart --ignored --test-threads=1
   run test-mesh-gpu timeout 90 $G/test-mesh --ignored --test-threads=1
-  for ns in 10000:100 1000000:4 100000:20; do
-    for packing in dense loose; do
-      for shape in polyhedron pebble32 pebble16; do
-        for np in flat dynamic; do
-          [ "$SECONDS" -lt "${SWEEP_END:-330}" ] || continue
-          warm=2; [ $packing = loose ] && warm=300
-          run bench-$shape-$packing-$np-${ns%%:*} timeout 40 $G/blaze bench --device gpu --shape $shape \
-            --packing $packing --narrow-phase $np --n ${ns%%:*} --steps ${ns##*:} --warmup $warm
-        done
-      done
-    done
-  done
+  sweep "${SWEEP_END:-330}"
   sed -e 's/^duration = 5.0/duration = 0.1/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
       -e 's/^vtk_interval = .*/vtk_interval = 100000/' scenes/corn-hopper.toml > /tmp/corn-short.toml
   run corn-short-dynamic timeout 60 $G/blaze run /tmp/corn-short.toml --out /tmp/corn-short --device gpu --quiet --narrow-phase dynamic
