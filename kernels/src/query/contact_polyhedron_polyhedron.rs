@@ -46,7 +46,8 @@ impl<R: Scalar> Relative<R> {
 }
 
 /// Largest separation of `b` (posed in `a`'s frame by `ba`) from a face
-/// plane of `a`, and that face. Positive: separated. Each face normal is
+/// plane of `a`, and that face, or the first positive one. Positive:
+/// separated. Each face normal is
 /// turned into `b`'s frame once, so `b`'s vertices are read as stored.
 #[inline(always)]
 fn face_query<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R>) -> (R, usize) {
@@ -64,6 +65,10 @@ fn face_query<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R
             let sep = lowest + n.dot(ba.trans) - d;
             if sep > best.0 {
                 best = (sep, f);
+                // A separating face settles it; no need for the largest.
+                if sep > R::ZERO {
+                    return best;
+                }
             }
         }
         f += 1;
