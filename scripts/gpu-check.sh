@@ -80,17 +80,18 @@ if [ "$mode" = final ]; then
   exit 0
 fi
 if [ "$mode" = all ]; then
-  # One call for when device time is short: the narrow phases' and the
-  # restart's GPU tests, the sweep until SWEEP_END seconds, then the corn
+  # One call for when device time is short: the narrow phases' GPU test,
+  # the sweep until SWEEP_END seconds, the restart's and the mesh walls'
+  # GPU tests, then the corn
   # hopper for as much of its 5 s as fits before END (its rate measured
   # on 0.1 s first; --until makes the cut a clean end with all outputs).
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
   run test-ptx $G/test-ptx
-  run test-dynamic-gpu timeout 90 $G/test-dynamic --ignored --test-threads=1
-  run test-restart-gpu timeout 60 $G/test-restart --ignored --test-threads=1
-  run test-mesh-gpu timeout 90 $G/test-mesh --ignored --test-threads=1
+  run test-dynamic-gpu timeout 120 $G/test-dynamic --ignored --test-threads=1
   sweep "${SWEEP_END:-330}"
+  run test-restart-gpu timeout 40 $G/test-restart --ignored --test-threads=1
+  run test-mesh-gpu timeout 60 $G/test-mesh --ignored --test-threads=1
   sed -e 's/^duration = 5.0/duration = 0.1/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
       -e 's/^vtk_interval = .*/vtk_interval = 100000/' scenes/corn-hopper.toml > /tmp/corn-short.toml
   run corn-short-dynamic timeout 60 $G/blaze run /tmp/corn-short.toml --out /tmp/corn-short --device gpu --quiet --narrow-phase dynamic
