@@ -90,6 +90,8 @@ if [ "$mode" = all ]; then
   run test-ptx $G/test-ptx
   run test-dynamic-gpu timeout 120 $G/test-dynamic --ignored --test-threads=1
   sweep "${SWEEP_END:-330}"
+  # END=0: the tests and the sweep only.
+  if [ "${END:-560}" -gt 0 ]; then
   run test-restart-gpu timeout 40 $G/test-restart --ignored --test-threads=1
   run test-mesh-gpu timeout 60 $G/test-mesh --ignored --test-threads=1
   sed -e 's/^duration = 5.0/duration = 0.1/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
@@ -108,9 +110,10 @@ if [ "$mode" = all ]; then
   cp /tmp/corn/stats.csv "$OUT/corn/" 2>/dev/null
   cp /tmp/corn/plots/discharge*.png "$OUT/corn/" 2>/dev/null
   for f in 00010000 00030000 00050000; do cp "/tmp/corn/frames/frame_$f.png" "$OUT/corn/" 2>/dev/null; done
+  fi
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "gravity packing" "$LOGS"/bench-*.log
-  grep -h "^done\|error" "$LOGS"/corn-*.log
+  grep -h "^done\|error" "$LOGS"/corn-*.log 2>/dev/null
   exit 0
 fi
 if [ "$mode" = hoppers ]; then
