@@ -240,7 +240,12 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             }
             let resume = match &resume {
                 Some(dir) => {
-                    if dir.canonicalize().ok() == out.canonicalize().ok() {
+                    // Only when both exist: two missing paths are not one.
+                    let same = matches!(
+                        (dir.canonicalize(), out.canonicalize()),
+                        (Ok(a), Ok(b)) if a == b
+                    );
+                    if same {
                         return Err(blaze_host::Error::BadOption {
                             option: "--resume".into(),
                             value: dir.display().to_string(),
