@@ -2,13 +2,15 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
 # final: the narrow phases' GPU tests, and flat against dynamic across N,
 # shape and packing density (issue 5), few steps per size, under a
 # deadline, one summary log; hoppers: the corn hopper with each narrow
-# phase, then whole, then optionally the start of the million-prism packing.
+# phase, then whole, then optionally the start of the million-prism packing;
+# corn, pack: the corn hopper, or the next piece of the million-prism
+# packing, each for LIMIT wall seconds.
 set -uo pipefail
 mode="${1:-full}"
 OUT="${OUT:-/tmp/blaze-gpu}"
@@ -51,6 +53,39 @@ keep() { # copy a run's plots and a few frames into $OUT/NAME-visuals
   ls "$d/frames"/*.png 2>/dev/null | awk 'NR % 3 == 1' | head -n 8 | xargs -r -I{} cp {} "$OUT/$name-visuals/"
   cp "$d/stats.csv" "$OUT/$name-visuals/" 2>/dev/null
 }
+corn() { # wall seconds: the corn hopper with the dynamic phase, cut
+  # cleanly by --wall-limit (a clean end with every output) if it runs long.
+  [ "$1" -gt 60 ] || return 0
+  sed -e 's/^frame_interval = .*/frame_interval = 10000/' -e 's/^vtk_interval = .*/vtk_interval = 100000/' \
+      scenes/corn-hopper.toml > /tmp/corn.toml
+  run corn-hopper timeout $(( $1 + 20 )) $G/blaze run /tmp/corn.toml --out /tmp/corn --device gpu --narrow-phase dynamic --wall-limit "$1"
+  mkdir -p "$OUT/corn"
+  cp /tmp/corn/stats.csv "$OUT/corn/" 2>/dev/null
+  cp /tmp/corn/plots/discharge*.png "$OUT/corn/" 2>/dev/null
+  for f in 00010000 00030000 00050000; do cp "/tmp/corn/frames/frame_$f.png" "$OUT/corn/" 2>/dev/null; done
+}
+pack() { # wall seconds: the next piece of the million-prism packing. The
+  # pieces live in .gpu-work/ (ignored, so kept while the machine is held):
+  # each resumes from the last, cut cleanly by --wall-limit.
+  mkdir -p .gpu-work
+  local last=$(ls -d .gpu-work/gp-* 2>/dev/null | sort | tail -n 1)
+  local k=$(( $(ls -d .gpu-work/gp-* 2>/dev/null | wc -l) + 1 ))
+  local from=(); [ -n "$last" ] && [ -f "$last/final.csv" ] && from=(--resume "$last")
+  run gravity-packing-$k timeout $(( $1 + 120 )) $G/blaze run scenes/gravity-packing.toml \
+    --out .gpu-work/gp-$k --device gpu --narrow-phase dynamic --wall-limit "$1" "${from[@]}"
+  mkdir -p "$OUT/gp"
+  cp .gpu-work/gp-$k/stats.csv "$OUT/gp/" 2>/dev/null
+  cp .gpu-work/gp-$k/plots/energy.png "$OUT/gp/" 2>/dev/null
+  cp "$(ls .gpu-work/gp-$k/frames/*.png 2>/dev/null | sort | tail -n 1)" "$OUT/gp/" 2>/dev/null
+}
+if [ "$mode" = corn ] || [ "$mode" = pack ]; then
+  LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
+  exec > >(tee "$OUT/summary.log") 2>&1
+  $mode "${LIMIT:-540}"
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gravity-*.log 2>/dev/null
+  exit 0
+fi
 if [ "$mode" = scenes ]; then
   run test-mesh-gpu $G/test-mesh --ignored --test-threads=1
   run test-failure-modes $G/test-failure_modes
@@ -82,38 +117,18 @@ fi
 if [ "$mode" = all ]; then
   # One call for when device time is short: the narrow phases' GPU test,
   # the sweep until SWEEP_END seconds, the restart's and the mesh walls'
-  # GPU tests, then the corn
-  # hopper for as much of its 5 s as fits before END (its rate measured
-  # on 0.1 s first; --until makes the cut a clean end with all outputs).
+  # GPU tests, then (END > 0) the corn hopper until END seconds.
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
   run test-ptx $G/test-ptx
   run test-dynamic-gpu timeout 120 $G/test-dynamic --ignored --test-threads=1
   sweep "${SWEEP_END:-330}"
-  # END=0: the tests and the sweep only.
-  if [ "${END:-560}" -gt 0 ]; then
   run test-restart-gpu timeout 40 $G/test-restart --ignored --test-threads=1
   run test-mesh-gpu timeout 60 $G/test-mesh --ignored --test-threads=1
-  sed -e 's/^duration = 5.0/duration = 0.1/' -e 's/^frame_interval = .*/frame_interval = 100000/' \
-      -e 's/^vtk_interval = .*/vtk_interval = 100000/' scenes/corn-hopper.toml > /tmp/corn-short.toml
-  run corn-short-dynamic timeout 60 $G/blaze run /tmp/corn-short.toml --out /tmp/corn-short --device gpu --quiet --narrow-phase dynamic
-  rate=$(sed -n 's/^done: \([0-9]*\) steps in \([0-9.]*\) s.*/\1 \2/p' "$LOGS/corn-short-dynamic.log" | awk '{ printf "%d", $1 / $2 }')
-  left=$(( ${END:-560} - SECONDS - 15 ))
-  until=$(awk -v r="${rate:-0}" -v s="$left" 'BEGIN { t = 0.85 * r * s * 1e-4; if (t > 5.0) t = 5.0; printf "%.2f", t }')
-  echo "corn hopper: $rate steps/s over 0.1 s; $left s left: running to t = $until s"
-  sed -e 's/^frame_interval = .*/frame_interval = 10000/' -e 's/^vtk_interval = .*/vtk_interval = 100000/' \
-      scenes/corn-hopper.toml > /tmp/corn.toml
-  if awk -v u="$until" 'BEGIN { exit !(u > 0.35) }'; then
-    run corn-hopper timeout "$left" $G/blaze run /tmp/corn.toml --out /tmp/corn --device gpu --quiet --narrow-phase dynamic --until "$until"
-  fi
-  mkdir -p "$OUT/corn"
-  cp /tmp/corn/stats.csv "$OUT/corn/" 2>/dev/null
-  cp /tmp/corn/plots/discharge*.png "$OUT/corn/" 2>/dev/null
-  for f in 00010000 00030000 00050000; do cp "/tmp/corn/frames/frame_$f.png" "$OUT/corn/" 2>/dev/null; done
-  fi
+  [ "${END:-0}" -gt 0 ] && corn "$(( END - SECONDS - 25 ))"
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "gravity packing" "$LOGS"/bench-*.log
-  grep -h "^done\|error" "$LOGS"/corn-*.log 2>/dev/null
+  grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log 2>/dev/null
   exit 0
 fi
 if [ "$mode" = hoppers ]; then

@@ -68,8 +68,13 @@ enum Command {
         resume: Option<PathBuf>,
         /// Stop at this simulated time (s); final.csv is then a checkpoint
         /// that --resume carries on from.
-        #[arg(long, value_name = "SECONDS")]
+        #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
         until: Option<f64>,
+        /// Stop cleanly at the first statistics row after this much wall
+        /// time (s), leaving a final.csv that --resume carries on from
+        /// (for batch jobs with a time limit).
+        #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+        wall_limit: Option<f64>,
     },
     /// Show the embedded PTX targets, the CUDA driver and the devices.
     Info,
@@ -227,12 +232,23 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             narrow_phase,
             resume,
             until,
+            wall_limit,
         } => {
             let device: Device = device.parse()?;
             let precision: Precision = precision.parse()?;
             let narrow = narrow_phase
                 .as_deref()
                 .map(parse_narrow_phase)
+                .transpose()?;
+            let wall_limit = wall_limit
+                .map(|w| match std::time::Duration::try_from_secs_f64(w) {
+                    Ok(d) if w > 0.0 => Ok(d),
+                    _ => Err(blaze_host::Error::BadOption {
+                        option: "--wall-limit".into(),
+                        value: w.to_string(),
+                        reason: "must be a wall time in seconds above 0".into(),
+                    }),
+                })
                 .transpose()?;
             let mut model = load_scene(&scene, &LoadOptions { force_dt, trace })?;
             if let Some(p) = narrow {
@@ -297,6 +313,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 device,
                 precision,
                 resume,
+                wall_limit,
             };
             // Without a terminal (a log, a batch job) the bar is hidden, so a
             // plain line every half minute says how far a long run got.
@@ -328,6 +345,16 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 summary.particle_steps_per_s,
                 out.display()
             );
+            if summary.last_step < model.steps {
+                eprintln!(
+                    "stopped by --wall-limit at step {} of {} (t = {:.6} s); \
+                     carry on with --resume {}",
+                    summary.last_step,
+                    model.steps,
+                    summary.last_step as f64 * model.dt,
+                    out.display()
+                );
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Render {

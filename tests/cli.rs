@@ -218,6 +218,26 @@ fn bad_flag_exits_2() {
 }
 
 #[test]
+fn bad_wall_limit_is_refused_before_any_output() {
+    let dir = common::scratch_dir("wall-limit");
+    let scene = write_scene(&dir, "ok.toml", BASE);
+    let out = dir.join("out");
+    for bad in ["-5", "0", "inf"] {
+        let (code, _, err) = blaze(&[
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--wall-limit",
+            bad,
+        ]);
+        assert_ne!(code, 0, "{bad}: {err}");
+        assert!(err.contains("--wall-limit") && err.contains(bad), "{err}");
+        assert!(!out.exists(), "{bad}");
+    }
+}
+
+#[test]
 fn missing_scene_file_exits_2() {
     let (code, _, err) = blaze(&["check", "/nonexistent/scene.toml"]);
     assert_eq!(code, 2);

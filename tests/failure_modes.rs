@@ -63,6 +63,7 @@ fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
         device: Device::Cpu,
         precision: Precision::F32,
         resume: None,
+        wall_limit: None,
     };
     let (step, reason) = match run_model(&model, &opts, &mut |_| {}) {
         Err(Error::Simulation { step, reason }) => (step, reason),
@@ -216,6 +217,7 @@ list = [{{ position = [0.0, 0.0, 0.0], orientation = {} }}, {{ position = [0.0, 
         device: Device::Cpu,
         precision: Precision::F32,
         resume: None,
+        wall_limit: None,
     };
     let touch = (gap / speed / model.dt).ceil() as u64;
     let warnings = run_model(&model, &opts, &mut |_| {})

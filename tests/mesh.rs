@@ -57,6 +57,7 @@ fn run_in(dir: &Path, name: &str, text: &str, device: Device, precision: Precisi
             device,
             precision,
             resume: None,
+            wall_limit: None,
         },
         &mut |_| {},
     )
@@ -225,6 +226,7 @@ fn hopper_gate_and_discharge(device: Device) {
             device,
             precision: Precision::F32,
             resume: None,
+            wall_limit: None,
         },
         &mut |_| {},
     )

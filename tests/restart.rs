@@ -1,17 +1,18 @@
 //! A run in pieces (`--until`, then `--resume`) against the same run
 //! unbroken: bit for bit where nothing touches (the snapshot round-trips
 //! f32 exactly and the acceleration is recomputed from the same state),
-//! and the refusals that name what a snapshot cannot carry.
+//! the same for a run cut by its wall limit, and the refusals that name what a snapshot cannot carry.
 
 mod common;
 
 use std::path::Path;
+use std::time::Duration;
 
 use blaze_host::error::Error;
 use blaze_host::model::Model;
 use blaze_host::output::read_particles;
 use blaze_host::restart::{resume, stop_at, Resume};
-use blaze_host::run::{run_model, RunOptions};
+use blaze_host::run::{run_model, RunOptions, RunSummary};
 use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::sim::{Device, Precision};
 
@@ -80,13 +81,24 @@ fn load(text: &str, name: &str) -> Model {
 }
 
 fn run(device: Device, model: &Model, out: &Path, resume: Option<Resume>) {
+    run_limited(device, model, out, resume, None);
+}
+
+fn run_limited(
+    device: Device,
+    model: &Model,
+    out: &Path,
+    resume: Option<Resume>,
+    wall_limit: Option<Duration>,
+) -> RunSummary {
     let opts = RunOptions {
         out_dir: out.to_path_buf(),
         device,
         precision: Precision::F32,
         resume,
+        wall_limit,
     };
-    run_model(model, &opts, &mut |_| {}).expect("run completes");
+    run_model(model, &opts, &mut |_| {}).expect("run completes")
 }
 
 test_device!(pieces_equal_the_unbroken_flight, pieces_flight);
@@ -137,6 +149,30 @@ fn pieces_flight(device: Device) {
     assert_eq!(steps.last(), Some(&2000));
     assert!(steps.contains(&700) && steps.contains(&737) && steps.contains(&750));
     assert!(steps.windows(2).all(|w| w[0] < w[1]), "{steps:?}");
+}
+
+test_device!(a_wall_limit_cuts_at_a_checkpoint, wall_limit_cut);
+fn wall_limit_cut(device: Device) {
+    let dir = common::scratch_dir(&format!("restart-wall-{device:?}"));
+    let text = flight(0.2, false);
+    let whole = load(&text, "flight");
+    run(device, &whole, &dir.join("whole"), None);
+
+    // A limit of zero has passed at the first statistics row (step 50):
+    // the cut must land on a row, since a resumed run starts from the last.
+    let first = load(&text, "flight");
+    let cut = run_limited(device, &first, &dir.join("a"), None, Some(Duration::ZERO));
+    assert_eq!((cut.last_step, cut.steps), (50, 50));
+    let mut second = load(&text, "flight");
+    let r = resume(&mut second, &dir.join("a")).expect("a cut run is a checkpoint");
+    assert_eq!(second.start_step, 50);
+    let rest = run_limited(device, &second, &dir.join("b"), Some(r), None);
+    assert_eq!((rest.last_step, rest.steps), (2000, 1950));
+    assert_eq!(
+        read_particles(&dir.join("whole/final.csv")).expect("whole"),
+        read_particles(&dir.join("b/final.csv")).expect("pieces"),
+        "cut by the wall limit and resumed, it ends where the unbroken run does"
+    );
 }
 
 #[test]

@@ -20,6 +20,10 @@ pub struct RunOptions {
     /// The run this one continues (`--resume`); the model's `start_step`
     /// says where.
     pub resume: Option<crate::restart::Resume>,
+    /// Stop cleanly at the first statistics row after this much wall time
+    /// (`--wall-limit`), as `--until` would there: final.csv is then a
+    /// checkpoint for `--resume`. For batch jobs with a time limit.
+    pub wall_limit: Option<Duration>,
 }
 
 /// Progress, reported about ten times a second.
@@ -33,7 +37,11 @@ pub struct Progress {
 #[derive(Clone, Debug)]
 pub struct RunSummary {
     pub backend: String,
+    /// Steps this run took (from the model's start step).
     pub steps: u64,
+    /// The step it ended at: the model's end, or earlier where the wall
+    /// limit cut it.
+    pub last_step: u64,
     pub particles: usize,
     pub wall_time: Duration,
     pub particle_steps_per_s: f64,
@@ -103,10 +111,11 @@ pub fn run_model(
     let mut last_report = start;
     let n = model.n_particles() as f64;
     let mut stopped = None;
+    let mut last_step = model.steps;
     for step in model.start_step + 1..=model.steps {
         // A simulation failure (a guard, a non-finite state) stops the loop;
         // any other error (I/O, the device) returns at once.
-        let checked = (|| -> Result<()> {
+        let checked = (|| -> Result<bool> {
             backend.step()?;
             visuals.maybe(model, step, backend.as_mut())?;
             let recorded = if step % model.stats_interval == 0 || step == model.steps {
@@ -121,10 +130,16 @@ pub fn run_model(
                 };
                 guard.check(&s, backend.as_mut())?;
             }
-            Ok(())
+            Ok(recorded.is_some())
         })();
         match checked {
-            Ok(()) => {}
+            // Only where a statistics row was just written: a resumed run
+            // starts from the last row.
+            Ok(true) if opts.wall_limit.is_some_and(|w| start.elapsed() >= w) => {
+                last_step = step;
+                break;
+            }
+            Ok(_) => {}
             Err(e @ Error::Simulation { .. }) => {
                 stopped = Some(e);
                 break;
@@ -153,6 +168,9 @@ pub fn run_model(
         return Err(e);
     }
     let wall_time = start.elapsed();
+    if last_step < model.steps {
+        visuals.cut(model, last_step, backend.as_mut())?;
+    }
 
     stats.commit()?;
     if let Some(t) = trace {
@@ -161,10 +179,11 @@ pub fn run_model(
     write_final(&dir.join("final.csv"), backend.as_mut())?;
     visuals.finish()?;
     crate::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots"))?;
-    let steps = model.steps - model.start_step;
+    let steps = last_step - model.start_step;
     Ok(RunSummary {
         backend: backend.describe(),
         steps,
+        last_step,
         particles: model.n_particles(),
         wall_time,
         particle_steps_per_s: n * steps as f64 / wall_time.as_secs_f64().max(1e-9),
@@ -201,7 +220,21 @@ impl Visuals {
     }
 
     fn maybe(&mut self, model: &Model, step: u64, b: &mut dyn Backend) -> Result<()> {
-        let due = |k: u64| step % k == 0 || step == model.steps;
+        self.draw(model, step, b, |k| step % k == 0 || step == model.steps)
+    }
+
+    /// The last frame and snapshot of a run cut short, unless drawn already.
+    fn cut(&mut self, model: &Model, step: u64, b: &mut dyn Backend) -> Result<()> {
+        self.draw(model, step, b, |k| step % k != 0)
+    }
+
+    fn draw(
+        &mut self,
+        model: &Model,
+        step: u64,
+        b: &mut dyn Backend,
+        due: impl Fn(u64) -> bool,
+    ) -> Result<()> {
         let want_frame = self.frames.as_ref().is_some_and(|(k, _)| due(*k));
         let want_vtk = self.vtk.as_ref().is_some_and(|(k, _, _)| due(*k));
         if !(want_frame || want_vtk) {
