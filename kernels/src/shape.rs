@@ -60,6 +60,16 @@ impl<R: Scalar> ConvexShape<R> {
         }
     }
 
+    /// The two ends of edge `k`.
+    #[inline(always)]
+    pub fn edge_ends(&self, k: usize) -> Option<(V3<R>, V3<R>)> {
+        if k >= self.n_edges as usize {
+            return None;
+        }
+        let e = self.edges.get(k)?;
+        Some((self.vertex(e[0] as usize)?, self.vertex(e[1] as usize)?))
+    }
+
     /// Vertex `j` (in order) of face `k`.
     #[inline(always)]
     pub fn face_vertex(&self, k: usize, j: usize) -> Option<V3<R>> {

@@ -99,10 +99,9 @@ fn posed_edge<R: Scalar>(
     j: usize,
     ba: &Relative<R>,
 ) -> Option<(V3<R>, V3<R>, V3<R>, V3<R>, V3<R>)> {
-    let eb = b.edges.get(j)?;
+    let (v0, v1) = b.edge_ends(j)?;
     let fb = b.edge_faces.get(j)?;
-    let b0 = ba.point(b.vertex(eb[0] as usize)?);
-    let b1 = ba.point(b.vertex(eb[1] as usize)?);
+    let (b0, b1) = (ba.point(v0), ba.point(v1));
     let (mc, _) = b.face(fb[0] as usize)?;
     let (md, _) = b.face(fb[1] as usize)?;
     let c = -ba.rot.rotate(mc);
@@ -134,7 +133,7 @@ fn edge_query<R: Scalar>(
         let db = b1 - b0;
         let mut i = 0;
         while i < a.n_edges as usize {
-            let (Some(ea), Some(fa)) = (a.edges.get(i), a.edge_faces.get(i)) else {
+            let Some(fa) = a.edge_faces.get(i) else {
                 break;
             };
             i += 1;
@@ -154,7 +153,8 @@ fn edge_query<R: Scalar>(
             if !(cba * dba < R::ZERO && cba * bdc > R::ZERO) {
                 continue;
             }
-            let (Some(a0), Some(a1)) = (a.vertex(ea[0] as usize), a.vertex(ea[1] as usize)) else {
+            // The vertices only now: the Gauss-map test ends almost every pair.
+            let Some((a0, a1)) = a.edge_ends(i - 1) else {
                 continue;
             };
             let da = a1 - a0;
@@ -201,13 +201,10 @@ fn parallel_edges_within<R: Scalar>(
     let sin2 = R::lit(NEAR_PARALLEL_SIN * NEAR_PARALLEL_SIN);
     let mut j = 0;
     while j < b.n_edges as usize {
-        let Some(eb) = b.edges.get(j) else {
+        let Some((v0, v1)) = b.edge_ends(j) else {
             break;
         };
         j += 1;
-        let (Some(v0), Some(v1)) = (b.vertex(eb[0] as usize), b.vertex(eb[1] as usize)) else {
-            continue;
-        };
         let (b0, b1) = (ba.point(v0), ba.point(v1));
         if !segment_within(a, b0, b1, reach) {
             continue;
@@ -215,13 +212,10 @@ fn parallel_edges_within<R: Scalar>(
         let db = b1 - b0;
         let mut i = 0;
         while i < a.n_edges as usize {
-            let Some(ea) = a.edges.get(i) else {
+            let Some((a0, a1)) = a.edge_ends(i) else {
                 break;
             };
             i += 1;
-            let (Some(a0), Some(a1)) = (a.vertex(ea[0] as usize), a.vertex(ea[1] as usize)) else {
-                continue;
-            };
             let da = a1 - a0;
             if da.cross(db).length_squared() < sin2 * da.length_squared() * db.length_squared() {
                 let (p, q) = segment_closest::<R>(a0, a1, b0, b1);

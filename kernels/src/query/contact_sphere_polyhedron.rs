@@ -86,14 +86,12 @@ pub fn contact_sphere_polyhedron<R: Scalar>(
     }
     let mut e = 0;
     while e < s2.n_edges as usize {
-        if let Some(ed) = s2.edges.get(e) {
-            if let (Some(a), Some(b)) = (s2.vertex(ed[0] as usize), s2.vertex(ed[1] as usize)) {
-                let c = closest_on_segment::<R>(p, a, b);
-                let d2 = (c - p).length_squared();
-                if d2 < best_d2 {
-                    best_d2 = d2;
-                    best = c;
-                }
+        if let Some((a, b)) = s2.edge_ends(e) {
+            let c = closest_on_segment::<R>(p, a, b);
+            let d2 = (c - p).length_squared();
+            if d2 < best_d2 {
+                best_d2 = d2;
+                best = c;
             }
         }
         e += 1;
