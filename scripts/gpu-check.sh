@@ -53,37 +53,37 @@ keep() { # copy a run's plots and a few frames into $OUT/NAME-visuals
   ls "$d/frames"/*.png 2>/dev/null | awk 'NR % 3 == 1' | head -n 8 | xargs -r -I{} cp {} "$OUT/$name-visuals/"
   cp "$d/stats.csv" "$OUT/$name-visuals/" 2>/dev/null
 }
-corn() { # wall seconds: the corn hopper with the dynamic phase, cut
-  # cleanly by --wall-limit (a clean end with every output) if it runs long.
-  [ "$1" -gt 60 ] || return 0
-  sed -e 's/^frame_interval = .*/frame_interval = 10000/' -e 's/^vtk_interval = .*/vtk_interval = 100000/' \
-      scenes/corn-hopper.toml > /tmp/corn.toml
-  run corn-hopper timeout $(( $1 + 20 )) $G/blaze run /tmp/corn.toml --out /tmp/corn --device gpu --narrow-phase dynamic --wall-limit "$1"
-  mkdir -p "$OUT/corn"
-  cp /tmp/corn/stats.csv "$OUT/corn/" 2>/dev/null
-  cp /tmp/corn/plots/discharge*.png "$OUT/corn/" 2>/dev/null
-  for f in 00010000 00030000 00050000; do cp "/tmp/corn/frames/frame_$f.png" "$OUT/corn/" 2>/dev/null; done
-}
-pack() { # wall seconds: the next piece of the million-prism packing. The
+piece() { # name scene wall-seconds: the next piece of a long scene. The
   # pieces live in .gpu-work/ (ignored, so kept while the machine is held):
-  # each resumes from the last, cut cleanly by --wall-limit.
+  # each resumes from the last and is cut cleanly by --wall-limit; frames
+  # every 10,000 steps, VTK only at the end of a piece.
+  local name="$1" scene="$2" limit="$3"
+  [ "$limit" -gt 60 ] || return 0
   mkdir -p .gpu-work
-  local last=$(ls -d .gpu-work/gp-* 2>/dev/null | sort | tail -n 1)
-  local k=$(( $(ls -d .gpu-work/gp-* 2>/dev/null | wc -l) + 1 ))
+  sed -e 's/^frame_interval = .*/frame_interval = 10000/' -e 's/^vtk_interval = .*/vtk_interval = 1000000/' \
+      "$scene" > "/tmp/$name.toml"
+  local last=$(ls -d .gpu-work/$name-* 2>/dev/null | sort -V | tail -n 1)
+  local k=$(( $(ls -d .gpu-work/$name-* 2>/dev/null | wc -l) + 1 ))
   local from=(); [ -n "$last" ] && [ -f "$last/final.csv" ] && from=(--resume "$last")
-  run gravity-packing-$k timeout $(( $1 + 120 )) $G/blaze run scenes/gravity-packing.toml \
-    --out .gpu-work/gp-$k --device gpu --narrow-phase dynamic --wall-limit "$1" "${from[@]}"
-  mkdir -p "$OUT/gp"
-  cp .gpu-work/gp-$k/stats.csv "$OUT/gp/" 2>/dev/null
-  cp .gpu-work/gp-$k/plots/energy.png "$OUT/gp/" 2>/dev/null
-  cp "$(ls .gpu-work/gp-$k/frames/*.png 2>/dev/null | sort | tail -n 1)" "$OUT/gp/" 2>/dev/null
+  run $name-$k timeout $(( limit + 120 )) $G/blaze run "/tmp/$name.toml" \
+    --out .gpu-work/$name-$k --device gpu --narrow-phase dynamic --wall-limit "$limit" "${from[@]}"
+  mkdir -p "$OUT/$name"
+  cp .gpu-work/$name-$k/stats.csv "$OUT/$name/" 2>/dev/null
+  cp .gpu-work/$name-$k/plots/*.png "$OUT/$name/" 2>/dev/null
+  cp "$(ls .gpu-work/$name-$k/frames/*.png 2>/dev/null | sort | tail -n 1)" "$OUT/$name/" 2>/dev/null
+  # The checkpoint comes back where small enough (the corn hopper's is
+  # 2.3 MB; the million-prism packing's 170 MB is not), for a later session.
+  [ "$(stat -c %s .gpu-work/$name-$k/final.csv 2>/dev/null || echo 0)" -lt 16000000 ] &&
+    cp .gpu-work/$name-$k/final.csv "$OUT/$name/" 2>/dev/null
 }
+corn() { piece corn scenes/corn-hopper.toml "$1"; }
+pack() { piece gp scenes/gravity-packing.toml "$1"; }
 if [ "$mode" = corn ] || [ "$mode" = pack ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
   $mode "${LIMIT:-540}"
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
-  grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gravity-*.log 2>/dev/null
+  grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gp-*.log 2>/dev/null
   exit 0
 fi
 if [ "$mode" = scenes ]; then

@@ -1,7 +1,8 @@
 //! A run in pieces (`--until`, then `--resume`) against the same run
 //! unbroken: bit for bit where nothing touches (the snapshot round-trips
 //! f32 exactly and the acceleration is recomputed from the same state),
-//! the same for a run cut by its wall limit, and the refusals that name what a snapshot cannot carry.
+//! the same for a run cut by its wall limit, a discharge whose removed
+//! particles and flow rate carry over, and the refusals that name what a snapshot cannot carry.
 
 mod common;
 
@@ -12,25 +13,20 @@ use blaze_host::error::Error;
 use blaze_host::model::Model;
 use blaze_host::output::read_particles;
 use blaze_host::restart::{resume, stop_at, Resume};
+use blaze_kernels::discharge::REMOVED;
 use blaze_host::run::{run_model, RunOptions, RunSummary};
-use blaze_host::scene::{parse_scene, LoadOptions};
+use blaze_host::scene::{load_scene, parse_scene, LoadOptions};
 use blaze_host::sim::{Device, Precision};
 
 /// Beads and spinning prisms thrown apart, far from each other and from
 /// any wall: only gravity acts, for `duration` seconds.
-fn flight(duration: f64, discharge: bool) -> String {
-    let discharge = if discharge {
-        "[discharge]\nz = -5.0\n"
-    } else {
-        ""
-    };
+fn flight(duration: f64) -> String {
     format!(
         r#"
 [simulation]
 dt = 1.0e-4
 duration = {duration}
 gravity = [0.0, 0.0, -9.81]
-{discharge}
 [output]
 stats_interval = 50
 [[material]]
@@ -68,6 +64,76 @@ list = [
     )
 }
 
+/// Beads dropped from rest at heights apart through a discharge plane at
+/// z = 0.2 that removes them, beside one thrown up that stays above; a
+/// mesh gate at z = 0.46 under them opens at 0.05 s, before any reaches
+/// it. At 0.3 s the bead from 0.9 m has just passed it: resumed with the
+/// gate closed, it would be cut by the gate.
+fn drop_through(duration: f64) -> String {
+    let beads: String = [0.3, 0.5, 0.7, 0.9]
+        .iter()
+        .enumerate()
+        .map(|(k, z)| format!("  {{ position = [{}, 0.0, {z}] }},\n", 0.1 * k as f64))
+        .collect();
+    format!(
+        r#"
+[simulation]
+dt = 1.0e-4
+duration = {duration}
+gravity = [0.0, 0.0, -9.81]
+[grid]
+domain_min = [-0.5, -0.5, -0.2]
+domain_max = [1.0, 0.5, 2.5]
+[discharge]
+z = 0.2
+remove = true
+window = 0.05
+[output]
+stats_interval = 50
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = 1.0e3
+restitution = 0.5
+friction = 0.3
+[[wall]]
+kind = "mesh"
+file = "gate.obj"
+material = "m"
+gate_open = 0.05
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = 0.005
+density = 2500.0
+material = "m"
+[[particles]]
+type = "bead"
+list = [
+{beads}  {{ position = [0.5, 0.0, 1.4], velocity = [0.0, 0.0, 2.0] }},
+]
+"#
+    )
+}
+
+/// The columns of `stats.csv` in `dir` named `names`, row by row.
+fn columns(dir: &Path, names: &[&str]) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(dir.join("stats.csv")).expect("stats");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let idx: Vec<usize> = names
+        .iter()
+        .map(|n| header.iter().position(|h| h == n).expect("column"))
+        .collect();
+    lines
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            idx.iter().map(|&i| v[i].parse().expect("number")).collect()
+        })
+        .collect()
+}
+
 fn load(text: &str, name: &str) -> Model {
     parse_scene(
         text,
@@ -78,6 +144,19 @@ fn load(text: &str, name: &str) -> Model {
         },
     )
     .expect("scene loads")
+}
+
+/// [`drop_through`] written into `dir` beside its gate's mesh, and loaded.
+fn load_drop(dir: &Path, text: &str) -> Model {
+    std::fs::create_dir_all(dir).expect("dir");
+    std::fs::write(
+        dir.join("gate.obj"),
+        "v -0.1 -0.1 0.46\nv 0.45 -0.1 0.46\nv 0.45 0.1 0.46\nv -0.1 0.1 0.46\nf 1 2 3\nf 1 3 4\n",
+    )
+    .expect("mesh");
+    let path = dir.join("drop.toml");
+    std::fs::write(&path, text).expect("scene");
+    load_scene(&path, &LoadOptions::default()).expect("scene loads")
 }
 
 fn run(device: Device, model: &Model, out: &Path, resume: Option<Resume>) {
@@ -104,7 +183,7 @@ fn run_limited(
 test_device!(pieces_equal_the_unbroken_flight, pieces_flight);
 fn pieces_flight(device: Device) {
     let dir = common::scratch_dir(&format!("restart-flight-{device:?}"));
-    let text = flight(0.2, false);
+    let text = flight(0.2);
     let whole = load(&text, "flight");
     run(device, &whole, &dir.join("whole"), None);
 
@@ -154,7 +233,7 @@ fn pieces_flight(device: Device) {
 test_device!(a_wall_limit_cuts_at_a_checkpoint, wall_limit_cut);
 fn wall_limit_cut(device: Device) {
     let dir = common::scratch_dir(&format!("restart-wall-{device:?}"));
-    let text = flight(0.2, false);
+    let text = flight(0.2);
     let whole = load(&text, "flight");
     run(device, &whole, &dir.join("whole"), None);
 
@@ -175,25 +254,77 @@ fn wall_limit_cut(device: Device) {
     );
 }
 
+test_device!(a_discharge_carries_over, discharge_pieces);
+fn discharge_pieces(device: Device) {
+    let dir = common::scratch_dir(&format!("restart-discharge-{device:?}"));
+    let text = drop_through(0.5);
+    let whole = load_drop(&dir, &text);
+    run(device, &whole, &dir.join("whole"), None);
+
+    // At 0.3 s two beads are through (they cross at 0.143 and 0.247 s).
+    let mut first = load_drop(&dir, &text);
+    stop_at(&mut first, 0.3).expect("inside");
+    run(device, &first, &dir.join("a"), None);
+    let removed = |rows: &[blaze_host::backend::ParticleRow]| -> Vec<bool> {
+        rows.iter().map(|r| r.ptype & REMOVED != 0).collect()
+    };
+    let a = read_particles(&dir.join("a/final.csv")).expect("a");
+    assert_eq!(removed(&a), [true, true, false, false, false]);
+
+    let mut second = load_drop(&dir, &text);
+    let r = resume(&mut second, &dir.join("a")).expect("a discharge resumes");
+    run(device, &second, &dir.join("b"), Some(r));
+    let w = read_particles(&dir.join("whole/final.csv")).expect("whole");
+    let b = read_particles(&dir.join("b/final.csv")).expect("b");
+    assert_eq!(removed(&b), [true, true, true, true, false]);
+    assert_eq!(removed(&w), removed(&b));
+    // The bead still in flight is where the unbroken run has it; the
+    // removed ones are parked, by slot, which is bookkeeping, not physics.
+    assert_eq!(w[4], b[4]);
+
+    // Counts and mass at every row, from the whole run and the pieces; the
+    // flow rate's window spans the cut (0.05 s): the same up to the
+    // rounding of the masses the resumed meter is seeded from ({:.9e}: half
+    // of 1e-9 of the mass), over the window.
+    let names = ["step", "discharged", "discharged_mass_kg", "flow_rate_kg_per_s"];
+    let cw = columns(&dir.join("whole"), &names);
+    let cb = columns(&dir.join("b"), &names);
+    assert_eq!(cw.len(), cb.len());
+    for (x, y) in cw.iter().zip(&cb) {
+        assert_eq!(x[..3], y[..3], "{x:?} vs {y:?}");
+        let rounding = 1e-9 * x[2] / 0.05;
+        assert!((x[3] - y[3]).abs() <= rounding, "{x:?} vs {y:?}");
+    }
+    assert_eq!(cb.last().map(|r| r[1]), Some(4.0));
+    assert!(cb.iter().any(|r| r[0] > 3000.0 && r[0] < 3500.0 && r[3] > 0.0));
+}
+
 #[test]
 fn resume_names_what_it_cannot_carry() {
     let dir = common::scratch_dir("restart-refusals");
-    let mut first = load(&flight(0.2, false), "flight");
+    let mut first = load(&flight(0.2), "flight");
     stop_at(&mut first, 0.05).expect("inside");
     run(Device::Cpu, &first, &dir.join("a"), None);
 
-    // A discharge's counters are not in a snapshot.
-    let mut with_discharge = load(&flight(0.2, true), "flight-discharge");
-    match resume(&mut with_discharge, &dir.join("a")) {
-        Err(Error::BadOption { option, reason, .. }) => {
-            assert_eq!(option, "--resume");
-            assert!(reason.contains("[discharge]"), "{reason}");
+    // A snapshot with removed particles, for a scene that removes none.
+    let mut d = load_drop(&dir.join("drop"), &drop_through(0.5));
+    stop_at(&mut d, 0.3).expect("inside");
+    run(Device::Cpu, &d, &dir.join("d"), None);
+    let mut keeps = load_drop(
+        &dir.join("keeps"),
+        &drop_through(0.5).replace("remove = true", "remove = false"),
+    );
+    match resume(&mut keeps, &dir.join("d")) {
+        Err(Error::SceneValue { field, value, reason, .. }) => {
+            assert_eq!(field, "line 2: type");
+            assert_eq!(value, (REMOVED).to_string());
+            assert!(reason.contains("removes none"), "{reason}");
         }
         other => panic!("expected a refusal, got {other:?}"),
     }
 
     // Another scene's snapshot: the particle count differs.
-    let text = flight(0.2, false);
+    let text = flight(0.2);
     let fewer = text.replacen(
         "  { position = [0.5, 0.0, 1.0], velocity = [-0.1, 0.4, 0.0] },\n",
         "",
@@ -213,19 +344,19 @@ fn resume_names_what_it_cannot_carry() {
     }
 
     // Stopping before the resumed start, or past nothing.
-    let mut second = load(&flight(0.2, false), "flight");
+    let mut second = load(&flight(0.2), "flight");
     resume(&mut second, &dir.join("a")).expect("resumes");
     assert!(matches!(
         stop_at(&mut second, 0.01),
         Err(Error::BadOption { .. })
     ));
-    let mut done = load(&flight(0.05, false), "short");
+    let mut done = load(&flight(0.05), "short");
     assert!(matches!(
         resume(&mut done, &dir.join("a")),
         Err(Error::BadOption { .. })
     ));
     // No final.csv (a missing or stopped run).
-    let mut none = load(&flight(0.2, false), "flight");
+    let mut none = load(&flight(0.2), "flight");
     assert!(matches!(
         resume(&mut none, &dir.join("missing")),
         Err(Error::BadOption { .. })

@@ -8,6 +8,8 @@
 
 use std::path::Path;
 
+use blaze_kernels::discharge::REMOVED;
+
 use crate::model::Model;
 use crate::output::{read_particles, stats_header};
 use crate::{Error, Result};
@@ -18,6 +20,9 @@ pub struct Resume {
     /// The earlier run's statistics rows before its last one (the new run
     /// writes that step's row itself), without the header.
     pub stats_rows: Vec<String>,
+    /// (time, discharged mass) of those rows, for the flow rate's window;
+    /// empty without a discharge.
+    pub discharge_history: Vec<(f64, f64)>,
 }
 
 /// Stops `model` at simulated time `until` (seconds), rounded to a step.
@@ -51,15 +56,6 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
         value: dir.display().to_string(),
         reason,
     };
-    if model.discharge.is_some() {
-        // The counts and the removed particles' bookkeeping live in the
-        // backend and are not in final.csv.
-        return Err(option(format!(
-            "{} has a [discharge] section, whose counters a snapshot does not hold yet; \
-             resume works for scenes without one",
-            model.source
-        )));
-    }
     if !final_csv.is_file() {
         return Err(option(
             "no final.csv there (a run that a guard stopped leaves failed.csv, which is not a checkpoint)"
@@ -89,7 +85,19 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
                 format!("expected {k}: rows are in id order"),
             ));
         }
-        if row.ptype != p.ptype {
+        // A particle removed at a discharge plane carries the mark.
+        let removes = model.discharge.is_some_and(|d| d.remove);
+        if row.ptype & REMOVED != 0 && !removes {
+            return Err(value(
+                format!("line {}: type", k + 2),
+                row.ptype.to_string(),
+                format!(
+                    "particle {k} was removed at a discharge plane, and {} removes none",
+                    model.source
+                ),
+            ));
+        }
+        if row.ptype & !REMOVED != p.ptype {
             return Err(value(
                 format!("line {}: type", k + 2),
                 row.ptype.to_string(),
@@ -130,12 +138,33 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
         )));
     }
 
+    let discharge_history = match header.split(',').position(|c| c == "discharged_mass_kg") {
+        Some(col) => stats_rows
+            .iter()
+            .map(|l| {
+                let v: Vec<&str> = l.split(',').collect();
+                let num = |i: usize| v.get(i).and_then(|x| x.parse::<f64>().ok());
+                num(1)
+                    .zip(num(col))
+                    .ok_or_else(|| syntax(format!("not a row of numbers: {l}")))
+            })
+            .collect::<Result<Vec<_>>>()?,
+        None => Vec::new(),
+    };
+
     for (p, row) in model.particles.iter_mut().zip(&rows) {
+        p.ptype = row.ptype;
         p.pos = row.pos;
         p.vel = row.vel;
         p.orientation = row.quat;
         p.angvel = row.angvel;
     }
     model.start_step = step;
-    Ok(Resume { stats_rows })
+    // Gates open inside `step()`, which the initial forces come before: a
+    // gate due by now must be open already, or the resumed bed meets it.
+    model.mesh_grid.open_gates(step as f64 * model.dt);
+    Ok(Resume {
+        stats_rows,
+        discharge_history,
+    })
 }

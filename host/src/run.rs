@@ -81,7 +81,13 @@ pub fn run_model(
         Some(t)
     };
     let window = model.discharge.map(|d| d.window).unwrap_or(1.0);
-    let mut meter = FlowMeter::default();
+    let mut meter = FlowMeter {
+        history: opts
+            .resume
+            .as_ref()
+            .map(|r| r.discharge_history.clone())
+            .unwrap_or_default(),
+    };
     let mut record = |b: &mut dyn Backend,
                       stats: &mut AtomicFile,
                       trace: &mut Option<AtomicFile>|
