@@ -64,6 +64,9 @@ piece() { # name scene wall-seconds: the next piece of a long scene. The
       "$scene" > "/tmp/$name.toml"
   local last=$(ls -d .gpu-work/$name-* 2>/dev/null | sort -V | tail -n 1)
   local k=$(( $(ls -d .gpu-work/$name-* 2>/dev/null | wc -l) + 1 ))
+  # With no piece here yet, a checkpoint carried in .gpu/NAME-seed/ (its
+  # final.csv and stats.csv, from an earlier session or the CPU) starts it.
+  [ -z "$last" ] && [ -f "$G/$name-seed/final.csv" ] && last="$G/$name-seed"
   local from=(); [ -n "$last" ] && [ -f "$last/final.csv" ] && from=(--resume "$last")
   run $name-$k timeout $(( limit + 120 )) $G/blaze run "/tmp/$name.toml" \
     --out .gpu-work/$name-$k --device gpu --narrow-phase dynamic --wall-limit "$limit" "${from[@]}"
