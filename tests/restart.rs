@@ -2,7 +2,8 @@
 //! unbroken: bit for bit where nothing touches (the snapshot round-trips
 //! f32 exactly and the acceleration is recomputed from the same state),
 //! the same for a run cut by its wall limit, a discharge whose removed
-//! particles and flow rate carry over, and the refusals that name what a snapshot cannot carry.
+//! particles and flow rate carry over, and the refusals that name what a
+//! snapshot cannot carry.
 
 mod common;
 
@@ -11,12 +12,12 @@ use std::time::Duration;
 
 use blaze_host::error::Error;
 use blaze_host::model::Model;
-use blaze_host::output::read_particles;
+use blaze_host::output::{read_particles, StatsTable};
 use blaze_host::restart::{resume, stop_at, Resume};
-use blaze_kernels::discharge::REMOVED;
 use blaze_host::run::{run_model, RunOptions, RunSummary};
 use blaze_host::scene::{load_scene, parse_scene, LoadOptions};
 use blaze_host::sim::{Device, Precision};
+use blaze_kernels::discharge::REMOVED;
 
 /// Beads and spinning prisms thrown apart, far from each other and from
 /// any wall: only gravity acts, for `duration` seconds.
@@ -119,18 +120,13 @@ list = [
 
 /// The columns of `stats.csv` in `dir` named `names`, row by row.
 fn columns(dir: &Path, names: &[&str]) -> Vec<Vec<f64>> {
-    let text = std::fs::read_to_string(dir.join("stats.csv")).expect("stats");
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let idx: Vec<usize> = names
+    let table = StatsTable::read(&dir.join("stats.csv")).expect("stats");
+    let cols: Vec<Vec<f64>> = names
         .iter()
-        .map(|n| header.iter().position(|h| h == n).expect("column"))
+        .map(|n| table.column(n).expect("column"))
         .collect();
-    lines
-        .map(|l| {
-            let v: Vec<&str> = l.split(',').collect();
-            idx.iter().map(|&i| v[i].parse().expect("number")).collect()
-        })
+    (0..table.rows.len())
+        .map(|r| cols.iter().map(|c| c[r]).collect())
         .collect()
 }
 
@@ -286,7 +282,12 @@ fn discharge_pieces(device: Device) {
     // flow rate's window spans the cut (0.05 s): the same up to the
     // rounding of the masses the resumed meter is seeded from ({:.9e}: half
     // of 1e-9 of the mass), over the window.
-    let names = ["step", "discharged", "discharged_mass_kg", "flow_rate_kg_per_s"];
+    let names = [
+        "step",
+        "discharged",
+        "discharged_mass_kg",
+        "flow_rate_kg_per_s",
+    ];
     let cw = columns(&dir.join("whole"), &names);
     let cb = columns(&dir.join("b"), &names);
     assert_eq!(cw.len(), cb.len());
@@ -296,7 +297,9 @@ fn discharge_pieces(device: Device) {
         assert!((x[3] - y[3]).abs() <= rounding, "{x:?} vs {y:?}");
     }
     assert_eq!(cb.last().map(|r| r[1]), Some(4.0));
-    assert!(cb.iter().any(|r| r[0] > 3000.0 && r[0] < 3500.0 && r[3] > 0.0));
+    assert!(cb
+        .iter()
+        .any(|r| r[0] > 3000.0 && r[0] < 3500.0 && r[3] > 0.0));
 }
 
 #[test]
@@ -315,7 +318,12 @@ fn resume_names_what_it_cannot_carry() {
         &drop_through(0.5).replace("remove = true", "remove = false"),
     );
     match resume(&mut keeps, &dir.join("d")) {
-        Err(Error::SceneValue { field, value, reason, .. }) => {
+        Err(Error::SceneValue {
+            field,
+            value,
+            reason,
+            ..
+        }) => {
             assert_eq!(field, "line 2: type");
             assert_eq!(value, (REMOVED).to_string());
             assert!(reason.contains("removes none"), "{reason}");

@@ -66,6 +66,67 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     f.commit()
 }
 
+/// A parsed `stats.csv`.
+pub struct StatsTable {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl StatsTable {
+    pub fn read(path: &Path) -> Result<StatsTable> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::SceneSyntax {
+            file: path.display().to_string(),
+            message: format!("cannot read: {e}"),
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses the text of `path`, already read.
+    pub fn parse(text: &str, path: &Path) -> Result<StatsTable> {
+        let bad = |reason: String| Error::SceneSyntax {
+            file: path.display().to_string(),
+            message: reason,
+        };
+        let mut lines = text.lines();
+        let header: Vec<String> = lines
+            .next()
+            .ok_or_else(|| bad("empty file".into()))?
+            .split(',')
+            .map(String::from)
+            .collect();
+        if header.first().map(String::as_str) != Some("step")
+            || header.get(1).map(String::as_str) != Some("time_s")
+        {
+            return Err(bad(
+                "not a blaze stats.csv (its header must start with step,time_s)".into(),
+            ));
+        }
+        let mut rows = Vec::new();
+        for (k, l) in lines.enumerate() {
+            let row: Vec<f64> = l
+                .split(',')
+                .map(|v| v.parse::<f64>())
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|_| bad(format!("line {}: not a row of numbers: {l}", k + 2)))?;
+            if row.len() != header.len() {
+                return Err(bad(format!(
+                    "line {}: {} values for {} columns",
+                    k + 2,
+                    row.len(),
+                    header.len()
+                )));
+            }
+            rows.push(row);
+        }
+        Ok(StatsTable { header, rows })
+    }
+
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.header.iter().position(|h| h == name)?;
+        Some(self.rows.iter().map(|r| r[k]).collect())
+    }
+}
+
 pub fn stats_header(kinds: &[StatKind]) -> String {
     let mut cols = vec!["step", "time_s"];
     for k in kinds {

@@ -11,7 +11,7 @@ use std::path::Path;
 use blaze_kernels::discharge::REMOVED;
 
 use crate::model::Model;
-use crate::output::{read_particles, stats_header};
+use crate::output::{read_particles, stats_header, StatsTable};
 use crate::{Error, Result};
 
 /// What a resumed run takes from the run it continues.
@@ -77,6 +77,8 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
             format!("{} has {} particles", model.source, model.particles.len()),
         ));
     }
+    // A particle removed at a discharge plane carries the mark.
+    let removes = model.discharge.is_some_and(|d| d.remove);
     for (k, (row, p)) in rows.iter().zip(&model.particles).enumerate() {
         if row.id as usize != k {
             return Err(value(
@@ -85,8 +87,6 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
                 format!("expected {k}: rows are in id order"),
             ));
         }
-        // A particle removed at a discharge plane carries the mark.
-        let removes = model.discharge.is_some_and(|d| d.remove);
         if row.ptype & REMOVED != 0 && !removes {
             return Err(value(
                 format!("line {}: type", k + 2),
@@ -122,15 +122,22 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
             "the first line must be this scene's statistics header, {header}"
         )));
     }
+    // The rows are copied as written; the table checks every one is numbers.
     let mut stats_rows: Vec<String> = lines.map(str::to_owned).collect();
-    let last = stats_rows
+    let mut table = StatsTable::parse(&text, &stats_csv)?;
+    stats_rows.pop();
+    let last = table
+        .rows
         .pop()
         .ok_or_else(|| syntax("no statistics rows".into()))?;
-    let step: u64 = last
-        .split(',')
-        .next()
-        .and_then(|s| s.parse().ok())
-        .ok_or_else(|| syntax(format!("last row: the step is not a number: {last}")))?;
+    let step = match last.first() {
+        Some(&s) if s >= 0.0 && s.fract() == 0.0 => s as u64,
+        _ => {
+            return Err(syntax(format!(
+                "last row: the step is not a whole number: {last:?}"
+            )))
+        }
+    };
     if step >= model.steps {
         return Err(option(format!(
             "that run ended at step {step}, and {} has {} steps: nothing left to run",
@@ -138,18 +145,9 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
         )));
     }
 
-    let discharge_history = match header.split(',').position(|c| c == "discharged_mass_kg") {
-        Some(col) => stats_rows
-            .iter()
-            .map(|l| {
-                let v: Vec<&str> = l.split(',').collect();
-                let num = |i: usize| v.get(i).and_then(|x| x.parse::<f64>().ok());
-                num(1)
-                    .zip(num(col))
-                    .ok_or_else(|| syntax(format!("not a row of numbers: {l}")))
-            })
-            .collect::<Result<Vec<_>>>()?,
-        None => Vec::new(),
+    let discharge_history = match (table.column("time_s"), table.column("discharged_mass_kg")) {
+        (Some(t), Some(m)) => t.into_iter().zip(m).collect(),
+        _ => Vec::new(),
     };
 
     for (p, row) in model.particles.iter_mut().zip(&rows) {
