@@ -2,7 +2,7 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|profile]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
 # final: the narrow phases' GPU tests, and flat against dynamic across N,
@@ -10,7 +10,8 @@
 # deadline, one summary log; hoppers: the corn hopper with each narrow
 # phase, then whole, then optionally the start of the million-prism packing;
 # corn, pack: the corn hopper, or the next piece of the million-prism
-# packing, each for LIMIT wall seconds.
+# packing, each for LIMIT wall seconds; profile: Nsight Compute on the
+# flat polyhedron contact kernel of a dense bed.
 set -uo pipefail
 mode="${1:-full}"
 OUT="${OUT:-/tmp/blaze-gpu}"
@@ -18,7 +19,10 @@ mkdir -p "$OUT"
 # Per-command logs; the device tool returns at most 8 files, so the modes
 # that run many commands keep logs outside $OUT and tee one summary into it.
 LOGS="$OUT"
-G=.gpu
+# The binaries: .gpu/ unless G names another carried folder; a folder that
+# must leave room for a packed checkpoint carries blaze.xz instead of blaze.
+G="${G:-.gpu}"
+[ -f "$G/blaze.xz" ] && [ ! -x "$G/blaze" ] && xz -dc "$G/blaze.xz" > "$G/blaze" && chmod +x "$G/blaze"
 declare -a rows
 run() { # name, command...
   local name="$1"; shift
@@ -64,20 +68,30 @@ piece() { # name scene wall-seconds: the next piece of a long scene. The
       "$scene" > "/tmp/$name.toml"
   local last=$(ls -d .gpu-work/$name-* 2>/dev/null | sort -V | tail -n 1)
   local k=$(( $(ls -d .gpu-work/$name-* 2>/dev/null | wc -l) + 1 ))
-  # With no piece here yet, a checkpoint carried in .gpu/NAME-seed/ (its
-  # final.csv and stats.csv, from an earlier session or the CPU) starts it.
+  # With no piece here yet, a checkpoint carried in $G/NAME-seed/ (its
+  # final.csv and stats.csv, or those packed by scripts/checkpoint-pack.py,
+  # from an earlier session or the CPU) starts it.
+  if [ -z "$last" ] && [ -f "$G/$name-seed/rows" ]; then
+    python3 scripts/checkpoint-pack.py unpack "$G/$name-seed" .gpu-work/$name-0 && last=.gpu-work/$name-0
+  fi
   [ -z "$last" ] && [ -f "$G/$name-seed/final.csv" ] && last="$G/$name-seed"
   local from=(); [ -n "$last" ] && [ -f "$last/final.csv" ] && from=(--resume "$last")
   run $name-$k timeout $(( limit + 120 )) $G/blaze run "/tmp/$name.toml" \
     --out .gpu-work/$name-$k --device gpu --narrow-phase dynamic --wall-limit "$limit" "${from[@]}"
   mkdir -p "$OUT/$name"
   cp .gpu-work/$name-$k/stats.csv "$OUT/$name/" 2>/dev/null
-  cp .gpu-work/$name-$k/plots/*.png "$OUT/$name/" 2>/dev/null
   cp "$(ls .gpu-work/$name-$k/frames/*.png 2>/dev/null | sort | tail -n 1)" "$OUT/$name/" 2>/dev/null
-  # The checkpoint comes back where small enough (the corn hopper's is
-  # 2.3 MB; the million-prism packing's 170 MB is not), for a later session.
-  [ "$(stat -c %s .gpu-work/$name-$k/final.csv 2>/dev/null || echo 0)" -lt 16000000 ] &&
-    cp .gpu-work/$name-$k/final.csv "$OUT/$name/" 2>/dev/null
+  # The checkpoint comes back for a later session: as it is where small
+  # enough (the corn hopper's is 2.3 MB), else packed (the million-prism
+  # packing's 200 MB as about 45 MB of parts; the tool returns at most 8
+  # files, so then no plots: `blaze plot` draws them from stats.csv here).
+  local size=$(stat -c %s .gpu-work/$name-$k/final.csv 2>/dev/null || echo 0)
+  if [ "$size" -gt 0 ] && [ "$size" -lt 16000000 ]; then
+    cp .gpu-work/$name-$k/final.csv "$OUT/$name/"
+    cp .gpu-work/$name-$k/plots/*.png "$OUT/$name/" 2>/dev/null
+  elif [ "$size" -gt 0 ]; then
+    python3 scripts/checkpoint-pack.py pack .gpu-work/$name-$k "$OUT/$name" 15
+  fi
 }
 corn() { piece corn scenes/corn-hopper.toml "$1"; }
 pack() { piece gp scenes/gravity-packing.toml "$1"; }
@@ -87,6 +101,19 @@ if [ "$mode" = corn ] || [ "$mode" = pack ]; then
   $mode "${LIMIT:-540}"
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gp-*.log 2>/dev/null
+  exit 0
+fi
+if [ "$mode" = profile ]; then
+  # Nsight Compute on the flat polyhedron contact kernel of a dense bed
+  # (device-launched child grids are not profiled by ncu): what bounds it.
+  exec > >(tee "$OUT/summary.log") 2>&1
+  for shape in pebble16 polyhedron; do
+    timeout 150 ncu -k regex:blaze_contacts_poly --launch-skip 3 --launch-count 1 \
+      --section SpeedOfLight --section Occupancy --section LaunchStats \
+      --section MemoryWorkloadAnalysis --section WarpStateStats \
+      $G/blaze bench --device gpu --shape $shape --packing dense --narrow-phase flat \
+      --n 100000 --steps 3 --warmup 2 2>&1 | grep -v '^==PROF==' | tail -n 90
+  done
   exit 0
 fi
 if [ "$mode" = scenes ]; then

@@ -370,3 +370,53 @@ fn resume_names_what_it_cannot_carry() {
         Err(Error::BadOption { .. })
     ));
 }
+
+/// `scripts/checkpoint-pack.py`, which carries a million-particle
+/// checkpoint to and from the device machine (packed f32 columns): an f32
+/// run's final.csv comes back byte for byte, removed marks included, and
+/// resumes; an f64 run's is refused with the file and column named, not
+/// rounded.
+#[test]
+fn a_packed_checkpoint_unpacks_byte_for_byte() {
+    let dir = common::scratch_dir("restart-pack");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/checkpoint-pack.py");
+    let tool = |args: &[&Path]| {
+        std::process::Command::new("python3")
+            .arg(&script)
+            .args(args)
+            .output()
+            .expect("python3 runs")
+    };
+    let mut d = load_drop(&dir.join("drop"), &drop_through(0.5));
+    stop_at(&mut d, 0.3).expect("inside");
+    run(Device::Cpu, &d, &dir.join("a"), None);
+    let (a, p, u) = (dir.join("a"), dir.join("packed"), dir.join("u"));
+    let packed = tool(&[Path::new("pack"), &a, &p]);
+    assert!(packed.status.success(), "{packed:?}");
+    let unpacked = tool(&[Path::new("unpack"), &p, &u]);
+    assert!(unpacked.status.success(), "{unpacked:?}");
+    for f in ["final.csv", "stats.csv"] {
+        let (x, y) = (std::fs::read(a.join(f)), std::fs::read(u.join(f)));
+        assert_eq!(x.expect("original"), y.expect("unpacked"), "{f}");
+    }
+    let rows = read_particles(&u.join("final.csv")).expect("unpacked rows");
+    assert_eq!(rows.iter().filter(|r| r.ptype & REMOVED != 0).count(), 2);
+    let mut second = load_drop(&dir.join("drop"), &drop_through(0.5));
+    resume(&mut second, &u).expect("the unpacked checkpoint resumes");
+    assert_eq!(second.start_step, 3000);
+
+    let opts = RunOptions {
+        out_dir: dir.join("f64"),
+        device: Device::Cpu,
+        precision: Precision::F64,
+        resume: None,
+        wall_limit: None,
+    };
+    run_model(&d, &opts, &mut |_| {}).expect("f64 run");
+    let q = dir.join("refused");
+    let refused = tool(&[Path::new("pack"), &dir.join("f64"), &q]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success());
+    assert!(err.contains("f64/final.csv: line 2") && err.contains("not an f32 value"), "{err}");
+    assert!(!q.exists(), "nothing written for a refused checkpoint");
+}

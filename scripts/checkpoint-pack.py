@@ -1,0 +1,118 @@
+#!/usr/bin/env python3
+"""Packs a run's checkpoint (final.csv + stats.csv) small enough to travel
+to and from the device machine, and unpacks it again, exactly.
+
+A million-particle final.csv is about 200 MB of text, over what the device
+tool returns (16 MiB a file, 64 MiB in all) or carries in (64 MiB). The
+values of an f32 run (blaze's default precision, on either backend) are
+f32 numbers printed to ten significant digits, so they are stored here as
+f32, column by column, byte-shuffled and xz-compressed, in parts of at most
+PART bytes: about 45 MB for 10^6 particles. Unpacking prints them as blaze
+does (`{:.9e}`), which gives back final.csv byte for byte; packing refuses
+a file whose values are not f32 numbers (an f64 run's), rather than round
+them.
+
+  checkpoint-pack.py pack RUN_DIR PACK_DIR [PART_MIB]
+  checkpoint-pack.py unpack PACK_DIR RUN_DIR
+"""
+import array
+import lzma
+import os
+import shutil
+import sys
+
+HEADER = ("id,type,x_m,y_m,z_m,vx_m_per_s,vy_m_per_s,vz_m_per_s,qw,qx,qy,qz,"
+          "wx_rad_per_s,wy_rad_per_s,wz_rad_per_s")
+INTS = 2  # id and type are u32; the rest f32
+
+
+def fail(msg):
+    sys.exit(f"checkpoint-pack: {msg}")
+
+
+def blaze_float(x):
+    """Rust's `{:.9e}` of an f64: no '+' and no leading zeros in the exponent."""
+    m, e = f"{x:.9e}".split("e")
+    return f"{m}e{int(e)}"
+
+
+def f32(x):
+    return array.array("f", [x])[0]
+
+
+def pack(run, dest, part_mib):
+    src = os.path.join(run, "final.csv")
+    with open(src) as f:
+        lines = f.read().split("\n")
+    if lines[0] != HEADER:
+        fail(f"{src}: line 1: expected the header {HEADER!r}")
+    rows = [l for l in lines[1:] if l]
+    cols = [array.array("I") for _ in range(INTS)] + [array.array("f") for _ in range(13)]
+    for n, line in enumerate(rows, start=2):
+        fields = line.split(",")
+        if len(fields) != 15:
+            fail(f"{src}: line {n}: {len(fields)} fields, expected 15")
+        for k, s in enumerate(fields):
+            if k < INTS:
+                cols[k].append(int(s))
+                continue
+            v = f32(float(s))
+            if blaze_float(v) != s:
+                fail(f"{src}: line {n}, column {HEADER.split(',')[k]}: {s} is not an f32 "
+                     "value (an f64 run's checkpoint does not pack without rounding)")
+            cols[k].append(v)
+    raw = bytearray()
+    for c in cols:
+        b = c.tobytes()
+        for i in range(4):  # byte-shuffled: exponents together compress better
+            raw += b[i::4]
+    blob = lzma.compress(bytes(raw), preset=6)
+    os.makedirs(dest, exist_ok=True)
+    part = part_mib * 1024 * 1024
+    for i in range(0, len(blob), part):
+        with open(os.path.join(dest, f"final.{i // part:02d}.xz"), "wb") as f:
+            f.write(blob[i:i + part])
+    shutil.copy(os.path.join(run, "stats.csv"), os.path.join(dest, "stats.csv"))
+    with open(os.path.join(dest, "rows"), "w") as f:
+        f.write(f"{len(rows)}\n")
+    print(f"{src}: {len(rows)} particles, {os.path.getsize(src)} bytes -> "
+          f"{len(blob)} bytes in {(len(blob) + part - 1) // part} parts under {dest}")
+
+
+def unpack(src, run):
+    with open(os.path.join(src, "rows")) as f:
+        n = int(f.read())
+    parts = sorted(p for p in os.listdir(src) if p.startswith("final.") and p.endswith(".xz"))
+    blob = b"".join(open(os.path.join(src, p), "rb").read() for p in parts)
+    raw = lzma.decompress(blob)
+    if len(raw) != 15 * 4 * n:
+        fail(f"{src}: {len(raw)} bytes unpacked, expected {15 * 4 * n} for {n} particles "
+             "(a part missing?)")
+    cols = []
+    for k in range(15):
+        chunk = raw[k * 4 * n:(k + 1) * 4 * n]
+        b = bytearray(4 * n)
+        for i in range(4):
+            b[i::4] = chunk[i * n:(i + 1) * n]
+        cols.append(array.array("I" if k < INTS else "f", bytes(b)))
+    os.makedirs(run, exist_ok=True)
+    out = [HEADER]
+    for r in range(n):
+        out.append(",".join(str(cols[k][r]) if k < INTS else blaze_float(cols[k][r])
+                            for k in range(15)))
+    tmp = os.path.join(run, "final.csv.part")
+    with open(tmp, "w") as f:
+        f.write("\n".join(out) + "\n")
+    os.replace(tmp, os.path.join(run, "final.csv"))
+    shutil.copy(os.path.join(src, "stats.csv"), os.path.join(run, "stats.csv"))
+    print(f"{run}/final.csv: {n} particles")
+
+
+if __name__ == "__main__":
+    a = sys.argv[1:]
+    if len(a) in (3, 4) and a[0] == "pack":
+        pack(a[1], a[2], int(a[3]) if len(a) == 4 else 15)
+    elif len(a) == 3 and a[0] == "unpack":
+        unpack(a[1], a[2])
+    else:
+        fail(__doc__.strip().splitlines()[-2].strip() + " | unpack PACK_DIR RUN_DIR")
