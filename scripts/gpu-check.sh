@@ -93,27 +93,30 @@ piece() { # name scene wall-seconds: the next piece of a long scene. The
     python3 scripts/checkpoint-pack.py pack .gpu-work/$name-$k "$OUT/$name" 15
   fi
 }
+profile() { # shape: Nsight Compute on the flat polyhedron contact kernel
+  # of a dense bed of 10^5 (ncu does not profile device-launched grids).
+  local ncu=$(command -v ncu || ls /usr/local/cuda/bin/ncu /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -n 1)
+  run profile-$1 timeout 150 "${ncu:-ncu}" -k regex:blaze_contacts_poly --launch-skip 3 --launch-count 1 \
+    --section SpeedOfLight --section Occupancy --section LaunchStats \
+    --section MemoryWorkloadAnalysis --section WarpStateStats --section ComputeWorkloadAnalysis \
+    $G/blaze bench --device gpu --shape "$1" --packing dense --narrow-phase flat \
+    --n 100000 --steps 3 --warmup 2
+  grep -v '^==PROF==' "$LOGS/profile-$1.log" | tail -n 120
+}
 corn() { piece corn scenes/corn-hopper.toml "$1"; }
 pack() { piece gp scenes/gravity-packing.toml "$1"; }
+if [ "$mode" = profile ]; then
+  LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
+  exec > >(tee "$OUT/summary.log") 2>&1
+  for shape in ${SHAPES:-polyhedron pebble16}; do profile $shape; done
+  exit 0
+fi
 if [ "$mode" = corn ] || [ "$mode" = pack ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
   $mode "${LIMIT:-540}"
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gp-*.log 2>/dev/null
-  exit 0
-fi
-if [ "$mode" = profile ]; then
-  # Nsight Compute on the flat polyhedron contact kernel of a dense bed
-  # (device-launched child grids are not profiled by ncu): what bounds it.
-  exec > >(tee "$OUT/summary.log") 2>&1
-  for shape in pebble16 polyhedron; do
-    timeout 150 ncu -k regex:blaze_contacts_poly --launch-skip 3 --launch-count 1 \
-      --section SpeedOfLight --section Occupancy --section LaunchStats \
-      --section MemoryWorkloadAnalysis --section WarpStateStats \
-      $G/blaze bench --device gpu --shape $shape --packing dense --narrow-phase flat \
-      --n 100000 --steps 3 --warmup 2 2>&1 | grep -v '^==PROF==' | tail -n 90
-  done
   exit 0
 fi
 if [ "$mode" = scenes ]; then
@@ -147,7 +150,8 @@ fi
 if [ "$mode" = all ]; then
   # One call for when device time is short: the narrow phases' GPU test,
   # the sweep until SWEEP_END seconds, the restart's and the mesh walls'
-  # GPU tests, then (END > 0) the corn hopper until END seconds.
+  # GPU tests, the prisms' contact kernel profiled (PROFILE=1), then
+  # (END > 0) the next piece of PIECE (corn or pack) until END seconds.
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
   run test-ptx $G/test-ptx
@@ -155,10 +159,12 @@ if [ "$mode" = all ]; then
   sweep "${SWEEP_END:-330}"
   run test-restart-gpu timeout 40 $G/test-restart --ignored --test-threads=1
   run test-mesh-gpu timeout 60 $G/test-mesh --ignored --test-threads=1
-  [ "${END:-0}" -gt 0 ] && corn "$(( END - SECONDS - 25 ))"
+  [ "${PROFILE:-0}" = 1 ] && profile polyhedron > /dev/null
+  [ "${END:-0}" -gt 0 ] && ${PIECE:-corn} "$(( END - SECONDS - 25 ))"
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "gravity packing" "$LOGS"/bench-*.log
-  grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log 2>/dev/null
+  grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gp-*.log 2>/dev/null
+  [ "${PROFILE:-0}" = 1 ] && cp "$LOGS/profile-polyhedron.log" "$OUT/"
   exit 0
 fi
 if [ "$mode" = hoppers ]; then
