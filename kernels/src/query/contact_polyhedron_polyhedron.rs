@@ -76,6 +76,34 @@ fn face_query<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R
     best
 }
 
+/// Separation of `b` from the one face of `a` that `b`'s centre stands
+/// highest above: the likeliest separating face, a cheap first probe for
+/// the many candidate pairs whose bounding spheres overlap and whose bodies
+/// do not.
+#[inline(always)]
+fn face_probe<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R>) -> R {
+    let mut top = (-R::MAX, 0usize);
+    let mut f = 0;
+    while let Some((n, d)) = a.face(f) {
+        let h = n.dot(ba.trans) - d;
+        if h > top.0 {
+            top = (h, f);
+        }
+        f += 1;
+    }
+    let Some((n, _)) = a.face(top.1) else {
+        return -R::MAX;
+    };
+    let n_b = ba.rot.inverse_rotate(n);
+    let mut lowest = R::MAX;
+    let mut k = 0;
+    while let Some(v) = b.vertex(k) {
+        lowest = lowest.min(n_b.dot(v));
+        k += 1;
+    }
+    lowest + top.0
+}
+
 struct EdgeHit<R: Scalar> {
     sep: R,
     axis: V3<R>,
@@ -432,11 +460,14 @@ pub fn contact_polyhedron_polyhedron_flagged<R: Scalar>(
     pose2: &Pose<R>,
 ) -> Option<(ContactGeom<R>, bool)> {
     let r21 = Relative::between(pose2, pose1);
+    let r12 = Relative::between(pose1, pose2);
+    if face_probe(s1, s2, &r21) > R::ZERO || face_probe(s2, s1, &r12) > R::ZERO {
+        return None;
+    }
     let (sep1, f1) = face_query(s1, s2, &r21);
     if sep1 > R::ZERO {
         return None;
     }
-    let r12 = Relative::between(pose1, pose2);
     let (sep2, f2) = face_query(s2, s1, &r12);
     if sep2 > R::ZERO {
         return None;
