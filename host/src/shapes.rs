@@ -423,6 +423,7 @@ impl ConvexHull {
             vertices: [V3::<R>::ZERO; MAX_VERTICES],
             normals: [V3::<R>::ZERO; MAX_FACES],
             offsets: [R::ZERO; MAX_FACES],
+            edge_gauss: [[V3::<R>::ZERO; 3]; MAX_EDGES],
             edges: [[0; 2]; MAX_EDGES],
             edge_faces: [[0; 2]; MAX_EDGES],
             face_first: [0; MAX_FACES],
@@ -457,6 +458,8 @@ impl ConvexHull {
                 .collect();
             if faces.len() == 2 {
                 s.edge_faces[k] = [faces[0] as u8, faces[1] as u8];
+                let (na, nb) = (s.normals[faces[0]], s.normals[faces[1]]);
+                s.edge_gauss[k] = [na, nb, nb.cross(na)];
             }
         }
         s

@@ -23,6 +23,10 @@ pub struct ConvexShape<R: Scalar> {
     pub normals: [V3<R>; MAX_FACES],
     /// `normal . x = offset` on face k.
     pub offsets: [R; MAX_FACES],
+    /// Each edge's arc on the Gauss map: its two faces' normals and their
+    /// cross product (second by first), stored so that the edge query's
+    /// inner loop reads them in a row instead of through `edge_faces`.
+    pub edge_gauss: [[V3<R>; 3]; MAX_EDGES],
     /// Vertex indices of each edge.
     pub edges: [[u8; 2]; MAX_EDGES],
     /// The two faces each edge borders.
@@ -39,7 +43,7 @@ pub struct ConvexShape<R: Scalar> {
 // is a multiple of 4: no padding anywhere.
 unsafe impl bytemuck::Zeroable for ConvexShape<f32> {}
 unsafe impl bytemuck::Pod for ConvexShape<f32> {}
-const _: () = assert!(core::mem::size_of::<ConvexShape<f32>>() == 16 + 384 + 384 + 128 + 448);
+const _: () = assert!(core::mem::size_of::<ConvexShape<f32>>() == 16 + 384 + 384 + 128 + 2304 + 448);
 
 impl<R: Scalar> ConvexShape<R> {
     #[inline(always)]

@@ -161,21 +161,16 @@ fn edge_query<R: Scalar>(
         let db = b1 - b0;
         let mut i = 0;
         while i < a.n_edges as usize {
-            let Some(fa) = a.edge_faces.get(i) else {
+            let Some(&[na, nb, b_x_a]) = a.edge_gauss.get(i) else {
                 break;
             };
             i += 1;
-            let (Some((na, _)), Some((nb, _))) = (a.face(fa[0] as usize), a.face(fa[1] as usize))
-            else {
-                continue;
-            };
             // Do the arcs (na, nb) and (c, d) cross on the Gauss map?
             let adc = na.dot(d_x_c);
             let bdc = nb.dot(d_x_c);
             if !(adc * bdc < R::ZERO) {
                 continue;
             }
-            let b_x_a = nb.cross(na);
             let cba = c.dot(b_x_a);
             let dba = d.dot(b_x_a);
             if !(cba * dba < R::ZERO && cba * bdc > R::ZERO) {
