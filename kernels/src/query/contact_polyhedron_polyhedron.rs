@@ -45,24 +45,35 @@ impl<R: Scalar> Relative<R> {
     }
 }
 
-/// Largest separation of `b` (posed in `a`'s frame by `ba`) from a face
-/// plane of `a`, and that face, or the first positive one. Positive:
-/// separated. Each face normal is
-/// turned into `b`'s frame once, so `b`'s vertices are read as stored.
+/// Separation of `b` (posed in `a`'s frame by `ba`) from the plane of face
+/// `f` of `a`; positive: separated. The face normal is turned into `b`'s
+/// frame once, so `b`'s vertices are read as stored.
+#[inline(always)]
+fn face_separation<R: Scalar>(
+    a: &ConvexShape<R>,
+    f: usize,
+    b: &ConvexShape<R>,
+    ba: &Relative<R>,
+) -> Option<R> {
+    let (n, d) = a.face(f)?;
+    let n_b = ba.rot.inverse_rotate(n);
+    let mut lowest = R::MAX;
+    let mut k = 0;
+    while let Some(v) = b.vertex(k) {
+        lowest = lowest.min(n_b.dot(v));
+        k += 1;
+    }
+    Some(lowest + n.dot(ba.trans) - d)
+}
+
+/// Largest separation of `b` from a face plane of `a`, and that face, or
+/// the first positive one.
 #[inline(always)]
 fn face_query<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R>) -> (R, usize) {
     let mut best = (-R::MAX, 0usize);
     let mut f = 0;
     while f < a.n_faces as usize {
-        if let Some((n, d)) = a.face(f) {
-            let n_b = ba.rot.inverse_rotate(n);
-            let mut lowest = R::MAX;
-            let mut k = 0;
-            while let Some(v) = b.vertex(k) {
-                lowest = lowest.min(n_b.dot(v));
-                k += 1;
-            }
-            let sep = lowest + n.dot(ba.trans) - d;
+        if let Some(sep) = face_separation(a, f, b, ba) {
             if sep > best.0 {
                 best = (sep, f);
                 // A separating face settles it; no need for the largest.
@@ -79,7 +90,7 @@ fn face_query<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R
 /// Separation of `b` from the one face of `a` that `b`'s centre stands
 /// highest above: the likeliest separating face, a cheap first probe for
 /// the many candidate pairs whose bounding spheres overlap and whose bodies
-/// do not.
+/// do not. The same number as [`face_query`] finds for that face.
 #[inline(always)]
 fn face_probe<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R>) -> R {
     let mut top = (-R::MAX, 0usize);
@@ -91,17 +102,7 @@ fn face_probe<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R
         }
         f += 1;
     }
-    let Some((n, _)) = a.face(top.1) else {
-        return -R::MAX;
-    };
-    let n_b = ba.rot.inverse_rotate(n);
-    let mut lowest = R::MAX;
-    let mut k = 0;
-    while let Some(v) = b.vertex(k) {
-        lowest = lowest.min(n_b.dot(v));
-        k += 1;
-    }
-    lowest + top.0
+    face_separation(a, top.1, b, ba).unwrap_or(-R::MAX)
 }
 
 struct EdgeHit<R: Scalar> {
