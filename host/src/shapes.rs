@@ -425,7 +425,6 @@ impl ConvexHull {
             offsets: [R::ZERO; MAX_FACES],
             edge_gauss: [[V3::<R>::ZERO; 3]; MAX_EDGES],
             edges: [[0; 2]; MAX_EDGES],
-            edge_faces: [[0; 2]; MAX_EDGES],
             face_first: [0; MAX_FACES],
             face_len: [0; MAX_FACES],
             face_slots: [0; MAX_FACE_SLOTS],
@@ -457,7 +456,6 @@ impl ConvexHull {
                 .map(|(i, _)| i)
                 .collect();
             if faces.len() == 2 {
-                s.edge_faces[k] = [faces[0] as u8, faces[1] as u8];
                 let (na, nb) = (s.normals[faces[0]], s.normals[faces[1]]);
                 s.edge_gauss[k] = [na, nb, nb.cross(na)];
             }

@@ -23,14 +23,12 @@ pub struct ConvexShape<R: Scalar> {
     pub normals: [V3<R>; MAX_FACES],
     /// `normal . x = offset` on face k.
     pub offsets: [R; MAX_FACES],
-    /// Each edge's arc on the Gauss map: its two faces' normals and their
-    /// cross product (second by first), stored so that the edge query's
-    /// inner loop reads them in a row instead of through `edge_faces`.
+    /// Each edge's arc on the Gauss map: the normals of the two faces it
+    /// borders and their cross product (second by first), stored so that
+    /// the edge query's inner loop reads them in a row.
     pub edge_gauss: [[V3<R>; 3]; MAX_EDGES],
     /// Vertex indices of each edge.
     pub edges: [[u8; 2]; MAX_EDGES],
-    /// The two faces each edge borders.
-    pub edge_faces: [[u8; 2]; MAX_EDGES],
     /// Face k's vertices, counter-clockwise from outside, are
     /// `face_slots[face_first[k] .. face_first[k] + face_len[k]]`.
     pub face_first: [u8; MAX_FACES],
@@ -39,11 +37,11 @@ pub struct ConvexShape<R: Scalar> {
 }
 
 // SAFETY: repr(C): four 4-byte scalars, then 4-byte-aligned arrays of f32 and
-// glam Vec3, then byte arrays whose total (128 + 128 + 32 + 32 + 128 = 448)
+// glam Vec3, then byte arrays whose total (128 + 32 + 32 + 128 = 320)
 // is a multiple of 4: no padding anywhere.
 unsafe impl bytemuck::Zeroable for ConvexShape<f32> {}
 unsafe impl bytemuck::Pod for ConvexShape<f32> {}
-const _: () = assert!(core::mem::size_of::<ConvexShape<f32>>() == 16 + 384 + 384 + 128 + 2304 + 448);
+const _: () = assert!(core::mem::size_of::<ConvexShape<f32>>() == 16 + 384 + 384 + 128 + 2304 + 320);
 
 impl<R: Scalar> ConvexShape<R> {
     #[inline(always)]

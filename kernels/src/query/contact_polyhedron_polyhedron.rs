@@ -129,10 +129,8 @@ fn posed_edge<R: Scalar>(
     ba: &Relative<R>,
 ) -> Option<(V3<R>, V3<R>, V3<R>, V3<R>, V3<R>)> {
     let (v0, v1) = b.edge_ends(j)?;
-    let fb = b.edge_faces.get(j)?;
+    let &[mc, md, _] = b.edge_gauss.get(j)?;
     let (b0, b1) = (ba.point(v0), ba.point(v1));
-    let (mc, _) = b.face(fb[0] as usize)?;
-    let (md, _) = b.face(fb[1] as usize)?;
     let c = -ba.rot.rotate(mc);
     let d = -ba.rot.rotate(md);
     Some((b0, b1, c, d, d.cross(c)))
