@@ -100,11 +100,13 @@ def unpack(src, run):
     for r in range(n):
         out.append(",".join(str(cols[k][r]) if k < INTS else blaze_float(cols[k][r])
                             for k in range(15)))
+    # stats.csv first, final.csv last and whole: a final.csv there means a
+    # complete checkpoint.
+    shutil.copy(os.path.join(src, "stats.csv"), os.path.join(run, "stats.csv"))
     tmp = os.path.join(run, "final.csv.part")
     with open(tmp, "w") as f:
         f.write("\n".join(out) + "\n")
     os.replace(tmp, os.path.join(run, "final.csv"))
-    shutil.copy(os.path.join(src, "stats.csv"), os.path.join(run, "stats.csv"))
     print(f"{run}/final.csv: {n} particles")
 
 
