@@ -293,3 +293,92 @@ fn agrees_with_parry3d() {
     assert!(d99 < 1e-6 && dmax < 1e-3, "depth disagreement too large");
     assert!(a99 < 1e-3, "normal disagreement too large");
 }
+
+/// The near-parallel flag against brute force: every edge pair of the two
+/// bodies in the world frame, with parry3d's segment distance, flags a
+/// contact whose edges lie within `NEAR_PARALLEL_SIN` of parallel and
+/// within twice the depth plus the tolerance of each other (the flag's
+/// definition). Half the poses turn an edge of the second body to within
+/// 0-6 degrees of one of the first's and put the two edges together, so
+/// that both answers occur often; pairs within 1e-9 of either threshold
+/// are left out, where the two computations may round differently.
+#[test]
+fn near_parallel_flag_matches_brute_force() {
+    use blaze_kernels::query::{contact_polyhedron_polyhedron_flagged, NEAR_PARALLEL_SIN};
+    use parry3d_f64::math::{Pose as PPose, Vector as PVec};
+    use parry3d_f64::shape::Segment;
+    let mut rng = SplitMix64(77);
+    let (mut flagged, mut clear) = (0, 0);
+    let world_edges = |h: &ConvexHull, p: &Pose<f64>| -> Vec<(DVec3, DVec3)> {
+        h.edges
+            .iter()
+            .map(|e| {
+                let v = |k: usize| p.pos + p.rot * DVec3::from_array(h.vertices[k]);
+                (v(e[0]), v(e[1]))
+            })
+            .collect()
+    };
+    for case in 0..4000 {
+        let (sa, ha) = shape(&random_shape(&mut rng));
+        let (sb, hb) = shape(&random_shape(&mut rng));
+        let qa = random_quat(&mut rng);
+        let pa = pose([0.0; 3], qa);
+        let pb = if case % 2 == 0 {
+            let ea = &world_edges(&ha, &pa)[(rng.next_u64() as usize) % ha.edges.len()];
+            let eb = hb.edges[(rng.next_u64() as usize) % hb.edges.len()];
+            let (b0, b1) = (DVec3::from_array(hb.vertices[eb[0]]), DVec3::from_array(hb.vertices[eb[1]]));
+            let dir_a = (ea.1 - ea.0).normalize();
+            let tilt = (6.0 * rng.next_f64()).to_radians();
+            let target = DQuat::from_axis_angle(dir_a.any_orthonormal_vector(), tilt) * dir_a;
+            let spin = DQuat::from_axis_angle((b1 - b0).normalize(), std::f64::consts::TAU * rng.next_f64());
+            let qb = DQuat::from_rotation_arc((b1 - b0).normalize(), target) * spin;
+            let mid_a = (ea.0 + ea.1) * 0.5;
+            let size = ha.bounding_radius() + hb.bounding_radius();
+            let at = mid_a + mid_a.normalize() * size * (0.1 * rng.next_f64() - 0.05);
+            pose((at - qb * ((b0 + b1) * 0.5)).to_array(), qb)
+        } else {
+            let dir = random_quat(&mut rng) * DVec3::X;
+            let dist = (ha.bounding_radius() + hb.bounding_radius()) * (0.3 + 0.7 * rng.next_f64());
+            pose((dir * dist).to_array(), random_quat(&mut rng))
+        };
+        let Some((c, flag)) = contact_polyhedron_polyhedron_flagged(&sa, &pa, &sb, &pb) else {
+            continue;
+        };
+        let tol = 1e-3 * (sa.bound_radius + sb.bound_radius) * 1e-2;
+        let reach = 2.0 * c.depth + tol;
+        let seg = |e: &(DVec3, DVec3)| {
+            Segment::new(PVec::new(e.0.x, e.0.y, e.0.z), PVec::new(e.1.x, e.1.y, e.1.z))
+        };
+        let (mut oracle, mut borderline) = (false, false);
+        for ea in &world_edges(&ha, &pa) {
+            for eb in &world_edges(&hb, &pb) {
+                let (da, db) = ((ea.1 - ea.0).normalize(), (eb.1 - eb.0).normalize());
+                let sin = da.cross(db).length();
+                if (sin - NEAR_PARALLEL_SIN).abs() < 1e-9 {
+                    borderline = true;
+                }
+                if sin >= NEAR_PARALLEL_SIN {
+                    continue;
+                }
+                let dist = parry3d_f64::query::distance(&PPose::IDENTITY, &seg(ea), &PPose::IDENTITY, &seg(eb))
+                    .unwrap()
+                    .distance;
+                if (dist - reach).abs() < 1e-9 {
+                    borderline = true;
+                }
+                oracle |= dist <= reach;
+            }
+        }
+        if borderline {
+            continue;
+        }
+        assert_eq!(flag, oracle, "case {case}: flag {flag}, brute force {oracle}, depth {}", c.depth);
+        if flag {
+            flagged += 1;
+        } else {
+            clear += 1;
+        }
+    }
+    eprintln!("near-parallel contacts: {flagged} flagged, {clear} not");
+    assert!(flagged >= 200 && clear >= 200, "too few of one kind: {flagged} flagged, {clear} not");
+}

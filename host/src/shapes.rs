@@ -423,8 +423,10 @@ impl ConvexHull {
             vertices: [V3::<R>::ZERO; MAX_VERTICES],
             normals: [V3::<R>::ZERO; MAX_FACES],
             offsets: [R::ZERO; MAX_FACES],
+            face_edges: [[0; 2]; MAX_FACES],
             edge_gauss: [[V3::<R>::ZERO; 3]; MAX_EDGES],
             edges: [[0; 2]; MAX_EDGES],
+            edge_faces: [[0; 2]; MAX_EDGES],
             face_first: [0; MAX_FACES],
             face_len: [0; MAX_FACES],
             face_slots: [0; MAX_FACE_SLOTS],
@@ -458,6 +460,10 @@ impl ConvexHull {
             if faces.len() == 2 {
                 let (na, nb) = (s.normals[faces[0]], s.normals[faces[1]]);
                 s.edge_gauss[k] = [na, nb, nb.cross(na)];
+                s.edge_faces[k] = [faces[0] as u8, faces[1] as u8];
+                for &f in &faces[..2] {
+                    s.face_edges[f][k / 32] |= 1 << (k % 32);
+                }
             }
         }
         s

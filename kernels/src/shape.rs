@@ -23,12 +23,21 @@ pub struct ConvexShape<R: Scalar> {
     pub normals: [V3<R>; MAX_FACES],
     /// `normal . x = offset` on face k.
     pub offsets: [R; MAX_FACES],
+    /// Face k's edges as a 64-bit mask (bit i: edge i borders face k), low
+    /// word first, so that the edges with exactly one face in a set of
+    /// faces are the XOR of those faces' masks.
+    pub face_edges: [[u32; 2]; MAX_FACES],
     /// Each edge's arc on the Gauss map: the normals of the two faces it
     /// borders and their cross product (second by first), stored so that
     /// the edge query's inner loop reads them in a row.
     pub edge_gauss: [[V3<R>; 3]; MAX_EDGES],
     /// Vertex indices of each edge.
     pub edges: [[u8; 2]; MAX_EDGES],
+    /// The faces of each edge, in `edge_gauss`'s order (the two normals are
+    /// `normals[edge_faces[k][0]]` and `normals[edge_faces[k][1]]`), so that
+    /// the edge query can test a face's side once for all its edges. An edge
+    /// without two faces has `[0, 0]`: one face, never on both sides.
+    pub edge_faces: [[u8; 2]; MAX_EDGES],
     /// Face k's vertices, counter-clockwise from outside, are
     /// `face_slots[face_first[k] .. face_first[k] + face_len[k]]`.
     pub face_first: [u8; MAX_FACES],
@@ -36,12 +45,12 @@ pub struct ConvexShape<R: Scalar> {
     pub face_slots: [u8; MAX_FACE_SLOTS],
 }
 
-// SAFETY: repr(C): four 4-byte scalars, then 4-byte-aligned arrays of f32 and
-// glam Vec3, then byte arrays whose total (128 + 32 + 32 + 128 = 320)
-// is a multiple of 4: no padding anywhere.
+// SAFETY: repr(C): four 4-byte scalars, then 4-byte-aligned arrays of f32,
+// u32 and glam Vec3, then byte arrays whose total (128 + 128 + 32 + 32 + 128 =
+// 448) is a multiple of 4: no padding anywhere.
 unsafe impl bytemuck::Zeroable for ConvexShape<f32> {}
 unsafe impl bytemuck::Pod for ConvexShape<f32> {}
-const _: () = assert!(core::mem::size_of::<ConvexShape<f32>>() == 16 + 384 + 384 + 128 + 2304 + 320);
+const _: () = assert!(core::mem::size_of::<ConvexShape<f32>>() == 16 + 384 + 384 + 128 + 256 + 2304 + 448);
 
 impl<R: Scalar> ConvexShape<R> {
     #[inline(always)]
@@ -60,6 +69,22 @@ impl<R: Scalar> ConvexShape<R> {
         } else {
             None
         }
+    }
+
+    /// The edges of face `k`, bit i for edge i.
+    #[inline(always)]
+    pub fn face_edges(&self, k: usize) -> u64 {
+        match self.face_edges.get(k) {
+            Some(&[lo, hi]) => lo as u64 | (hi as u64) << 32,
+            None => 0,
+        }
+    }
+
+    /// The faces of edge `k`.
+    #[inline(always)]
+    pub fn edge_faces(&self, k: usize) -> Option<(usize, usize)> {
+        let f = self.edge_faces.get(k)?;
+        Some((f[0] as usize, f[1] as usize))
     }
 
     /// The two ends of edge `k`.

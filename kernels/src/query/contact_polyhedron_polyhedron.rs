@@ -140,43 +140,77 @@ fn posed_edge<R: Scalar>(
 /// `a`'s frame, or the first positive one found. Exactly parallel pairs are skipped: their cross product has
 /// no direction, and a face axis covers them.
 ///
-/// `b`'s edges are the outer loop, posed once each; the inner loop reads
-/// `a`'s edges as stored and rejects a pair on half the Gauss-map test (two
-/// dot products, Gregorius) before it touches a vertex, which is where
-/// almost every pair ends.
+/// `b`'s edges are the outer loop, posed once each. An edge's arc on the
+/// Gauss map can cross `b`'s arc only if its two faces' normals lie on
+/// opposite sides of the plane of `b`'s arc (half of Gregorius's test).
+/// That side is found once a face of `a`, and the edges with one face
+/// strictly on each side are the XOR of those faces' edge masks: the inner
+/// loop visits only them (a handful of `a`'s 18-62 edges), in order, and
+/// only they read their cross product, then their vertices.
+///
+/// The second value is false when no edge of `a` is within
+/// [`NEAR_PARALLEL_SIN`] of parallel to one of `b`'s, so that
+/// [`parallel_edges_within`] need not look: an edge of `a` that is has both
+/// its faces' normals within that sine of perpendicular to the edge of
+/// `b`, whose direction is the cross product of its faces' normals. That
+/// is tested with twice the margin, in the same loop over faces.
 #[inline(always)]
 fn edge_query<R: Scalar>(
     a: &ConvexShape<R>,
     b: &ConvexShape<R>,
     ba: &Relative<R>,
-) -> Option<EdgeHit<R>> {
+) -> (Option<EdgeHit<R>>, bool) {
     let mut best: Option<EdgeHit<R>> = None;
+    let mut may_parallel = false;
+    let near2 = R::lit(4.0 * NEAR_PARALLEL_SIN * NEAR_PARALLEL_SIN);
     let mut j = 0;
     while j < b.n_edges as usize {
         let Some((b0, b1, c, d, d_x_c)) = posed_edge(b, j, ba) else {
             break;
         };
         j += 1;
+        // Faces of a strictly above the plane of (c, d), and the edges with
+        // exactly one face above, and exactly one below. Branch-free: the
+        // sides are a coin toss, a branch a mispredict.
+        let (mut above, mut one_above, mut one_below) = (0u32, 0u64, 0u64);
+        // Edges with a face near perpendicular to b's edge, and with one.
+        let (mut any_near, mut one_near) = (0u64, 0u64);
+        let near = near2 * d_x_c.length_squared();
+        let mut f = 0;
+        while let Some((n, _)) = a.face(f) {
+            let side = n.dot(d_x_c);
+            let edges = a.face_edges(f);
+            above |= ((side > R::ZERO) as u32) << (f & 31);
+            one_above ^= edges & 0u64.wrapping_sub((side > R::ZERO) as u64);
+            one_below ^= edges & 0u64.wrapping_sub((side < R::ZERO) as u64);
+            let near_mask = edges & 0u64.wrapping_sub((side * side <= near) as u64);
+            any_near |= near_mask;
+            one_near ^= near_mask;
+            f += 1;
+        }
+        may_parallel |= any_near & !one_near != 0;
         let db = b1 - b0;
-        let mut i = 0;
-        while i < a.n_edges as usize {
-            let Some(&[na, nb, b_x_a]) = a.edge_gauss.get(i) else {
+        let mut crossing = one_above & one_below;
+        while crossing != 0 {
+            let i = crossing.trailing_zeros() as usize;
+            crossing &= crossing - 1;
+            let Some((_, fb)) = a.edge_faces(i) else {
                 break;
             };
-            i += 1;
-            // Do the arcs (na, nb) and (c, d) cross on the Gauss map?
-            let adc = na.dot(d_x_c);
-            let bdc = nb.dot(d_x_c);
-            if !(adc * bdc < R::ZERO) {
+            let b_above = above.wrapping_shr(fb as u32) & 1 != 0;
+            // Then c and d on opposite sides of the plane of (na, nb), c on
+            // nb's side of (c, d)'s.
+            let Some(&[_, _, b_x_a]) = a.edge_gauss.get(i) else {
                 continue;
-            }
+            };
             let cba = c.dot(b_x_a);
             let dba = d.dot(b_x_a);
-            if !(cba * dba < R::ZERO && cba * bdc > R::ZERO) {
+            let c_with_b = if b_above { cba > R::ZERO } else { cba < R::ZERO };
+            if !(cba * dba < R::ZERO && c_with_b) {
                 continue;
             }
             // The vertices only now: the Gauss-map test ends almost every pair.
-            let Some((a0, a1)) = a.edge_ends(i - 1) else {
+            let Some((a0, a1)) = a.edge_ends(i) else {
                 continue;
             };
             let da = a1 - a0;
@@ -202,12 +236,12 @@ fn edge_query<R: Scalar>(
                 });
                 // A separating axis settles it; no need for the largest.
                 if sep > R::ZERO {
-                    return best;
+                    return (best, true);
                 }
             }
         }
     }
-    best
+    (best, may_parallel)
 }
 
 /// Whether an edge of `a` and an edge of `b` within [`NEAR_PARALLEL_SIN`]
@@ -466,7 +500,7 @@ pub fn contact_polyhedron_polyhedron_flagged<R: Scalar>(
     if sep2 > R::ZERO {
         return None;
     }
-    let edge = edge_query(s1, s2, &r21);
+    let (edge, may_parallel) = edge_query(s1, s2, &r21);
     if let Some(h) = &edge {
         if h.sep > R::ZERO {
             return None;
@@ -474,7 +508,7 @@ pub fn contact_polyhedron_polyhedron_flagged<R: Scalar>(
     }
     let tol = R::lit(1e-3) * (s1.bound_radius + s2.bound_radius) * R::lit(1e-2);
     let face_best = sep1.max(sep2);
-    let flag = |depth: R| parallel_edges_within(s1, s2, &r21, R::TWO * depth + tol);
+    let flag = |depth: R| may_parallel && parallel_edges_within(s1, s2, &r21, R::TWO * depth + tol);
     if let Some(h) = edge {
         if h.sep > face_best + tol {
             let (p, q) = segment_closest::<R>(h.a0, h.a1, h.b0, h.b1);
