@@ -350,8 +350,9 @@ fn near_parallel_flag_matches_brute_force() {
             Segment::new(PVec::new(e.0.x, e.0.y, e.0.z), PVec::new(e.1.x, e.1.y, e.1.z))
         };
         let (mut oracle, mut borderline) = (false, false);
+        let edges_b = world_edges(&hb, &pb);
         for ea in &world_edges(&ha, &pa) {
-            for eb in &world_edges(&hb, &pb) {
+            for eb in &edges_b {
                 let (da, db) = ((ea.1 - ea.0).normalize(), (eb.1 - eb.0).normalize());
                 let sin = da.cross(db).length();
                 if (sin - NEAR_PARALLEL_SIN).abs() < 1e-9 {

@@ -150,8 +150,8 @@ fn posed_edge<R: Scalar>(
 ///
 /// The second value is false when no edge of `a` is within
 /// [`NEAR_PARALLEL_SIN`] of parallel to one of `b`'s, so that
-/// [`parallel_edges_within`] need not look: an edge of `a` that is has both
-/// its faces' normals within that sine of perpendicular to the edge of
+/// [`parallel_edges_within`] need not look: an edge of `a` that near
+/// parallel has both its faces' normals within that sine of perpendicular to the edge of
 /// `b`, whose direction is the cross product of its faces' normals. That
 /// is tested with twice the margin, in the same loop over faces.
 #[inline(always)]
