@@ -367,8 +367,10 @@ fn clipped_patch<R: Scalar>(
         }
         k += 1;
     }
-    let mut buf_a = [V3::<R>::ZERO; CLIP_MAX];
-    let mut buf_b = [V3::<R>::ZERO; CLIP_MAX];
+    // Ping-pong between two buffers by swapping the references: swapping
+    // the arrays copied all 1.5 KB per clipping edge (in GPU local memory).
+    let (mut store_a, mut store_b) = ([V3::<R>::ZERO; CLIP_MAX], [V3::<R>::ZERO; CLIP_MAX]);
+    let (mut buf_a, mut buf_b) = (&mut store_a, &mut store_b);
     let mut len = 0;
     while len < inc.face_len(inc_face) && len < CLIP_MAX {
         *buf_a.get_mut(len)? = ir.point(inc.face_vertex(inc_face, len)?);
