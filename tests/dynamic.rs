@@ -11,6 +11,7 @@
 
 mod common;
 
+use blaze_host::backend::Backend;
 use blaze_host::model::{Model, NarrowPhase, ParticleInit};
 use blaze_host::scene::{parse_scene, LoadOptions, SplitMix64};
 use blaze_host::sim::Device;
@@ -94,25 +95,39 @@ fn cloud() -> Model {
 }
 
 /// The contact sums of the initial state (the backends evaluate the forces
-/// when built), in slot order, with the phase set.
-fn sums(model: &Model, phase: NarrowPhase, device: Device) -> Vec<ContactSum<f32>> {
+/// when built), in slot order, with the phase set; and the positions of
+/// the particles in those slots.
+fn sums_at(
+    model: &Model,
+    phase: NarrowPhase,
+    device: Device,
+) -> (Vec<ContactSum<f32>>, Vec<glam::DVec3>) {
     let mut m = model.clone();
     m.narrow_phase = phase;
+    let slots = |b: &mut dyn Backend| {
+        (0..m.particles.len() as u64)
+            .map(|k| glam::DVec3::from_array(b.row_at_slot(k).unwrap().pos))
+            .collect::<Vec<_>>()
+    };
     match device {
         Device::Gpu => {
-            let b = blaze_host::backend::cuda::CudaBackend::new(
+            let mut b = blaze_host::backend::cuda::CudaBackend::new(
                 &m,
                 blaze_host::backend::cuda::Layout::Sorted,
             )
             .unwrap();
             assert_eq!(b.dynamic_narrow_phase(), phase == NarrowPhase::Dynamic);
-            b.contact_sums().unwrap()
+            (b.contact_sums().unwrap(), slots(&mut b))
         }
-        _ => blaze_host::backend::cpu::CpuBackend::<f32>::new(&m)
-            .unwrap()
-            .contact_sums()
-            .to_vec(),
+        _ => {
+            let mut b = blaze_host::backend::cpu::CpuBackend::<f32>::new(&m).unwrap();
+            (b.contact_sums().to_vec(), slots(&mut b))
+        }
     }
+}
+
+fn sums(model: &Model, phase: NarrowPhase, device: Device) -> Vec<ContactSum<f32>> {
+    sums_at(model, phase, device).0
 }
 
 fn dynamic_matches_flat(device: Device) {
@@ -147,13 +162,55 @@ fn dynamic_matches_flat(device: Device) {
         assert_eq!(a.contacts, b.contacts, "slot {k}");
         assert_eq!(a.wall_contacts, b.wall_contacts, "slot {k}");
         assert_eq!(a.near_parallel, b.near_parallel, "slot {k}");
-        assert_eq!(a.max_overlap, b.max_overlap, "slot {k}");
+        // The dynamic phase evaluates a polyhedron pair once, in the frame
+        // of its lower index, and mirrors it for the other: the partner's
+        // depth is the same overlap measured from the other body's faces,
+        // equal up to f32 rounding (3e-6 relative was seen).
+        assert!(
+            (a.max_overlap - b.max_overlap).abs() <= 2e-5 * a.max_overlap,
+            "slot {k}: overlap {} against {}",
+            a.max_overlap,
+            b.max_overlap
+        );
         worst = worst
             .max((a.force - b.force).length())
             .max((a.torque - b.torque).length() / 0.005);
     }
-    // The two sum the same terms, spheres' first in the dynamic phase: the
-    // difference is rounding.
+    // The two sum the same terms up to that mirroring, spheres' first in
+    // the dynamic phase: the difference is rounding.
     assert!(worst <= 1e-5 * scale, "worst {worst:e} of {scale:e}");
 }
 test_device!(dynamic_narrow_phase_matches_flat, dynamic_matches_flat);
+
+/// Newton's third law over the cloud without its floor: the contact forces
+/// sum to zero, and so do their moments about the origin with the contact
+/// torques (sum of x_i x F_i + tau_i), up to f32 rounding, in either phase.
+/// The dynamic phase hands each polyhedron pair's force and its partner's
+/// torque from one evaluation to both gathers: a wrong sign or lever arm
+/// there breaks one of the two sums by the size of a contact force.
+fn contact_forces_conserve_momentum(device: Device) {
+    let mut model = cloud();
+    model.walls.clear();
+    model.wall_params.clear();
+    for phase in [NarrowPhase::Flat, NarrowPhase::Dynamic] {
+        let (sums, pos) = sums_at(&model, phase, device);
+        assert_eq!(sums.iter().map(|s| s.wall_contacts).sum::<u32>(), 0);
+        let (mut force, mut moment, mut scale) = (glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0);
+        for (s, x) in sums.iter().zip(&pos) {
+            let f = s.force.as_dvec3();
+            force += f;
+            moment += x.cross(f) + s.torque.as_dvec3();
+            scale += f.length();
+        }
+        assert!(scale > 0.0);
+        // f32 rounding: 1e-7 of the sum of the forces' sizes, with the
+        // box's 0.1 m as the lever for the moments (seen on the CPU: 7e-9
+        // and 5e-9 of those).
+        assert!(force.length() <= 1e-7 * scale, "{phase:?}: sum of forces {force} of {scale:e}");
+        assert!(
+            moment.length() <= 1e-7 * scale * 0.1,
+            "{phase:?}: sum of moments {moment} (N m) of {scale:e} N"
+        );
+    }
+}
+test_device!(contact_forces_conserve_momentum_in_both_phases, contact_forces_conserve_momentum);

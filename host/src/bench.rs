@@ -273,10 +273,10 @@ pub fn run_bench(spec: &BenchSpec) -> Result<BenchResult> {
     let wall = t.elapsed().as_secs_f64();
     // A benchmark that blew up measures nothing: check the state is finite.
     let st = b.stats()?;
-    let narrow = match (model.flags.polyhedra, narrow_phase) {
+    let narrow = match (model.flags.polyhedra, crate::backend::cpu::splits(&model)) {
         (false, _) => "-",
-        (true, NarrowPhase::Dynamic) => "dynamic",
-        (true, _) => "flat",
+        (true, true) => "dynamic",
+        (true, false) => "flat",
     };
     Ok(BenchResult {
         device: b.describe(),

@@ -121,18 +121,20 @@ pub struct ModelFlags {
     pub polyhedra: bool,
 }
 
-/// How the GPU runs the polyhedron narrow phase (`--narrow-phase`, or the
-/// scene's `simulation.narrow_phase`).
+/// How the polyhedron narrow phase runs (`--narrow-phase`, or the scene's
+/// `simulation.narrow_phase`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NarrowPhase {
     /// A thread per particle walks its neighbours and runs every pair.
     Flat,
     /// A thread per particle finds its polyhedron candidates; each block
     /// launches a child grid from the device with a thread per candidate
-    /// pair (dynamic parallelism). On the CPU, the same split runs with
-    /// rayon.
+    /// pair (dynamic parallelism), each pair once for both particles. On
+    /// the CPU, the same split runs with rayon.
     Dynamic,
-    /// Whichever the benchmarks found faster (see bench/RESULTS.md).
+    /// Whichever the benchmarks found faster (see bench/RESULTS.md): on
+    /// the GPU `backend::cuda::auto_picks_dynamic`, on the CPU
+    /// `backend::cpu::splits`.
     Auto,
 }
 

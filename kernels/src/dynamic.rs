@@ -5,10 +5,12 @@
 //! One step: a parent thread per particle runs
 //! [`crate::forces::particle_contacts_split`] (spheres in place, polyhedron
 //! candidates to its `cand` row); each parent block then launches one child
-//! grid from the device, a thread per candidate pair of the block, which
+//! grid from the device, a thread per candidate pair the block evaluates
+//! ([`crate::forces::evaluates`]: each pair once, by its lower index), which
 //! runs [`crate::forces::candidate_contact`] into `pair_out`; a gather
 //! kernel, which the stream orders after the parents and so after their
-//! children, sums each particle's row in order.
+//! children, sums each particle's row in order, its partners' pairs read
+//! mirrored from their rows ([`crate::forces::gather_contacts`]).
 
 use crate::params::GridParams;
 
@@ -39,8 +41,8 @@ pub struct DynArgs {
     pub cand: u64,
     /// u32 per particle: how many candidates it wrote.
     pub n_cand: u64,
-    /// `PARENT_BLOCK * MAX_CANDIDATES` u32 per parent block: the block's
-    /// candidate slots (`i * MAX_CANDIDATES + k`), compacted.
+    /// `PARENT_BLOCK * MAX_CANDIDATES` u32 per parent block: the candidate
+    /// slots (`i * MAX_CANDIDATES + k`) the block evaluates, compacted.
     pub pair_list: u64,
     /// u32 per parent block: the length of its `pair_list`; its thread 0
     /// clears it after the launch.

@@ -363,13 +363,16 @@ impl<'a, R: Scalar> Body<'a, R> {
     }
 }
 
-/// One pair's force and torque on its particle 1: what a child thread of
-/// the dynamic narrow phase hands back to the gather.
+/// One pair's force and torque on its particle 1, and the torque of the
+/// opposite force on particle 2: what a child thread of the dynamic narrow
+/// phase hands back to the gathers of both particles.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PairForce<R: Scalar> {
     pub force: V3<R>,
     pub torque: V3<R>,
+    /// Torque of `-force` about particle 2's centre.
+    pub torque2: V3<R>,
     pub depth: R,
     /// Bit 0: a contact; bit 1: an ill-conditioned one (near-parallel edges).
     pub flags: u32,
@@ -378,15 +381,27 @@ pub struct PairForce<R: Scalar> {
 // SAFETY: repr(C) of 4-byte fields: no padding.
 unsafe impl bytemuck::Zeroable for PairForce<f32> {}
 unsafe impl bytemuck::Pod for PairForce<f32> {}
-const _: () = assert!(core::mem::size_of::<PairForce<f32>>() == 32);
+const _: () = assert!(core::mem::size_of::<PairForce<f32>>() == 44);
 
 impl<R: Scalar> PairForce<R> {
     pub const NONE: Self = PairForce {
         force: V3::<R>::ZERO,
         torque: V3::<R>::ZERO,
+        torque2: V3::<R>::ZERO,
         depth: R::ZERO,
         flags: 0,
     };
+
+    /// The same contact seen from particle 2: Newton's third law, exactly.
+    #[inline(always)]
+    pub fn mirrored(&self) -> Self {
+        PairForce {
+            force: -self.force,
+            torque: self.torque2,
+            torque2: self.torque,
+            ..*self
+        }
+    }
 }
 
 impl<R: Scalar> ContactSum<R> {
@@ -430,14 +445,17 @@ fn pair_on<R: Scalar, S: ParticleSource<R>, const FRICTION: bool, const POLY: bo
         b.vel - vel2
     };
     let mut one = ContactSum::ZERO;
-    if FRICTION || POLY {
+    let torque2 = if FRICTION || POLY {
         accumulate::<R, FRICTION, true>(&mut one, &c, b.pos, vel12, params);
+        (c.point - pos2).cross(-one.force)
     } else {
         accumulate::<R, FRICTION, false>(&mut one, &c, b.pos, vel12, params);
-    }
+        V3::<R>::ZERO
+    };
     Some(PairForce {
         force: one.force,
         torque: one.torque,
+        torque2,
         depth: c.depth,
         flags: 1 | ((ill as u32) << 1),
     })
@@ -480,9 +498,10 @@ pub const MAX_CANDIDATES: usize = 32;
 
 /// The first half of the dynamic narrow phase for particle `i`: every pair
 /// with a sphere in it is evaluated here; each polyhedron pair whose
-/// bounding spheres overlap is written to `cand` for a child thread (in the
-/// order the flat pass meets them), or evaluated here once `cand` is full.
-/// Returns the sum so far and the number of candidates written.
+/// bounding spheres overlap is written to `cand` (in the order the flat
+/// pass meets them), for a child thread of `i` or of the partner (see
+/// [`evaluates`]), or evaluated here once `cand` is full. Returns the sum so
+/// far and the number of candidates written.
 #[inline(always)]
 pub fn particle_contacts_split<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
     i: usize,
@@ -524,6 +543,16 @@ pub fn particle_contacts_split<R: Scalar, S: ParticleSource<R>, const FRICTION: 
     (sum, n as u32)
 }
 
+/// Whether particle `i` evaluates its candidate `j` (a child thread or task
+/// runs it), or reads it from `j`'s row: each polyhedron pair is evaluated
+/// once, by its lower index. Candidacy is symmetric (the same bounding
+/// sphere test from either side), so `j`'s row holds `i` unless it
+/// overflowed.
+#[inline(always)]
+pub fn evaluates(i: usize, j: u32) -> bool {
+    (i as u32) < j
+}
+
 /// The second half, one pair: the contact of candidate `j` on `i`.
 #[inline(always)]
 pub fn candidate_contact<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
@@ -537,12 +566,59 @@ pub fn candidate_contact<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
         .unwrap_or(PairForce::NONE)
 }
 
-/// The gather: the in-place sum, then the candidates' forces in the order
-/// the flat pass met them (for polyhedra alone, the flat pass's own order).
+/// The candidate rows of every particle, as the parents left them and the
+/// children filled them in.
+#[derive(Clone, Copy)]
+pub struct CandidateRows<'a, R: Scalar> {
+    /// `MAX_CANDIDATES` per particle: candidate indices.
+    pub cand: &'a [u32],
+    /// Per particle: how many of its row are in use.
+    pub n_cand: &'a [u32],
+    /// `MAX_CANDIDATES` per particle: the forces of the pairs it evaluates.
+    pub pair_out: &'a [PairForce<R>],
+}
+
+impl<R: Scalar> CandidateRows<'_, R> {
+    /// The row of particle `i` in use.
+    #[inline(always)]
+    fn row(&self, i: usize) -> (&[u32], &[PairForce<R>]) {
+        let n = self.n_cand.get(i).map_or(0, |&n| (n as usize).min(MAX_CANDIDATES));
+        let start = i * MAX_CANDIDATES;
+        (
+            self.cand.get(start..start + n).unwrap_or(&[]),
+            self.pair_out.get(start..start + n).unwrap_or(&[]),
+        )
+    }
+}
+
+/// The gather for particle `i`: the in-place sum, then its candidates'
+/// forces in the order the flat pass met them. A pair `i` evaluated is read
+/// from its own row; one its partner `j` evaluated is read from `j`'s row,
+/// mirrored; one missing there (`j`'s row overflowed before reaching `i`)
+/// is evaluated here.
 #[inline(always)]
-pub fn gather_contacts<R: Scalar>(mut sum: ContactSum<R>, pairs: &[PairForce<R>]) -> ContactSum<R> {
-    for p in pairs {
-        sum.add(p);
+pub fn gather_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
+    i: usize,
+    mut sum: ContactSum<R>,
+    rows: &CandidateRows<'_, R>,
+    src: &S,
+    inp: &PairInputs<'_, R>,
+) -> ContactSum<R> {
+    let (cand, pairs) = rows.row(i);
+    for (&j, p) in cand.iter().zip(pairs) {
+        if evaluates(i, j) {
+            sum.add(p);
+            continue;
+        }
+        let (cand2, pairs2) = rows.row(j as usize);
+        match cand2.iter().position(|&k| k as usize == i) {
+            Some(m) => {
+                if let Some(q) = pairs2.get(m) {
+                    sum.add(&q.mirrored());
+                }
+            }
+            None => sum.add(&candidate_contact::<R, S, FRICTION>(i, j as usize, src, inp)),
+        }
     }
     sum
 }

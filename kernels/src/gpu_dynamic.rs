@@ -11,8 +11,8 @@ use glam::{Quat, Vec3};
 
 use crate::dynamic::{DynArgs, CHILD_BLOCK};
 use crate::forces::{
-    candidate_contact, gather_contacts, particle_contacts_split, ContactSum, PairForce, PairInputs,
-    StateView, MAX_CANDIDATES,
+    candidate_contact, evaluates, gather_contacts, particle_contacts_split, CandidateRows,
+    ContactSum, PairForce, PairInputs, StateView, MAX_CANDIDATES,
 };
 use crate::gpu::{index, s};
 use crate::params::{ContactParams, ParticleType};
@@ -119,12 +119,16 @@ macro_rules! parent_entry {
                 let (sum, n) = particle_contacts_split::<f32, _, $friction>(i, &view, &inp, cand);
                 *(a.sums as *mut ContactSum<f32>).add(i) = sum;
                 *(a.n_cand as *mut u32).add(i) = n;
-                if n > 0 {
-                    let base = count.fetch_add(n, Ordering::Relaxed);
-                    let mut k = 0;
-                    while k < n {
-                        *list.add((base + k) as usize) = (i * MAX_CANDIDATES) as u32 + k;
-                        k += 1;
+                // Only the pairs this particle evaluates go to the children.
+                let row = cand.get(..n as usize).unwrap_or(cand);
+                let own = row.iter().filter(|&&j| evaluates(i, j)).count() as u32;
+                if own > 0 {
+                    let mut at = count.fetch_add(own, Ordering::Relaxed) as usize;
+                    for (k, &j) in row.iter().enumerate() {
+                        if evaluates(i, j) {
+                            *list.add(at) = (i * MAX_CANDIDATES + k) as u32;
+                            at += 1;
+                        }
                     }
                 }
             }
@@ -176,19 +180,28 @@ parent_entry!(
     true
 );
 
-/// A thread per particle: its in-place sum, then its candidates in order.
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_contacts_dyn_gather(args: *const DynArgs) {
-    let a = &*args;
-    let i = index();
-    if i >= a.n as usize {
-        return;
-    }
-    let n = (*(a.n_cand as *const u32).add(i) as usize).min(MAX_CANDIDATES);
-    let pairs = core::slice::from_raw_parts(
-        (a.pair_out as *const PairForce<f32>).add(i * MAX_CANDIDATES),
-        n,
-    );
-    let sums = (a.sums as *mut ContactSum<f32>).add(i);
-    *sums = gather_contacts(*sums, pairs);
+macro_rules! gather_entry {
+    ($name:ident, $friction:literal) => {
+        /// A thread per particle: its in-place sum, then its candidates in
+        /// order, from its row or its partners'.
+        #[no_mangle]
+        pub unsafe extern "ptx-kernel" fn $name(args: *const DynArgs) {
+            let a = &*args;
+            let i = index();
+            if i >= a.n as usize {
+                return;
+            }
+            let (view, inp) = views(a);
+            let slots = a.n as usize * MAX_CANDIDATES;
+            let rows = CandidateRows {
+                cand: s(a.cand as *const u32, slots as u32),
+                n_cand: s(a.n_cand as *const u32, a.n),
+                pair_out: s(a.pair_out as *const PairForce<f32>, slots as u32),
+            };
+            let sums = (a.sums as *mut ContactSum<f32>).add(i);
+            *sums = gather_contacts::<f32, _, $friction>(i, *sums, &rows, &view, &inp);
+        }
+    };
 }
+gather_entry!(blaze_contacts_dyn_gather, false);
+gather_entry!(blaze_contacts_dyn_gather_friction, true);

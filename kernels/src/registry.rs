@@ -38,6 +38,7 @@ pub enum Kernel {
     ContactsDynChild,
     ContactsDynChildFriction,
     ContactsDynGather,
+    ContactsDynGatherFriction,
 }
 
 impl Kernel {
@@ -74,12 +75,13 @@ impl Kernel {
 
     /// The dynamic-parallelism narrow phase's entry points: only in the
     /// dynamic module (which has [`Kernel::ALL`] too).
-    pub const DYNAMIC: [Kernel; 5] = [
+    pub const DYNAMIC: [Kernel; 6] = [
         Kernel::ContactsDynParent,
         Kernel::ContactsDynParentFriction,
         Kernel::ContactsDynChild,
         Kernel::ContactsDynChildFriction,
         Kernel::ContactsDynGather,
+        Kernel::ContactsDynGatherFriction,
     ];
 
     /// The PTX symbol.
@@ -118,6 +120,7 @@ impl Kernel {
             Kernel::ContactsDynChild => "blaze_contacts_dyn_child",
             Kernel::ContactsDynChildFriction => "blaze_contacts_dyn_child_friction",
             Kernel::ContactsDynGather => "blaze_contacts_dyn_gather",
+            Kernel::ContactsDynGatherFriction => "blaze_contacts_dyn_gather_friction",
         }
     }
 }

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use blaze_kernels::discharge::discharge_particle;
 use blaze_kernels::forces::{
-    candidate_contact, gather_contacts, particle_contacts, particle_contacts_split, world_contacts,
+    candidate_contact, evaluates, gather_contacts, CandidateRows, particle_contacts, particle_contacts_split, world_contacts,
     ContactSum, MeshView, PairForce, PairInputs, StateView, WorldInputs, MAX_CANDIDATES,
 };
 use blaze_kernels::integrate::{acceleration, drift, kick_particle};
@@ -58,6 +58,20 @@ pub struct CpuBackend<R: Scalar> {
     remove: bool,
 }
 
+/// Whether the CPU runs the dynamic narrow phase's split for `model`. With
+/// `auto`, for any scene with polyhedra: the split tests each pair once,
+/// where the flat pass tests it from both sides, and on one core of this
+/// machine it ran dense beds of 10^4 prisms and 16- and 32-face pebbles
+/// 1.5x, 1.7x and 1.9x faster and loose falls, where few pairs are
+/// tested, 5-10 % slower (bench/RESULTS.md).
+pub fn splits(model: &Model) -> bool {
+    model.flags.polyhedra
+        && match model.narrow_phase {
+            NarrowPhase::Flat => false,
+            NarrowPhase::Dynamic | NarrowPhase::Auto => true,
+        }
+}
+
 /// The candidate rows and their forces, `MAX_CANDIDATES` per particle.
 struct Split<R: Scalar> {
     cand: Vec<u32>,
@@ -95,7 +109,7 @@ impl<R: Scalar> CpuBackend<R> {
             scratch: State::default(),
             grid: Grid::new(model.domain, model.cell_size, n),
             sums: vec![ContactSum::ZERO; n],
-            split: (model.narrow_phase == NarrowPhase::Dynamic && model.flags.polyhedra).then(
+            split: splits(model).then(
                 || Split {
                     cand: vec![0; n * MAX_CANDIDATES],
                     n_cand: vec![0; n],
@@ -201,30 +215,31 @@ impl<R: Scalar> CpuBackend<R> {
                         (*out, *n) =
                             particle_contacts_split::<R, _, FRICTION>(i, &view, &inp, cand);
                     });
-                // Children: one task per candidate slot in use.
-                let (cand, n_cand) = (&sp.cand, &sp.n_cand);
-                sp.pair_out
-                    .par_iter_mut()
+                // Children: the candidate pairs each particle evaluates.
+                (
+                    sp.pair_out.par_chunks_mut(MAX_CANDIDATES),
+                    sp.cand.par_chunks(MAX_CANDIDATES),
+                    sp.n_cand.par_iter(),
+                )
+                    .into_par_iter()
                     .enumerate()
-                    .for_each(|(slot, p)| {
-                        let (i, k) = (slot / MAX_CANDIDATES, slot % MAX_CANDIDATES);
-                        if let (Some(&n), Some(&j)) = (n_cand.get(i), cand.get(slot)) {
-                            if (k as u32) < n {
+                    .for_each(|(i, (out, cand, &n))| {
+                        for (p, &j) in out.iter_mut().zip(cand).take(n as usize) {
+                            if evaluates(i, j) {
                                 *p =
                                     candidate_contact::<R, _, FRICTION>(i, j as usize, &view, &inp);
                             }
                         }
                     });
                 // Gather, in the flat pass's order.
-                (
-                    self.sums.par_iter_mut(),
-                    sp.pair_out.par_chunks(MAX_CANDIDATES),
-                    sp.n_cand.par_iter(),
-                )
-                    .into_par_iter()
-                    .for_each(|(out, pairs, &n)| {
-                        *out = gather_contacts(*out, pairs.get(..n as usize).unwrap_or(pairs));
-                    });
+                let rows = CandidateRows {
+                    cand: &sp.cand,
+                    n_cand: &sp.n_cand,
+                    pair_out: &sp.pair_out,
+                };
+                self.sums.par_iter_mut().enumerate().for_each(|(i, out)| {
+                    *out = gather_contacts::<R, _, FRICTION>(i, *out, &rows, &view, &inp);
+                });
             }
             _ => self.sums.par_iter_mut().enumerate().for_each(|(i, out)| {
                 *out = particle_contacts::<R, _, FRICTION, POLY>(i, &view, &inp)

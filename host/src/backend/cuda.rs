@@ -781,12 +781,15 @@ impl CudaBackend {
             let args = d.args_for(pos).ok_or(cudarc::driver::DriverError(
                 sys::CUresult::CUDA_ERROR_INVALID_VALUE,
             ))?;
-            let parent = if self.flags.friction {
-                Kernel::ContactsDynParentFriction
+            let (parent, gather) = if self.flags.friction {
+                (
+                    Kernel::ContactsDynParentFriction,
+                    Kernel::ContactsDynGatherFriction,
+                )
             } else {
-                Kernel::ContactsDynParent
+                (Kernel::ContactsDynParent, Kernel::ContactsDynGather)
             };
-            for k in [parent, Kernel::ContactsDynGather] {
+            for k in [parent, gather] {
                 let f = self.f(k)?.clone();
                 let mut l = self.stream.launch_builder(&f);
                 l.arg(args);
