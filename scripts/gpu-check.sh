@@ -2,7 +2,7 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|profile]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|profile|ab]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
 # final: the narrow phases' GPU tests, and flat against dynamic across N,
@@ -11,7 +11,8 @@
 # phase, then whole, then optionally the start of the million-prism packing;
 # corn, pack: the corn hopper, or the next piece of the million-prism
 # packing, each for LIMIT wall seconds; profile: Nsight Compute on the
-# flat polyhedron contact kernel of a dense bed.
+# flat polyhedron contact kernel of a dense bed; ab: another build's
+# binary ($G/blaze-old.xz) against this one on dense prism beds.
 set -uo pipefail
 mode="${1:-full}"
 OUT="${OUT:-/tmp/blaze-gpu}"
@@ -109,6 +110,28 @@ if [ "$mode" = profile ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
   for shape in ${SHAPES:-polyhedron pebble16}; do profile $shape; done
+  exit 0
+fi
+if [ "$mode" = ab ]; then
+  # Another build's binary, carried xz-packed as $G/blaze-old.xz, against
+  # this one on dense prism beds with each narrow phase; then (END > 0)
+  # the next piece of PIECE until END seconds.
+  LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
+  exec > >(tee "$OUT/summary.log") 2>&1
+  xz -dc "$G/blaze-old.xz" > /tmp/blaze-old && chmod +x /tmp/blaze-old
+  for ns in ${AB_SIZES:-100000:20 1000000:4}; do
+    for np in flat dynamic; do
+      for b in old new; do
+        exe=$G/blaze; [ $b = old ] && exe=/tmp/blaze-old
+        run ab-$b-$np-${ns%%:*} timeout 60 $exe bench --device gpu --shape ${AB_SHAPE:-polyhedron} \
+          --packing dense --narrow-phase $np --n ${ns%%:*} --steps ${ns##*:} --warmup 2
+      done
+    done
+  done
+  [ "${END:-0}" -gt 0 ] && ${PIECE:-corn} "$(( END - SECONDS - 25 ))"
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  for f in "$LOGS"/ab-*.log; do echo "$(basename $f .log): $(grep -h "gravity packing" $f)"; done
+  grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gp-*.log 2>/dev/null
   exit 0
 fi
 if [ "$mode" = corn ] || [ "$mode" = pack ]; then
