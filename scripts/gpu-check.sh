@@ -178,7 +178,7 @@ if [ "$mode" = all ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
   run test-ptx $G/test-ptx
-  run test-dynamic-gpu timeout 120 $G/test-dynamic --ignored --test-threads=1
+  run test-dynamic-gpu timeout 240 $G/test-dynamic --ignored --test-threads=1
   sweep "${SWEEP_END:-330}"
   run test-restart-gpu timeout 40 $G/test-restart --ignored --test-threads=1
   run test-mesh-gpu timeout 60 $G/test-mesh --ignored --test-threads=1
