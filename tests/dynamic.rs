@@ -206,11 +206,17 @@ fn contact_forces_conserve_momentum(device: Device) {
         // f32 rounding: 1e-7 of the sum of the forces' sizes, with the
         // box's 0.1 m as the lever for the moments (seen on the CPU: 7e-9
         // and 5e-9 of those).
-        assert!(force.length() <= 1e-7 * scale, "{phase:?}: sum of forces {force} of {scale:e}");
+        assert!(
+            force.length() <= 1e-7 * scale,
+            "{phase:?}: sum of forces {force} of {scale:e}"
+        );
         assert!(
             moment.length() <= 1e-7 * scale * 0.1,
             "{phase:?}: sum of moments {moment} (N m) of {scale:e} N"
         );
     }
 }
-test_device!(contact_forces_conserve_momentum_in_both_phases, contact_forces_conserve_momentum);
+test_device!(
+    contact_forces_conserve_momentum_in_both_phases,
+    contact_forces_conserve_momentum
+);

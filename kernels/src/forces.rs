@@ -582,7 +582,10 @@ impl<R: Scalar> CandidateRows<'_, R> {
     /// The row of particle `i` in use.
     #[inline(always)]
     fn row(&self, i: usize) -> (&[u32], &[PairForce<R>]) {
-        let n = self.n_cand.get(i).map_or(0, |&n| (n as usize).min(MAX_CANDIDATES));
+        let n = self
+            .n_cand
+            .get(i)
+            .map_or(0, |&n| (n as usize).min(MAX_CANDIDATES));
         let start = i * MAX_CANDIDATES;
         (
             self.cand.get(start..start + n).unwrap_or(&[]),
@@ -617,7 +620,9 @@ pub fn gather_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
                     sum.add(&q.mirrored());
                 }
             }
-            None => sum.add(&candidate_contact::<R, S, FRICTION>(i, j as usize, src, inp)),
+            None => sum.add(&candidate_contact::<R, S, FRICTION>(
+                i, j as usize, src, inp,
+            )),
         }
     }
     sum

@@ -9,8 +9,9 @@ use std::time::Instant;
 
 use blaze_kernels::discharge::discharge_particle;
 use blaze_kernels::forces::{
-    candidate_contact, evaluates, gather_contacts, CandidateRows, particle_contacts, particle_contacts_split, world_contacts,
-    ContactSum, MeshView, PairForce, PairInputs, StateView, WorldInputs, MAX_CANDIDATES,
+    candidate_contact, evaluates, gather_contacts, particle_contacts, particle_contacts_split,
+    world_contacts, CandidateRows, ContactSum, MeshView, PairForce, PairInputs, StateView,
+    WorldInputs, MAX_CANDIDATES,
 };
 use blaze_kernels::integrate::{acceleration, drift, kick_particle};
 use blaze_kernels::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
@@ -109,13 +110,11 @@ impl<R: Scalar> CpuBackend<R> {
             scratch: State::default(),
             grid: Grid::new(model.domain, model.cell_size, n),
             sums: vec![ContactSum::ZERO; n],
-            split: splits(model).then(
-                || Split {
-                    cand: vec![0; n * MAX_CANDIDATES],
-                    n_cand: vec![0; n],
-                    pair_out: vec![PairForce::NONE; n * MAX_CANDIDATES],
-                },
-            ),
+            split: splits(model).then(|| Split {
+                cand: vec![0; n * MAX_CANDIDATES],
+                n_cand: vec![0; n],
+                pair_out: vec![PairForce::NONE; n * MAX_CANDIDATES],
+            }),
             steps: model.start_step,
             times: PhaseTimes::default(),
             mesh: mesh.clone(),

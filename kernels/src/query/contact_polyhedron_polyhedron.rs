@@ -137,8 +137,9 @@ fn posed_edge<R: Scalar>(
 }
 
 /// Largest separation over the edge pairs that form Minkowski faces, all in
-/// `a`'s frame, or the first positive one found. Exactly parallel pairs are skipped: their cross product has
-/// no direction, and a face axis covers them.
+/// `a`'s frame, or the first positive one found. Exactly parallel pairs are
+/// skipped: their cross product has no direction, and a face axis covers
+/// them.
 ///
 /// `b`'s edges are the outer loop, posed once each. An edge's arc on the
 /// Gauss map can cross `b`'s arc only if its two faces' normals lie on
@@ -150,10 +151,11 @@ fn posed_edge<R: Scalar>(
 ///
 /// The second value is false when no edge of `a` is within
 /// [`NEAR_PARALLEL_SIN`] of parallel to one of `b`'s, so that
-/// [`parallel_edges_within`] need not look: an edge of `a` that near
-/// parallel has both its faces' normals within that sine of perpendicular to the edge of
-/// `b`, whose direction is the cross product of its faces' normals. That
-/// is tested with twice the margin, in the same loop over faces.
+/// [`parallel_edges_within`] need not look: an edge of `a` within that
+/// sine of parallel to an edge of `b` has both its faces' normals within
+/// that sine of perpendicular to it (its direction is the cross product of
+/// its faces' normals). That is tested with twice the margin, in the same
+/// loop over faces.
 #[inline(always)]
 fn edge_query<R: Scalar>(
     a: &ConvexShape<R>,
