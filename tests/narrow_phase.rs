@@ -189,7 +189,7 @@ fn separated_bodies_do_not_touch() {
 
 fn random_shape(rng: &mut SplitMix64) -> Vec<[f64; 3]> {
     let s = 0.5 + rng.next_f64();
-    let pts = match rng.next_u64() % 6 {
+    let pts = match rng.next_u64() % 8 {
         0 => builtin::cuboid(0.5, 0.5, 0.5),
         1 => builtin::cuboid(
             0.3 + rng.next_f64(),
@@ -199,6 +199,8 @@ fn random_shape(rng: &mut SplitMix64) -> Vec<[f64; 3]> {
         2 => builtin::tetrahedron(1.5),
         3 => builtin::octahedron(1.2),
         4 => builtin::icosahedron(),
+        5 => builtin::hexagonal_prism(),
+        6 => builtin::corn(),
         _ => builtin::dodecahedron(),
     };
     pts.into_iter()
@@ -211,12 +213,61 @@ fn random_quat(rng: &mut SplitMix64) -> DQuat {
     DQuat::from_xyzw(v[0], v[1], v[2], v[3]).normalize()
 }
 
+/// The exact penetration depth of two overlapping convex polyhedra by
+/// brute force: the least overlap of their projections over every face
+/// normal of either and every cross product of an edge of one with an edge
+/// of the other (a superset of the Minkowski difference's face normals;
+/// along any direction the overlap is at least the depth).
+fn sat_depth(ha: &ConvexHull, p1: &Pose<f64>, hb: &ConvexHull, p2: &Pose<f64>) -> f64 {
+    let world = |h: &ConvexHull, p: &Pose<f64>| -> Vec<DVec3> {
+        h.vertices
+            .iter()
+            .map(|v| p.rot * DVec3::from(*v) + p.pos)
+            .collect()
+    };
+    let (wa, wb) = (world(ha, p1), world(hb, p2));
+    let span = |w: &[DVec3], n: DVec3| {
+        w.iter().fold((f64::MAX, f64::MIN), |(lo, hi), v| {
+            (lo.min(v.dot(n)), hi.max(v.dot(n)))
+        })
+    };
+    let overlap = |n: DVec3| {
+        let n = n.normalize();
+        let ((alo, ahi), (blo, bhi)) = (span(&wa, n), span(&wb, n));
+        (ahi - blo).min(bhi - alo)
+    };
+    let edge = |h: &ConvexHull, p: &Pose<f64>, e: &[usize; 2]| {
+        p.rot * (DVec3::from(h.vertices[e[1]]) - DVec3::from(h.vertices[e[0]]))
+    };
+    let mut depth = f64::MAX;
+    for f in &ha.faces {
+        depth = depth.min(overlap(p1.rot * DVec3::from(f.normal)));
+    }
+    for f in &hb.faces {
+        depth = depth.min(overlap(p2.rot * DVec3::from(f.normal)));
+    }
+    for ea in &ha.edges {
+        for eb in &hb.edges {
+            let n = edge(ha, p1, ea).cross(edge(hb, p2, eb));
+            if n.length() > 1e-9 {
+                depth = depth.min(overlap(n));
+            }
+        }
+    }
+    depth
+}
+
 /// Thousands of random shape pairs and poses, against parry3d's contact
 /// (GJK/EPA) query. Penetration depth and normal must agree. Reported
 /// distribution, and bounds: the depth within 1e-6 of the larger body's
-/// size for 99 % of the pairs, and within 1e-3 for all; the normals
-/// within 1e-3 rad for 99 % (where two axes nearly tie, both normals are
-/// valid and the two queries may pick different ones: the 1 % allowance).
+/// size for 99 % of the pairs; the normals within 1e-3 rad for 99 %
+/// (where two axes nearly tie, both normals are valid and the two queries
+/// may pick different ones: the 1 % allowance). EPA's depth is itself off
+/// by up to 2.5e-3 of the size in deep overlaps (a prism or corn kernel
+/// half a body deep in a dodecahedron), so for every pair the depth is
+/// also held to the exact one of [`sat_depth`]: at least it, and above it
+/// by no more than the query's preference for face axes (1e-5 of the sum
+/// of the bounding radii).
 #[test]
 fn agrees_with_parry3d() {
     use parry3d_f64::math::{Pose as PPose, Rot3, Vector as PVec};
@@ -224,6 +275,7 @@ fn agrees_with_parry3d() {
     let mut rng = SplitMix64(2024);
     let mut depth_err = Vec::new();
     let mut angle_err = Vec::new();
+    let mut worst_exact = 0f64;
     let mut tested = 0;
     while tested < 3000 {
         let (pa, pb) = (random_shape(&mut rng), random_shape(&mut rng));
@@ -263,6 +315,15 @@ fn agrees_with_parry3d() {
             (Some(o), Some(c)) => {
                 let scale = reach;
                 depth_err.push((c.depth - (-o.dist)).abs() / scale);
+                let exact = sat_depth(&ha, &p1, &hb, &p2);
+                assert!(
+                    c.depth >= exact - 1e-12 * scale
+                        && c.depth <= exact + 1e-5 * reach + 1e-12 * scale,
+                    "depth {} against the exact {exact} (parry {})",
+                    c.depth,
+                    -o.dist
+                );
+                worst_exact = worst_exact.max((c.depth - exact) / scale);
                 let on = DVec3::new(o.normal1.x, o.normal1.y, o.normal1.z);
                 angle_err.push(on.angle_between(c.normal12));
                 tested += 1;
@@ -290,7 +351,8 @@ fn agrees_with_parry3d() {
     );
     eprintln!("depth error / size: median {d50:.2e}, 99% {d99:.2e}, max {dmax:.2e}");
     eprintln!("normal angle (rad): median {a50:.2e}, 99% {a99:.2e}, max {amax:.2e}");
-    assert!(d99 < 1e-6 && dmax < 1e-3, "depth disagreement too large");
+    eprintln!("depth above the exact / size: max {worst_exact:.2e}; against parry max {dmax:.2e}");
+    assert!(d99 < 1e-6, "depth disagreement too large");
     assert!(a99 < 1e-3, "normal disagreement too large");
 }
 
@@ -326,11 +388,17 @@ fn near_parallel_flag_matches_brute_force() {
         let pb = if case % 2 == 0 {
             let ea = &world_edges(&ha, &pa)[(rng.next_u64() as usize) % ha.edges.len()];
             let eb = hb.edges[(rng.next_u64() as usize) % hb.edges.len()];
-            let (b0, b1) = (DVec3::from_array(hb.vertices[eb[0]]), DVec3::from_array(hb.vertices[eb[1]]));
+            let (b0, b1) = (
+                DVec3::from_array(hb.vertices[eb[0]]),
+                DVec3::from_array(hb.vertices[eb[1]]),
+            );
             let dir_a = (ea.1 - ea.0).normalize();
             let tilt = (6.0 * rng.next_f64()).to_radians();
             let target = DQuat::from_axis_angle(dir_a.any_orthonormal_vector(), tilt) * dir_a;
-            let spin = DQuat::from_axis_angle((b1 - b0).normalize(), std::f64::consts::TAU * rng.next_f64());
+            let spin = DQuat::from_axis_angle(
+                (b1 - b0).normalize(),
+                std::f64::consts::TAU * rng.next_f64(),
+            );
             let qb = DQuat::from_rotation_arc((b1 - b0).normalize(), target) * spin;
             let mid_a = (ea.0 + ea.1) * 0.5;
             let size = ha.bounding_radius() + hb.bounding_radius();
@@ -347,7 +415,10 @@ fn near_parallel_flag_matches_brute_force() {
         let tol = 1e-3 * (sa.bound_radius + sb.bound_radius) * 1e-2;
         let reach = 2.0 * c.depth + tol;
         let seg = |e: &(DVec3, DVec3)| {
-            Segment::new(PVec::new(e.0.x, e.0.y, e.0.z), PVec::new(e.1.x, e.1.y, e.1.z))
+            Segment::new(
+                PVec::new(e.0.x, e.0.y, e.0.z),
+                PVec::new(e.1.x, e.1.y, e.1.z),
+            )
         };
         let (mut oracle, mut borderline) = (false, false);
         let edges_b = world_edges(&hb, &pb);
@@ -361,9 +432,14 @@ fn near_parallel_flag_matches_brute_force() {
                 if sin >= NEAR_PARALLEL_SIN {
                     continue;
                 }
-                let dist = parry3d_f64::query::distance(&PPose::IDENTITY, &seg(ea), &PPose::IDENTITY, &seg(eb))
-                    .unwrap()
-                    .distance;
+                let dist = parry3d_f64::query::distance(
+                    &PPose::IDENTITY,
+                    &seg(ea),
+                    &PPose::IDENTITY,
+                    &seg(eb),
+                )
+                .unwrap()
+                .distance;
                 if (dist - reach).abs() < 1e-9 {
                     borderline = true;
                 }
@@ -373,7 +449,11 @@ fn near_parallel_flag_matches_brute_force() {
         if borderline {
             continue;
         }
-        assert_eq!(flag, oracle, "case {case}: flag {flag}, brute force {oracle}, depth {}", c.depth);
+        assert_eq!(
+            flag, oracle,
+            "case {case}: flag {flag}, brute force {oracle}, depth {}",
+            c.depth
+        );
         if flag {
             flagged += 1;
         } else {
@@ -381,5 +461,70 @@ fn near_parallel_flag_matches_brute_force() {
         }
     }
     eprintln!("near-parallel contacts: {flagged} flagged, {clear} not");
-    assert!(flagged >= 200 && clear >= 200, "too few of one kind: {flagged} flagged, {clear} not");
+    assert!(
+        flagged >= 200 && clear >= 200,
+        "too few of one kind: {flagged} flagged, {clear} not"
+    );
+}
+
+/// The edge query sorts the faces once per run of parallel edges
+/// (`ConvexShape::edge_turn`); with the runs struck from the table it sorts
+/// them for every edge, as it did before runs. Both must find the same
+/// contact, flag included, for shapes with runs (cubes, boxes,
+/// octahedra, prisms, corn) in thousands of poses from just apart to deep.
+#[test]
+fn edge_runs_change_no_contact() {
+    use blaze_kernels::query::contact_polyhedron_polyhedron_flagged;
+    use blaze_kernels::shape::EDGE_OWN;
+    let strip = |s: &ConvexShape<f64>| {
+        let mut t = *s;
+        t.edge_turn = [EDGE_OWN; blaze_kernels::shape::MAX_EDGES];
+        t.n_edge_runs = t.n_edges;
+        t
+    };
+    let mut rng = SplitMix64(515);
+    let (mut touching, mut with_runs) = (0, 0);
+    for _ in 0..6000 {
+        let (sa, ha) = shape(&random_shape(&mut rng));
+        let (sb, hb) = shape(&random_shape(&mut rng));
+        let reach = ha.bounding_radius() + hb.bounding_radius();
+        let dir = DVec3::new(
+            rng.next_f64() - 0.5,
+            rng.next_f64() - 0.5,
+            rng.next_f64() - 0.5,
+        )
+        .normalize();
+        let p1 = pose([0.0; 3], random_quat(&mut rng));
+        let p2 = pose(
+            (dir * reach * (0.3 + 0.7 * rng.next_f64())).to_array(),
+            random_quat(&mut rng),
+        );
+        let ours = contact_polyhedron_polyhedron_flagged(&sa, &p1, &sb, &p2);
+        let plain = contact_polyhedron_polyhedron_flagged(&strip(&sa), &p1, &strip(&sb), &p2);
+        with_runs += (sb.n_edge_runs < sb.n_edges) as usize;
+        match (ours, plain) {
+            (None, None) => {}
+            (Some((c, f)), Some((d, g))) => {
+                touching += 1;
+                assert_eq!(f, g, "flag");
+                assert!(
+                    (c.depth - d.depth).abs() <= 1e-12 * reach,
+                    "depth {} vs {}",
+                    c.depth,
+                    d.depth
+                );
+                assert!(c.normal12.angle_between(d.normal12) <= 1e-9, "normal");
+                assert!((c.point - d.point).length() <= 1e-9 * reach, "point");
+            }
+            (a, b) => panic!(
+                "touching with runs: {}, without: {}",
+                a.is_some(),
+                b.is_some()
+            ),
+        }
+    }
+    assert!(
+        touching > 2000 && with_runs > 3000,
+        "{touching} touching, {with_runs} with runs"
+    );
 }

@@ -176,3 +176,75 @@ fn pebbles_have_their_face_counts() {
         );
     }
 }
+
+/// The kernels' edge table keeps parallel edges in runs: every edge of the
+/// hull once, each run's members parallel on the Gauss map to its first
+/// edge with the stated sense, no two runs parallel, and the runs of the
+/// symmetric shapes counted by hand (a hexagonal prism: its 6 side edges,
+/// and 3 directions of 4 cap edges each).
+#[test]
+fn parallel_edges_are_stored_in_runs() {
+    use blaze_kernels::shape::{EDGE_OPPOSITE, EDGE_OWN, EDGE_SAME};
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    for (name, want) in [
+        ("cube", 3),
+        ("tetrahedron", 6),
+        ("octahedron", 6),
+        ("hexagonal_prism", 4),
+        ("corn", 6),
+        ("dodecahedron", 15),
+        ("pebble16", 24),
+        ("pebble32", 48),
+    ] {
+        let h = ConvexHull::from_points(&builtin::by_name(name).unwrap()).unwrap();
+        let runs = h.edge_runs();
+        let mut edges: Vec<[usize; 2]> = runs.iter().map(|r| r.0).collect();
+        let mut hull_edges = h.edges.clone();
+        edges.sort();
+        hull_edges.sort();
+        assert_eq!(edges, hull_edges, "{name}: not the hull's edges");
+        let gauss = |faces: Option<[usize; 2]>| {
+            let [a, b] = faces.unwrap();
+            cross(h.faces[b].normal, h.faces[a].normal)
+        };
+        let mut firsts: Vec<[f64; 3]> = Vec::new();
+        for r in &runs {
+            let g = gauss(r.1);
+            let sin =
+                |u: [f64; 3]| dot(cross(u, g), cross(u, g)).sqrt() / (dot(u, u) * dot(g, g)).sqrt();
+            match r.2 {
+                EDGE_OWN => {
+                    assert!(
+                        firsts.iter().all(|&u| sin(u) > 1e-6),
+                        "{name}: two runs parallel"
+                    );
+                    firsts.push(g);
+                }
+                turn => {
+                    let u = *firsts.last().unwrap();
+                    assert!(
+                        sin(u) < 1e-12,
+                        "{name}: a run's edge is not parallel to its first"
+                    );
+                    let want = if dot(u, g) > 0.0 {
+                        EDGE_SAME
+                    } else {
+                        EDGE_OPPOSITE
+                    };
+                    assert_eq!(turn, want, "{name}: wrong sense");
+                }
+            }
+        }
+        assert_eq!(firsts.len(), want, "{name}: runs");
+        let table = h.to_kernel::<f64>();
+        assert_eq!(table.n_edge_runs as usize, want, "{name}: n_edge_runs");
+        assert_eq!(table.edge_turn(0), EDGE_OWN);
+    }
+}

@@ -406,12 +406,70 @@ pub mod builtin {
 }
 
 impl ConvexHull {
+    /// The edges in the kernels' order: each with its two faces (`None`
+    /// for an edge that does not border exactly two) and its
+    /// [`ConvexShape::edge_turn`](blaze_kernels::shape::ConvexShape::edge_turn),
+    /// parallel edges in runs. An edge's direction on the Gauss map is its
+    /// second face's normal crossed with its first's; two are parallel when
+    /// the sine between them is below 1e-9 (exact symmetry, in f64).
+    pub fn edge_runs(&self) -> Vec<([usize; 2], Option<[usize; 2]>, u8)> {
+        use blaze_kernels::shape::{EDGE_OPPOSITE, EDGE_OWN, EDGE_SAME};
+        let with_faces: Vec<([usize; 2], Option<[usize; 2]>)> = self
+            .edges
+            .iter()
+            .map(|e| {
+                let mut faces = self
+                    .faces
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, f)| f.vertices.contains(&e[0]) && f.vertices.contains(&e[1]))
+                    .map(|(i, _)| i);
+                let pair = match (faces.next(), faces.next(), faces.next()) {
+                    (Some(a), Some(b), None) => Some([a, b]),
+                    _ => None,
+                };
+                (*e, pair)
+            })
+            .collect();
+        let gauss = |faces: Option<[usize; 2]>| {
+            faces.map(|[a, b]| cross(self.faces[b].normal, self.faces[a].normal))
+        };
+        let mut runs: Vec<([usize; 2], Option<[usize; 2]>, u8)> = Vec::new();
+        let mut placed = vec![false; with_faces.len()];
+        for k in 0..with_faces.len() {
+            if placed[k] {
+                continue;
+            }
+            placed[k] = true;
+            runs.push((with_faces[k].0, with_faces[k].1, EDGE_OWN));
+            let Some(g) = gauss(with_faces[k].1) else {
+                continue;
+            };
+            for m in k + 1..with_faces.len() {
+                let Some(h) = gauss(with_faces[m].1) else {
+                    continue;
+                };
+                if placed[m] || norm(cross(g, h)) > 1e-9 * norm(g) * norm(h) {
+                    continue;
+                }
+                placed[m] = true;
+                let turn = if dot(g, h) > 0.0 {
+                    EDGE_SAME
+                } else {
+                    EDGE_OPPOSITE
+                };
+                runs.push((with_faces[m].0, with_faces[m].1, turn));
+            }
+        }
+        runs
+    }
+
     /// The kernels' table entry: vertices, faces, face vertex order, edges
     /// with their two faces, bounding radius. The hull must already be in
     /// its body frame (see [`ConvexHull::to_principal_frame`]).
     pub fn to_kernel<R: blaze_kernels::Scalar>(&self) -> blaze_kernels::shape::ConvexShape<R> {
         use blaze_kernels::shape::{
-            ConvexShape, MAX_EDGES, MAX_FACES, MAX_FACE_SLOTS, MAX_VERTICES,
+            ConvexShape, EDGE_OWN, MAX_EDGES, MAX_FACES, MAX_FACE_SLOTS, MAX_VERTICES,
         };
         use blaze_kernels::{Vector3, V3};
         let v3 = |a: [f64; 3]| V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]));
@@ -419,6 +477,7 @@ impl ConvexHull {
             n_vertices: self.vertices.len() as u32,
             n_faces: self.faces.len() as u32,
             n_edges: self.edges.len() as u32,
+            n_edge_runs: 0,
             bound_radius: R::lit(self.bounding_radius()),
             vertices: [V3::<R>::ZERO; MAX_VERTICES],
             normals: [V3::<R>::ZERO; MAX_FACES],
@@ -427,6 +486,7 @@ impl ConvexHull {
             edge_gauss: [[V3::<R>::ZERO; 3]; MAX_EDGES],
             edges: [[0; 2]; MAX_EDGES],
             edge_faces: [[0; 2]; MAX_EDGES],
+            edge_turn: [EDGE_OWN; MAX_EDGES],
             face_first: [0; MAX_FACES],
             face_len: [0; MAX_FACES],
             face_slots: [0; MAX_FACE_SLOTS],
@@ -447,21 +507,15 @@ impl ConvexHull {
                 }
             }
         }
-        for (k, e) in self.edges.iter().enumerate().take(MAX_EDGES) {
+        for (k, (e, faces, turn)) in self.edge_runs().into_iter().enumerate().take(MAX_EDGES) {
             s.edges[k] = [e[0] as u8, e[1] as u8];
-            // The two faces holding both end points.
-            let faces: Vec<usize> = self
-                .faces
-                .iter()
-                .enumerate()
-                .filter(|(_, f)| f.vertices.contains(&e[0]) && f.vertices.contains(&e[1]))
-                .map(|(i, _)| i)
-                .collect();
-            if faces.len() == 2 {
-                let (na, nb) = (s.normals[faces[0]], s.normals[faces[1]]);
+            s.edge_turn[k] = turn;
+            s.n_edge_runs += (turn == EDGE_OWN) as u32;
+            if let Some([fa, fb]) = faces {
+                let (na, nb) = (s.normals[fa], s.normals[fb]);
                 s.edge_gauss[k] = [na, nb, nb.cross(na)];
-                s.edge_faces[k] = [faces[0] as u8, faces[1] as u8];
-                for &f in &faces[..2] {
+                s.edge_faces[k] = [fa as u8, fb as u8];
+                for f in [fa, fb] {
                     s.face_edges[f][k / 32] |= 1 << (k % 32);
                 }
             }

@@ -12,12 +12,20 @@ pub const MAX_FACES: usize = 32;
 pub const MAX_EDGES: usize = 64;
 pub const MAX_FACE_SLOTS: usize = 128;
 
+/// [`ConvexShape::edge_turn`]'s values.
+pub const EDGE_OWN: u8 = 0;
+pub const EDGE_SAME: u8 = 1;
+pub const EDGE_OPPOSITE: u8 = 2;
+
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ConvexShape<R: Scalar> {
     pub n_vertices: u32,
     pub n_faces: u32,
     pub n_edges: u32,
+    /// How many runs of parallel edges [`ConvexShape::edge_turn`] marks;
+    /// `n_edges` where no two edges are parallel.
+    pub n_edge_runs: u32,
     pub bound_radius: R,
     pub vertices: [V3<R>; MAX_VERTICES],
     pub normals: [V3<R>; MAX_FACES],
@@ -39,6 +47,12 @@ pub struct ConvexShape<R: Scalar> {
     /// the edge query can test a face's side once for all its edges. An edge
     /// without two faces has `[0, 0]`: one face, never on both sides.
     pub edge_faces: [[u8; 2]; MAX_EDGES],
+    /// Parallel edges are stored in runs, so that the edge query sorts the
+    /// other body's faces once per run (a hexagonal prism's 18 edges have 4
+    /// directions, a cube's 12 have 3). Edge k starts a run ([`EDGE_OWN`],
+    /// so does edge 0), or its direction on the Gauss map is its run's
+    /// first edge's ([`EDGE_SAME`]) or that negated ([`EDGE_OPPOSITE`]).
+    pub edge_turn: [u8; MAX_EDGES],
     /// Face k's vertices, counter-clockwise from outside, are
     /// `face_slots[face_first[k] .. face_first[k] + face_len[k]]`.
     pub face_first: [u8; MAX_FACES],
@@ -46,12 +60,13 @@ pub struct ConvexShape<R: Scalar> {
     pub face_slots: [u8; MAX_FACE_SLOTS],
 }
 
-// SAFETY: repr(C): four 4-byte scalars, then 4-byte-aligned arrays of f32,
-// u32 and glam Vec3, then byte arrays whose total (128 + 128 + 32 + 32 + 128 =
-// 448) is a multiple of 4: no padding anywhere.
+// SAFETY: repr(C): five 4-byte scalars, then 4-byte-aligned arrays of f32,
+// u32 and glam Vec3, then byte arrays whose total (128 + 128 + 64 + 32 + 32 +
+// 128 = 512) is a multiple of 4: no padding anywhere.
 unsafe impl bytemuck::Zeroable for ConvexShape<f32> {}
 unsafe impl bytemuck::Pod for ConvexShape<f32> {}
-const _: () = assert!(core::mem::size_of::<ConvexShape<f32>>() == 16 + 384 + 384 + 128 + 256 + 2304 + 448);
+const _: () =
+    assert!(core::mem::size_of::<ConvexShape<f32>>() == 20 + 384 + 384 + 128 + 256 + 2304 + 512);
 
 impl<R: Scalar> ConvexShape<R> {
     #[inline(always)]
@@ -86,6 +101,12 @@ impl<R: Scalar> ConvexShape<R> {
     pub fn edge_faces(&self, k: usize) -> Option<(usize, usize)> {
         let f = self.edge_faces.get(k)?;
         Some((f[0] as usize, f[1] as usize))
+    }
+
+    /// Edge `k`'s [`ConvexShape::edge_turn`]; [`EDGE_OWN`] beyond the table.
+    #[inline(always)]
+    pub fn edge_turn(&self, k: usize) -> u8 {
+        self.edge_turn.get(k).copied().unwrap_or(EDGE_OWN)
     }
 
     /// The two ends of edge `k`.

@@ -1,6 +1,6 @@
 use crate::force_law::ContactGeom;
 use crate::math::{Rotation, Scalar, Vector3, Q, V3};
-use crate::shape::{ConvexShape, MAX_VERTICES};
+use crate::shape::{ConvexShape, EDGE_OPPOSITE, EDGE_OWN, MAX_VERTICES};
 
 /// Where a body is: centre of mass and orientation (body to world).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -147,7 +147,9 @@ fn posed_edge<R: Scalar>(
 /// That side is found once a face of `a`, and the edges with one face
 /// strictly on each side are the XOR of those faces' edge masks: the inner
 /// loop visits only them (a handful of `a`'s 18-62 edges), in order, and
-/// only they read their cross product, then their vertices.
+/// only they read their cross product, then their vertices. Parallel edges
+/// of `b` share that plane, so the faces are sorted once per run of them
+/// ([`ConvexShape::edge_turn`]): 4 times for a hexagonal prism's 18 edges.
 ///
 /// The second value is false when no edge of `a` is within
 /// [`NEAR_PARALLEL_SIN`] of parallel to one of `b`'s, so that
@@ -156,8 +158,11 @@ fn posed_edge<R: Scalar>(
 /// that sine of perpendicular to it (its direction is the cross product of
 /// its faces' normals). That is tested with twice the margin, in the same
 /// loop over faces.
+///
+/// `RUNS` false ignores the runs, for a `b` without parallel edges, which
+/// so pays nothing for them (3 % of a 16-face pebble's instructions).
 #[inline(always)]
-fn edge_query<R: Scalar>(
+fn edge_query<R: Scalar, const RUNS: bool>(
     a: &ConvexShape<R>,
     b: &ConvexShape<R>,
     ba: &Relative<R>,
@@ -165,41 +170,51 @@ fn edge_query<R: Scalar>(
     let mut best: Option<EdgeHit<R>> = None;
     let mut may_parallel = false;
     let near2 = R::lit(4.0 * NEAR_PARALLEL_SIN * NEAR_PARALLEL_SIN);
+    // Faces of a strictly above the plane of (c, d) of the run's first
+    // edge, and the edges with exactly one face above and one below: the
+    // same for every edge of a run of parallel edges, with above and below
+    // swapped where the direction is opposite.
+    let (mut above, mut run_crossing) = (0u32, 0u64);
     let mut j = 0;
     while j < b.n_edges as usize {
         let Some((b0, b1, c, d, d_x_c)) = posed_edge(b, j, ba) else {
             break;
         };
+        let turn = if RUNS { b.edge_turn(j) } else { EDGE_OWN };
         j += 1;
-        // Faces of a strictly above the plane of (c, d), and the edges with
-        // exactly one face above, and exactly one below. Branch-free: the
-        // sides are a coin toss, a branch a mispredict.
-        let (mut above, mut one_above, mut one_below) = (0u32, 0u64, 0u64);
-        // Edges with a face near perpendicular to b's edge, and with one.
-        let (mut any_near, mut one_near) = (0u64, 0u64);
-        let near = near2 * d_x_c.length_squared();
-        let mut f = 0;
-        while let Some((n, _)) = a.face(f) {
-            let side = n.dot(d_x_c);
-            let edges = a.face_edges(f);
-            above |= ((side > R::ZERO) as u32) << (f & 31);
-            one_above ^= edges & 0u64.wrapping_sub((side > R::ZERO) as u64);
-            one_below ^= edges & 0u64.wrapping_sub((side < R::ZERO) as u64);
-            let near_mask = edges & 0u64.wrapping_sub((side * side <= near) as u64);
-            any_near |= near_mask;
-            one_near ^= near_mask;
-            f += 1;
+        if turn == EDGE_OWN {
+            // Branch-free: the sides are a coin toss, a branch a mispredict.
+            let (mut one_above, mut one_below) = (0u64, 0u64);
+            // Edges with a face near perpendicular to b's edge, and with one.
+            let (mut any_near, mut one_near) = (0u64, 0u64);
+            let near = near2 * d_x_c.length_squared();
+            above = 0;
+            let mut f = 0;
+            while let Some((n, _)) = a.face(f) {
+                let side = n.dot(d_x_c);
+                let edges = a.face_edges(f);
+                above |= ((side > R::ZERO) as u32) << (f & 31);
+                one_above ^= edges & 0u64.wrapping_sub((side > R::ZERO) as u64);
+                one_below ^= edges & 0u64.wrapping_sub((side < R::ZERO) as u64);
+                let near_mask = edges & 0u64.wrapping_sub((side * side <= near) as u64);
+                any_near |= near_mask;
+                one_near ^= near_mask;
+                f += 1;
+            }
+            may_parallel |= any_near & !one_near != 0;
+            run_crossing = one_above & one_below;
         }
-        may_parallel |= any_near & !one_near != 0;
+        // A crossing edge's faces are strictly on either side of the plane.
+        let flip = turn == EDGE_OPPOSITE;
         let db = b1 - b0;
-        let mut crossing = one_above & one_below;
+        let mut crossing = run_crossing;
         while crossing != 0 {
             let i = crossing.trailing_zeros() as usize;
             crossing &= crossing - 1;
             let Some((_, fb)) = a.edge_faces(i) else {
                 break;
             };
-            let b_above = above.wrapping_shr(fb as u32) & 1 != 0;
+            let b_above = (above.wrapping_shr(fb as u32) & 1 != 0) != flip;
             // Then c and d on opposite sides of the plane of (na, nb), c on
             // nb's side of (c, d)'s.
             let Some(&[_, _, b_x_a]) = a.edge_gauss.get(i) else {
@@ -207,7 +222,11 @@ fn edge_query<R: Scalar>(
             };
             let cba = c.dot(b_x_a);
             let dba = d.dot(b_x_a);
-            let c_with_b = if b_above { cba > R::ZERO } else { cba < R::ZERO };
+            let c_with_b = if b_above {
+                cba > R::ZERO
+            } else {
+                cba < R::ZERO
+            };
             if !(cba * dba < R::ZERO && c_with_b) {
                 continue;
             }
@@ -504,7 +523,11 @@ pub fn contact_polyhedron_polyhedron_flagged<R: Scalar>(
     if sep2 > R::ZERO {
         return None;
     }
-    let (edge, may_parallel) = edge_query(s1, s2, &r21);
+    let (edge, may_parallel) = if s2.n_edge_runs < s2.n_edges {
+        edge_query::<R, true>(s1, s2, &r21)
+    } else {
+        edge_query::<R, false>(s1, s2, &r21)
+    };
     if let Some(h) = &edge {
         if h.sep > R::ZERO {
             return None;
