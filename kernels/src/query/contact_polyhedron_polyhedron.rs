@@ -120,20 +120,18 @@ struct EdgeHit<R: Scalar> {
 /// over the sine. About 3 degrees.
 pub const NEAR_PARALLEL_SIN: f64 = 0.05;
 
-/// An edge of `b` in `a`'s frame: its ends, and its faces' normals negated
-/// (the Minkowski difference's Gauss map) with their cross product.
+/// An edge of `b`'s arc on the Gauss map in `a`'s frame: its faces'
+/// normals negated (the Minkowski difference's) and their cross product.
 #[inline(always)]
-fn posed_edge<R: Scalar>(
+fn posed_arc<R: Scalar>(
     b: &ConvexShape<R>,
     j: usize,
     ba: &Relative<R>,
-) -> Option<(V3<R>, V3<R>, V3<R>, V3<R>, V3<R>)> {
-    let (v0, v1) = b.edge_ends(j)?;
+) -> Option<(V3<R>, V3<R>, V3<R>)> {
     let &[mc, md, _] = b.edge_gauss.get(j)?;
-    let (b0, b1) = (ba.point(v0), ba.point(v1));
     let c = -ba.rot.rotate(mc);
     let d = -ba.rot.rotate(md);
-    Some((b0, b1, c, d, d.cross(c)))
+    Some((c, d, d.cross(c)))
 }
 
 /// Largest separation over the edge pairs that form Minkowski faces, all in
@@ -141,7 +139,8 @@ fn posed_edge<R: Scalar>(
 /// skipped: their cross product has no direction, and a face axis covers
 /// them.
 ///
-/// `b`'s edges are the outer loop, posed once each. An edge's arc on the
+/// `b`'s edges are the outer loop, their arcs posed once each, their ends
+/// only where an arc crosses one of `a`'s. An edge's arc on the
 /// Gauss map can cross `b`'s arc only if its two faces' normals lie on
 /// opposite sides of the plane of `b`'s arc (half of Gregorius's test).
 /// That side is found once a face of `a`, and the edges with one face
@@ -177,10 +176,11 @@ fn edge_query<R: Scalar, const RUNS: bool>(
     let (mut above, mut run_crossing) = (0u32, 0u64);
     let mut j = 0;
     while j < b.n_edges as usize {
-        let Some((b0, b1, c, d, d_x_c)) = posed_edge(b, j, ba) else {
+        let Some((c, d, d_x_c)) = posed_arc(b, j, ba) else {
             break;
         };
         let turn = if RUNS { b.edge_turn(j) } else { EDGE_OWN };
+        let edge_b = j;
         j += 1;
         if turn == EDGE_OWN {
             // Branch-free: the sides are a coin toss, a branch a mispredict.
@@ -206,7 +206,8 @@ fn edge_query<R: Scalar, const RUNS: bool>(
         }
         // A crossing edge's faces are strictly on either side of the plane.
         let flip = turn == EDGE_OPPOSITE;
-        let db = b1 - b0;
+        // The edge's ends, posed once the Gauss-map test first passes.
+        let mut ends: Option<(V3<R>, V3<R>)> = None;
         let mut crossing = run_crossing;
         while crossing != 0 {
             let i = crossing.trailing_zeros() as usize;
@@ -234,7 +235,18 @@ fn edge_query<R: Scalar, const RUNS: bool>(
             let Some((a0, a1)) = a.edge_ends(i) else {
                 continue;
             };
-            let da = a1 - a0;
+            let (b0, b1) = match ends {
+                Some(e) => e,
+                None => {
+                    let Some((v0, v1)) = b.edge_ends(edge_b) else {
+                        continue;
+                    };
+                    let e = (ba.point(v0), ba.point(v1));
+                    ends = Some(e);
+                    e
+                }
+            };
+            let (da, db) = (a1 - a0, b1 - b0);
             let axis = da.cross(db);
             let len = axis.length();
             if !(len > R::lit(1e-5) * da.length() * db.length()) {
