@@ -47,23 +47,31 @@ impl<R: Scalar> Relative<R> {
 
 /// Separation of `b` (posed in `a`'s frame by `ba`) from the plane of face
 /// `f` of `a`; positive: separated. The face normal is turned into `b`'s
-/// frame once, so `b`'s vertices are read as stored.
+/// frame once, so `b`'s vertices are read as stored. The scan stops once
+/// the separation is at most `floor` (then the value returned is too, but
+/// is not the separation): the caller wants only one above it.
 #[inline(always)]
 fn face_separation<R: Scalar>(
     a: &ConvexShape<R>,
     f: usize,
     b: &ConvexShape<R>,
     ba: &Relative<R>,
+    floor: R,
 ) -> Option<R> {
     let (n, d) = a.face(f)?;
     let n_b = ba.rot.inverse_rotate(n);
+    let base = n.dot(ba.trans) - d;
     let mut lowest = R::MAX;
     let mut k = 0;
     while let Some(v) = b.vertex(k) {
         lowest = lowest.min(n_b.dot(v));
+        // The same sum as returned, so that a value above `floor` is final.
+        if lowest + base <= floor {
+            break;
+        }
         k += 1;
     }
-    Some(lowest + n.dot(ba.trans) - d)
+    Some(lowest + base)
 }
 
 /// Largest separation of `b` from a face plane of `a`, and that face, or
@@ -73,7 +81,7 @@ fn face_query<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R
     let mut best = (-R::MAX, 0usize);
     let mut f = 0;
     while f < a.n_faces as usize {
-        if let Some(sep) = face_separation(a, f, b, ba) {
+        if let Some(sep) = face_separation(a, f, b, ba, best.0) {
             if sep > best.0 {
                 best = (sep, f);
                 // A separating face settles it; no need for the largest.
@@ -90,7 +98,8 @@ fn face_query<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R
 /// Separation of `b` from the one face of `a` that `b`'s centre stands
 /// highest above: the likeliest separating face, a cheap first probe for
 /// the many candidate pairs whose bounding spheres overlap and whose bodies
-/// do not. The same number as [`face_query`] finds for that face.
+/// do not. The same number as [`face_query`] finds for that face where it
+/// is positive; at most zero otherwise.
 #[inline(always)]
 fn face_probe<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R>) -> R {
     let mut top = (-R::MAX, 0usize);
@@ -102,7 +111,7 @@ fn face_probe<R: Scalar>(a: &ConvexShape<R>, b: &ConvexShape<R>, ba: &Relative<R
         }
         f += 1;
     }
-    face_separation(a, top.1, b, ba).unwrap_or(-R::MAX)
+    face_separation(a, top.1, b, ba, R::ZERO).unwrap_or(-R::MAX)
 }
 
 struct EdgeHit<R: Scalar> {
