@@ -417,6 +417,9 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
     let refused = tool(&[Path::new("pack"), &dir.join("f64"), &q]);
     let err = String::from_utf8_lossy(&refused.stderr);
     assert!(!refused.status.success());
-    assert!(err.contains("f64/final.csv: line 2") && err.contains("not an f32 value"), "{err}");
+    assert!(
+        err.contains("f64/final.csv: line 2") && err.contains("not an f32 value"),
+        "{err}"
+    );
     assert!(!q.exists(), "nothing written for a refused checkpoint");
 }
