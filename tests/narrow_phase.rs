@@ -213,6 +213,21 @@ fn random_quat(rng: &mut SplitMix64) -> DQuat {
     DQuat::from_xyzw(v[0], v[1], v[2], v[3]).normalize()
 }
 
+/// Two bodies turned at random, the second's centre in a random direction
+/// at 0.3 to 1 of `reach` (the sum of the bounding radii) from the first's
+/// at the origin: from deep overlap to just apart.
+fn random_poses(rng: &mut SplitMix64, reach: f64) -> (Pose<f64>, Pose<f64>) {
+    let (qa, qb) = (random_quat(rng), random_quat(rng));
+    let dir = DVec3::new(
+        rng.next_f64() - 0.5,
+        rng.next_f64() - 0.5,
+        rng.next_f64() - 0.5,
+    )
+    .normalize();
+    let dist = reach * (0.3 + 0.7 * rng.next_f64());
+    (pose([0.0; 3], qa), pose((dir * dist).to_array(), qb))
+}
+
 /// The exact penetration depth of two overlapping convex polyhedra by
 /// brute force: the least overlap of their projections over every face
 /// normal of either and every cross product of an edge of one with an edge
@@ -263,7 +278,7 @@ fn sat_depth(ha: &ConvexHull, p1: &Pose<f64>, hb: &ConvexHull, p2: &Pose<f64>) -
 /// size for 99 % of the pairs; the normals within 1e-3 rad for 99 %
 /// (where two axes nearly tie, both normals are valid and the two queries
 /// may pick different ones: the 1 % allowance). EPA's depth is itself off
-/// by up to 2.5e-3 of the size in deep overlaps (a prism or corn kernel
+/// by up to 1.5e-3 of the size in deep overlaps (a six-faced body
 /// half a body deep in a dodecahedron), so for every pair the depth is
 /// also held to the exact one of [`sat_depth`]: at least it, and above it
 /// by no more than the query's preference for face axes (1e-5 of the sum
@@ -281,16 +296,8 @@ fn agrees_with_parry3d() {
         let (pa, pb) = (random_shape(&mut rng), random_shape(&mut rng));
         let (sa, ha) = shape(&pa);
         let (sb, hb) = shape(&pb);
-        let (qa, qb) = (random_quat(&mut rng), random_quat(&mut rng));
         let reach = ha.bounding_radius() + hb.bounding_radius();
-        let dir = DVec3::new(
-            rng.next_f64() - 0.5,
-            rng.next_f64() - 0.5,
-            rng.next_f64() - 0.5,
-        )
-        .normalize();
-        let dist = reach * (0.3 + 0.7 * rng.next_f64());
-        let (p1, p2) = (pose([0.0; 3], qa), pose((dir * dist).to_array(), qb));
+        let (p1, p2) = random_poses(&mut rng, reach);
         let to_p = |h: &ConvexHull| {
             let pts: Vec<PVec> = h
                 .vertices
@@ -488,17 +495,7 @@ fn edge_runs_change_no_contact() {
         let (sa, ha) = shape(&random_shape(&mut rng));
         let (sb, hb) = shape(&random_shape(&mut rng));
         let reach = ha.bounding_radius() + hb.bounding_radius();
-        let dir = DVec3::new(
-            rng.next_f64() - 0.5,
-            rng.next_f64() - 0.5,
-            rng.next_f64() - 0.5,
-        )
-        .normalize();
-        let p1 = pose([0.0; 3], random_quat(&mut rng));
-        let p2 = pose(
-            (dir * reach * (0.3 + 0.7 * rng.next_f64())).to_array(),
-            random_quat(&mut rng),
-        );
+        let (p1, p2) = random_poses(&mut rng, reach);
         let ours = contact_polyhedron_polyhedron_flagged(&sa, &p1, &sb, &p2);
         let plain = contact_polyhedron_polyhedron_flagged(&strip(&sa), &p1, &strip(&sb), &p2);
         with_runs += (sb.n_edge_runs < sb.n_edges) as usize;
