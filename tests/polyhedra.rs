@@ -27,17 +27,31 @@ fn cube_slides_only_above_the_friction_angle(d: Device) {
 }
 test_device!(incline, cube_slides_only_above_the_friction_angle);
 
-/// The GPU runs f32: the same case in f32 on the CPU, which the GPU matches
-/// bit for bit, checks the f32 bounds here too.
-#[test]
-fn cube_on_incline_in_f32() {
-    let checks = blaze_host::validate::cube_on_incline_with(Device::Cpu, Precision::F32).unwrap();
+/// Every check of `checks` passes; prints them all.
+fn assert_checks(checks: &[Check]) {
+    for c in checks {
+        eprintln!("{}: {:e} ({})", c.quantity, c.measured, c.bound_text());
+    }
     let failed: Vec<String> = checks
         .iter()
         .filter(|c| !c.pass())
         .map(|c| format!("{}: {:e} ({})", c.quantity, c.measured, c.bound_text()))
         .collect();
     assert!(failed.is_empty(), "{failed:?}");
+}
+
+/// The GPU runs f32: the same cases in f32 on the CPU check the f32 bounds
+/// here too (the GPU's rounding differs: it fuses multiply-adds).
+#[test]
+fn cube_on_incline_in_f32() {
+    assert_checks(
+        &blaze_host::validate::cube_on_incline_with(Device::Cpu, Precision::F32).unwrap(),
+    );
+}
+
+#[test]
+fn cube_at_rest_in_f32() {
+    assert_checks(&blaze_host::validate::cube_at_rest_with(Device::Cpu, Precision::F32).unwrap());
 }
 
 /// A cube dropped onto one corner, its centre of mass a little to +x of

@@ -525,6 +525,8 @@ pub fn contact_pairs_grid_vs_brute(
 /// The cube of the polyhedron cases: half-size 1 cm, 2,500 kg/m^3.
 const CUBE_HALF: f64 = 0.01;
 const CUBE_K: f64 = 1.0e4;
+/// The cube cases' restitution against the plane.
+const CUBE_E: f64 = 0.3;
 
 fn cube_scene(
     plane_normal: [f64; 3],
@@ -545,7 +547,7 @@ name = "glass"
 [[contact]]
 materials = ["glass", "glass"]
 stiffness = {CUBE_K:e}
-restitution = 0.3
+restitution = {CUBE_E}
 friction = {mu}
 [[particle_type]]
 name = "cube"
@@ -581,6 +583,11 @@ list = [{{ position = [{:e}, {:e}, {:e}], orientation = [{:e}, {:e}, {:e}, {:e}]
 /// depth, tilt, horizontal drift and the largest speed over the last
 /// 10^4 steps.
 pub fn cube_at_rest(device: Device) -> Result<Vec<Check>> {
+    cube_at_rest_with(device, precisions(device)[0])
+}
+
+/// [`cube_at_rest`] in a chosen precision.
+pub fn cube_at_rest_with(device: Device, precision: Precision) -> Result<Vec<Check>> {
     const CASE: &str = "cube-at-rest";
     let g = 9.81;
     let m = 2500.0 * (2.0 * CUBE_HALF).powi(3);
@@ -593,15 +600,26 @@ pub fn cube_at_rest(device: Device) -> Result<Vec<Check>> {
         100_000,
     );
     let model = scene(&text, CASE)?;
-    let precision = precisions(device)[0];
-    // f64: truncation-level bounds. f32: the height is read from a position
-    // near 1e-2 m (ulp 9e-10 m, 2e-4 of the depth; 1e-3 allowed), and the
-    // balance m g = 4 K delta leaves a residual acceleration of an ulp of g
-    // (1e-6 m/s^2) each step, so speeds of 1e-6 m/s.
-    let (depth_bound, still_bound) = if precision == Precision::F64 {
-        (1e-6, 1e-9)
+    // f64: truncation-level bounds. f32: the rest height z (near 1e-2 m)
+    // has an ulp u = 9.3e-10 m, and a velocity v with v dt < u / 2 does
+    // not move the cube at all: it sits still with such a velocity, held
+    // there by the spring's residual at a frozen height, K e = eta v per
+    // corner. So the state's speed is resolved only to u / (2 dt) (1e-5 m/s
+    // here), and the frozen depth to e = eta u / (2 K dt) plus u (2e-3 of
+    // the depth). Tilt and drift are not frozen this way: q's small
+    // components and x, y near 0 have fine ulps.
+    let (depth_bound, speed_bound, still_bound) = if precision == Precision::F64 {
+        (1e-6, 1e-9, 1e-9)
     } else {
-        (1e-3, 1e-6)
+        let z = (CUBE_HALF - delta) as f32;
+        let u = f64::from(f32::from_bits(z.to_bits() + 1) - z);
+        let eta = closed_form::damping_coefficient(
+            closed_form::damping_ratio_from_restitution(CUBE_E),
+            CUBE_K,
+            m,
+        );
+        let v_floor = u / (2.0 * model.dt);
+        ((eta * v_floor / CUBE_K + u) / delta, v_floor, 1e-6)
     };
     let mut b = build_backend(&model, device, precision)?;
     let mut max_speed = 0.0f64;
@@ -644,7 +662,7 @@ pub fn cube_at_rest(device: Device) -> Result<Vec<Check>> {
             quantity: "max point speed, last 1e4 steps (m/s)".into(),
             measured: max_speed,
             expected: 0.0,
-            criterion: Criterion::AbsErr(still_bound),
+            criterion: Criterion::AbsErr(speed_bound),
         },
     ])
 }
