@@ -18,8 +18,11 @@ for r in rows:
     series.setdefault(key, []).append((int(r["n"]), float(r["steps_per_s"])))
 packings = sorted({k[0] for k in series}, reverse=True)  # "loose fall", "dense bed"
 
-PW, H = 520, 520
-L, R, T, B = 80, 20, 50, 140
+# Room below each panel for its axis label and a legend line per series.
+per_panel = max(sum(1 for k in series if k[0] == p) for p in packings)
+PW, L, R, T = 520, 80, 20, 50
+B = 80 + 15 * per_panel
+H = 380 + B
 W = len(packings) * PW
 xs = [n for s in series.values() for n, _ in s]
 ys = [v for s in series.values() for _, v in s]
