@@ -10,7 +10,7 @@ import sys
 
 ROW = re.compile(
     r"^gravity packing, (?P<shape>.+?), (?P<packing>loose fall|dense bed)\s+"
-    r"(?P<phase>flat|dynamic)\s+(?P<n>\d+)\s+(?P<steps>\d+)\s+(?P<wall>[\d.]+)\s+"
+    r"(?P<phase>flat|dynamic|split)\s+(?P<n>\d+)\s+(?P<steps>\d+)\s+(?P<wall>[\d.]+)\s+"
     r"(?P<sps>[\d.]+)\s+(?P<psps>[\d.e+-]+)\s+(?P<z>[\d.]+)"
 )
 rows = {}

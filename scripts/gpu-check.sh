@@ -23,7 +23,10 @@ LOGS="$OUT"
 # The binaries: .gpu/ unless G names another carried folder; a folder that
 # must leave room for a packed checkpoint carries blaze.xz instead of blaze.
 G="${G:-.gpu}"
-[ -f "$G/blaze.xz" ] && [ ! -x "$G/blaze" ] && xz -dc "$G/blaze.xz" > "$G/blaze" && chmod +x "$G/blaze"
+# Any binary may come xz-packed (the embedded PTX is most of each).
+for z in "$G"/blaze.xz "$G"/test-*.xz; do
+  [ -f "$z" ] && [ ! -x "${z%.xz}" ] && xz -dc "$z" > "${z%.xz}" && chmod +x "${z%.xz}"
+done
 declare -a rows
 run() { # name, command...
   local name="$1"; shift
@@ -35,12 +38,12 @@ run() { # name, command...
   echo "== $name: rc=$rc"; tail -n 25 "$LOGS/$name.log"
 }
 nvidia-smi -L
-sweep() { # end: flat against dynamic across N, packing and shape, most
+sweep() { # end: flat, dynamic and split across N, packing and shape, most
   # wanted first; none starts after `end` seconds of this script.
   for ns in 10000:100 1000000:4 100000:20; do
     for packing in dense loose; do
       for shape in polyhedron pebble32 pebble16; do
-        for np in flat dynamic; do
+        for np in flat dynamic split; do
           [ "$SECONDS" -lt "$1" ] || continue
           # A loose fall is timed once the particles meet (after 300 steps
           # at every N); a dense bed is in contact from the start.

@@ -37,7 +37,7 @@ colours = {
     "16-face pebbles": "#2ca02c",
     "32-face pebbles": "#d62728",
 }
-title = "Polyhedron narrow phase on the GPU: steps/s against N (solid: dynamic, dashed: flat)"
+title = "Polyhedron narrow phase on the GPU: steps/s against N (solid: dynamic, dotted: split, dashed: flat)"
 out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="DejaVu Sans Mono, monospace" font-size="12">',
        f'<rect width="{W}" height="{H}" fill="white"/>',
        f'<text x="{L}" y="22" font-size="14">{title}</text>']
@@ -67,7 +67,7 @@ for p, packing in enumerate(packings):
             continue
         pts.sort()
         c = colours.get(shape, "black")
-        dash = "" if phase == "dynamic" else ' stroke-dasharray="6 4"'
+        dash = {"dynamic": "", "split": ' stroke-dasharray="2 3"'}.get(phase, ' stroke-dasharray="6 4"')
         path = " ".join(f"{px(n):.1f},{py(v):.1f}" for n, v in pts)
         out.append(f'<polyline points="{path}" fill="none" stroke="{c}" stroke-width="2"{dash}/>')
         for n, v in pts:

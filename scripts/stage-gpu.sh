@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the release binary and the test binaries here (the device machine
-# has no Rust toolchain) and copies them into .gpu/, which
+# has no Rust toolchain) and packs them into .gpu/, which
 # .git/info/exclude ignores and the device tool's `carry` takes along.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,5 +16,11 @@ for line in sys.stdin:
         print(m["executable"])' | tail -n 1)
   cp "$exe" ".gpu/test-$t"
 done
-strip --strip-debug .gpu/*
+# Stripped and xz-packed (the embedded PTX is most of each binary, and
+# packs tenfold): all of them fit the device tool's carry with room to
+# spare. scripts/gpu-check.sh unpacks them there.
+for f in .gpu/blaze .gpu/test-*; do
+  case "$f" in *.xz) continue ;; esac
+  strip --strip-all "$f" && xz -T0 -f "$f"
+done
 ls -la .gpu

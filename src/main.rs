@@ -59,7 +59,8 @@ enum Command {
         #[arg(long)]
         quiet: bool,
         /// Polyhedron narrow phase on the GPU: flat, dynamic (device-side
-        /// launches) or auto; overrides the scene's simulation.narrow_phase.
+        /// launches), split (the same stages launched from the host) or
+        /// auto; overrides the scene's simulation.narrow_phase.
         #[arg(long)]
         narrow_phase: Option<String>,
         /// Carry on from the run of this scene in DIR (its final.csv and
@@ -185,7 +186,7 @@ enum Command {
         /// Start: loose (a colliding fall) or dense (a bed at rest).
         #[arg(long, default_value = "loose")]
         packing: String,
-        /// Polyhedron narrow phase on the GPU: flat, dynamic or auto.
+        /// Polyhedron narrow phase on the GPU: flat, dynamic, split or auto.
         #[arg(long, default_value = "auto")]
         narrow_phase: String,
         /// Also run the paper's ablations on the GPU: sorted vs unsorted
@@ -758,7 +759,7 @@ fn parse_narrow_phase(s: &str) -> anyhow::Result<NarrowPhase> {
         anyhow::anyhow!(blaze_host::Error::BadOption {
             option: "--narrow-phase".into(),
             value: s.into(),
-            reason: "must be flat, dynamic or auto".into(),
+            reason: "must be flat, dynamic, split or auto".into(),
         })
     })
 }

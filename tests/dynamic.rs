@@ -116,7 +116,7 @@ fn sums_at(
                 blaze_host::backend::cuda::Layout::Sorted,
             )
             .unwrap();
-            assert_eq!(b.dynamic_narrow_phase(), phase == NarrowPhase::Dynamic);
+            assert_eq!(b.narrow_phase_run(), phase);
             (b.contact_sums().unwrap(), slots(&mut b))
         }
         _ => {
@@ -149,7 +149,16 @@ fn dynamic_matches_flat(device: Device) {
     assert!(poly_neighbours > MAX_CANDIDATES, "{poly_neighbours}");
 
     let flat = sums(&model, NarrowPhase::Flat, device);
-    let dynamic = sums(&model, NarrowPhase::Dynamic, device);
+    for phase in [NarrowPhase::Dynamic, NarrowPhase::Split] {
+        split_phase_matches_flat(&flat, &sums(&model, phase, device), phase);
+    }
+}
+
+fn split_phase_matches_flat(
+    flat: &[ContactSum<f32>],
+    dynamic: &[ContactSum<f32>],
+    phase: NarrowPhase,
+) {
     assert_eq!(flat.len(), dynamic.len());
     let contacts: u32 = flat.iter().map(|s| s.contacts).sum();
     assert!(contacts > 3000, "only {contacts} contacts");
@@ -158,17 +167,17 @@ fn dynamic_matches_flat(device: Device) {
         .map(|s| s.force.length().max(s.torque.length() / 0.005))
         .fold(0.0f32, f32::max);
     let mut worst = 0.0f32;
-    for (k, (a, b)) in flat.iter().zip(&dynamic).enumerate() {
-        assert_eq!(a.contacts, b.contacts, "slot {k}");
-        assert_eq!(a.wall_contacts, b.wall_contacts, "slot {k}");
-        assert_eq!(a.near_parallel, b.near_parallel, "slot {k}");
+    for (k, (a, b)) in flat.iter().zip(dynamic).enumerate() {
+        assert_eq!(a.contacts, b.contacts, "{phase:?}: slot {k}");
+        assert_eq!(a.wall_contacts, b.wall_contacts, "{phase:?}: slot {k}");
+        assert_eq!(a.near_parallel, b.near_parallel, "{phase:?}: slot {k}");
         // The dynamic phase evaluates a polyhedron pair once, in the frame
         // of its lower index, and mirrors it for the other: the partner's
         // depth is the same overlap measured from the other body's faces,
         // equal up to f32 rounding (3e-6 relative was seen).
         assert!(
             (a.max_overlap - b.max_overlap).abs() <= 2e-5 * a.max_overlap,
-            "slot {k}: overlap {} against {}",
+            "{phase:?}: slot {k}: overlap {} against {}",
             a.max_overlap,
             b.max_overlap
         );
@@ -178,7 +187,10 @@ fn dynamic_matches_flat(device: Device) {
     }
     // The two sum the same terms up to that mirroring, spheres' first in
     // the dynamic phase: the difference is rounding.
-    assert!(worst <= 1e-5 * scale, "worst {worst:e} of {scale:e}");
+    assert!(
+        worst <= 1e-5 * scale,
+        "{phase:?}: worst {worst:e} of {scale:e}"
+    );
 }
 test_device!(dynamic_narrow_phase_matches_flat, dynamic_matches_flat);
 
@@ -192,7 +204,7 @@ fn contact_forces_conserve_momentum(device: Device) {
     let mut model = cloud();
     model.walls.clear();
     model.wall_params.clear();
-    for phase in [NarrowPhase::Flat, NarrowPhase::Dynamic] {
+    for phase in [NarrowPhase::Flat, NarrowPhase::Dynamic, NarrowPhase::Split] {
         let (sums, pos) = sums_at(&model, phase, device);
         assert_eq!(sums.iter().map(|s| s.wall_contacts).sum::<u32>(), 0);
         let (mut force, mut moment, mut scale) = (glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0);
@@ -220,3 +232,44 @@ test_device!(
     contact_forces_conserve_momentum_in_both_phases,
     contact_forces_conserve_momentum
 );
+
+/// On the GPU the split phase runs the dynamic phase's stages, launched
+/// from the host (and replayed from CUDA graphs): the same arithmetic on
+/// the same buffers, so over 30 steps of the cloud falling on its floor
+/// the two states agree bit for bit. A list left uncleared between steps,
+/// or a pair thread striding past or short of its block's list, breaks it
+/// from the second step.
+#[test]
+#[ignore = "needs a CUDA GPU: scripts/gpu-check.sh runs it on the device machine"]
+fn split_phase_matches_dynamic_bit_for_bit_on_the_gpu() {
+    common::init_gpu();
+    let run = |phase: NarrowPhase| {
+        let mut m = cloud();
+        m.narrow_phase = phase;
+        m.dt = 2e-6;
+        let mut b = blaze_host::backend::cuda::CudaBackend::new(
+            &m,
+            blaze_host::backend::cuda::Layout::Sorted,
+        )
+        .unwrap();
+        assert_eq!(b.narrow_phase_run(), phase);
+        for _ in 0..30 {
+            b.step().unwrap();
+        }
+        (b.contact_sums().unwrap(), b.snapshot().unwrap())
+    };
+    let (sums_d, rows_d) = run(NarrowPhase::Dynamic);
+    let (sums_s, rows_s) = run(NarrowPhase::Split);
+    assert!(sums_d.iter().map(|s| s.contacts).sum::<u32>() > 3000);
+    for (k, (a, b)) in sums_d.iter().zip(&sums_s).enumerate() {
+        // Debug prints each f32 exactly (shortest round trip).
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "sums of slot {k}");
+    }
+    assert_eq!(rows_d.len(), rows_s.len());
+    for (a, b) in rows_d.iter().zip(&rows_s) {
+        assert_eq!(
+            (a.id, a.pos, a.vel, a.quat, a.angvel),
+            (b.id, b.pos, b.vel, b.quat, b.angvel)
+        );
+    }
+}

@@ -242,10 +242,10 @@ pub fn run_bench(spec: &BenchSpec) -> Result<BenchResult> {
             b.step()?;
         }
         let st = b.stats()?;
-        let narrow = match (model.flags.polyhedra, b.dynamic_narrow_phase()) {
-            (false, _) => "-",
-            (true, true) => "dynamic",
-            (true, false) => "flat",
+        let narrow = if model.flags.polyhedra {
+            b.narrow_phase_run().name()
+        } else {
+            "-"
         };
         return Ok(BenchResult {
             device: b.describe(),
@@ -273,8 +273,10 @@ pub fn run_bench(spec: &BenchSpec) -> Result<BenchResult> {
     let wall = t.elapsed().as_secs_f64();
     // A benchmark that blew up measures nothing: check the state is finite.
     let st = b.stats()?;
+    // On the CPU the dynamic and split phases are the same split.
     let narrow = match (model.flags.polyhedra, crate::backend::cpu::splits(&model)) {
         (false, _) => "-",
+        (true, true) if model.narrow_phase == NarrowPhase::Split => "split",
         (true, true) => "dynamic",
         (true, false) => "flat",
     };

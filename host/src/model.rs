@@ -132,6 +132,11 @@ pub enum NarrowPhase {
     /// pair (dynamic parallelism), each pair once for both particles. On
     /// the CPU, the same split runs with rayon.
     Dynamic,
+    /// The same three stages as [`NarrowPhase::Dynamic`] over the same
+    /// buffers (rows, a thread per pair, the gather), each launched from
+    /// the host: a thread per pair without the device runtime. On the CPU,
+    /// the dynamic phase's split.
+    Split,
     /// Whichever the benchmarks found faster (see bench/RESULTS.md): on
     /// the GPU `backend::cuda::auto_picks_dynamic`, on the CPU
     /// `backend::cpu::splits`.
@@ -143,6 +148,7 @@ impl NarrowPhase {
         match s {
             "flat" => Some(NarrowPhase::Flat),
             "dynamic" => Some(NarrowPhase::Dynamic),
+            "split" => Some(NarrowPhase::Split),
             "auto" => Some(NarrowPhase::Auto),
             _ => None,
         }
@@ -152,6 +158,7 @@ impl NarrowPhase {
         match self {
             NarrowPhase::Flat => "flat",
             NarrowPhase::Dynamic => "dynamic",
+            NarrowPhase::Split => "split",
             NarrowPhase::Auto => "auto",
         }
     }

@@ -1164,7 +1164,7 @@ impl Resolver<'_> {
                 self.bad(
                     "simulation.narrow_phase",
                     format!("{v:?}"),
-                    "must be \"flat\", \"dynamic\" or \"auto\"",
+                    "must be \"flat\", \"dynamic\", \"split\" or \"auto\"",
                 )
             })?,
         };

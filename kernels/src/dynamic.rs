@@ -1,4 +1,4 @@
-//! The dynamic-parallelism narrow phase's shared layout: the argument block
+//! The dynamic-parallelism and split narrow phases' shared layout: the argument block
 //! the host writes once per state buffer and every parent and child thread
 //! reads, and the sizes both sides agree on.
 //!
@@ -11,6 +11,12 @@
 //! kernel, which the stream orders after the parents and so after their
 //! children, sums each particle's row in order, its partners' pairs read
 //! mirrored from their rows ([`crate::forces::gather_contacts`]).
+//!
+//! The split narrow phase runs the same three stages over the same buffers
+//! but launches each from the host: the rows, then [`SPLIT_SPREAD`] pair
+//! blocks per parent block, then the gather. It needs no device runtime,
+//! so both PTX modules have it; the dynamic phase's parents differ only
+//! in launching their block's pairs themselves.
 
 use crate::params::GridParams;
 
@@ -18,6 +24,9 @@ use crate::params::GridParams;
 pub const PARENT_BLOCK: u32 = 256;
 /// Child threads per block.
 pub const CHILD_BLOCK: u32 = 64;
+/// The split phase's pair blocks per parent block: each strides over the
+/// parent block's list, 1,024 pairs a pass (four per particle).
+pub const SPLIT_SPREAD: u32 = 16;
 
 /// Device pointers (as `u64`) and sizes of one step's buffers.
 #[repr(C)]

@@ -1,22 +1,15 @@
 //! GPU entry points of the dynamic-parallelism narrow phase (see
 //! [`crate::dynamic`]): parents that launch child grids from the device,
-//! the children, and the gather. Thin shims over the same pure functions
-//! as the flat pass.
+//! and the children. The rows, the pair and the gather are
+//! [`crate::gpu_split`]'s, shared with the host-launched split.
 
-use core::arch::nvptx::{_block_dim_x, _block_idx_x, _syncthreads, _thread_idx_x};
+use core::arch::nvptx::{_block_idx_x, _syncthreads, _thread_idx_x};
 use core::ffi::c_void;
 use core::sync::atomic::{fence, AtomicU32, Ordering};
 
-use glam::{Quat, Vec3};
-
 use crate::dynamic::{DynArgs, CHILD_BLOCK};
-use crate::forces::{
-    candidate_contact, evaluates, gather_contacts, particle_contacts_split, CandidateRows,
-    ContactSum, PairForce, PairInputs, StateView, MAX_CANDIDATES,
-};
-use crate::gpu::{index, s};
-use crate::params::{ContactParams, ParticleType};
-use crate::shape::ConvexShape;
+use crate::gpu::index;
+use crate::gpu_split::{block_list, child_pair, parent_rows};
 
 #[repr(C)]
 #[derive(Clone, Copy)]
@@ -40,43 +33,6 @@ extern "C" {
 /// `cudaStreamFireAndForget`: the child runs on its own; the parent grid
 /// still completes only after it.
 const FIRE_AND_FORGET: usize = 4;
-
-/// The state and tables the narrow phase reads, from the argument block.
-unsafe fn views(a: &DynArgs) -> (StateView<'_, f32>, PairInputs<'_, f32>) {
-    let n = a.n;
-    let view = StateView {
-        pos: s(a.pos as *const Vec3, n),
-        vel: s(a.vel as *const Vec3, n),
-        acc: s(a.acc as *const Vec3, n),
-        angvel: s(a.angvel as *const Vec3, n),
-        ptype: s(a.ptype as *const u32, n),
-        quat: s(a.quat as *const Quat, n),
-    };
-    let inp = PairInputs {
-        cell_start: s(a.cell_start as *const u32, a.n_cells),
-        cell_end: s(a.cell_end as *const u32, a.n_cells),
-        grid: a.grid,
-        types: s(a.types as *const ParticleType<f32>, a.n_types),
-        pairs: s(a.pairs as *const ContactParams<f32>, a.n_types * a.n_types),
-        shapes: s(a.shapes as *const ConvexShape<f32>, a.n_shapes),
-        n_types: a.n_types,
-        dt: a.dt,
-    };
-    (view, inp)
-}
-
-/// One candidate pair: list entry `t` of a parent block's list.
-#[inline(always)]
-unsafe fn child_pair<const FRICTION: bool>(a: &DynArgs, list: *const u32, t: u32) {
-    let slot = *list.add(t as usize) as usize;
-    let (i, j) = (
-        slot / MAX_CANDIDATES,
-        *(a.cand as *const u32).add(slot) as usize,
-    );
-    let (view, inp) = views(a);
-    *(a.pair_out as *mut PairForce<f32>).add(slot) =
-        candidate_contact::<f32, _, FRICTION>(i, j, &view, &inp);
-}
 
 macro_rules! child_entry {
     ($name:ident, $friction:literal) => {
@@ -104,34 +60,10 @@ macro_rules! parent_entry {
         #[no_mangle]
         pub unsafe extern "ptx-kernel" fn $name(args: *const DynArgs) {
             let a = &*args;
-            let i = index();
             let block = _block_idx_x() as usize;
-            let per_block = _block_dim_x() as usize * MAX_CANDIDATES;
-            let list = (a.pair_list as *mut u32).add(block * per_block);
-            let count = AtomicU32::from_ptr((a.block_count as *mut u32).add(block));
-            // No early return: every thread of the block reaches the barrier.
-            if i < a.n as usize {
-                let (view, inp) = views(a);
-                let cand = core::slice::from_raw_parts_mut(
-                    (a.cand as *mut u32).add(i * MAX_CANDIDATES),
-                    MAX_CANDIDATES,
-                );
-                let (sum, n) = particle_contacts_split::<f32, _, $friction>(i, &view, &inp, cand);
-                *(a.sums as *mut ContactSum<f32>).add(i) = sum;
-                *(a.n_cand as *mut u32).add(i) = n;
-                // Only the pairs this particle evaluates go to the children.
-                let row = cand.get(..n as usize).unwrap_or(cand);
-                let own = row.iter().filter(|&&j| evaluates(i, j)).count() as u32;
-                if own > 0 {
-                    let mut at = count.fetch_add(own, Ordering::Relaxed) as usize;
-                    for (k, &j) in row.iter().enumerate() {
-                        if evaluates(i, j) {
-                            *list.add(at) = (i * MAX_CANDIDATES + k) as u32;
-                            at += 1;
-                        }
-                    }
-                }
-            }
+            let (list, count) = block_list(a, block);
+            // Every thread of the block reaches the barrier.
+            parent_rows::<$friction>(a);
             fence(Ordering::SeqCst);
             _syncthreads();
             if _thread_idx_x() != 0 {
@@ -179,29 +111,3 @@ parent_entry!(
     blaze_contacts_dyn_child_friction,
     true
 );
-
-macro_rules! gather_entry {
-    ($name:ident, $friction:literal) => {
-        /// A thread per particle: its in-place sum, then its candidates in
-        /// order, from its row or its partners'.
-        #[no_mangle]
-        pub unsafe extern "ptx-kernel" fn $name(args: *const DynArgs) {
-            let a = &*args;
-            let i = index();
-            if i >= a.n as usize {
-                return;
-            }
-            let (view, inp) = views(a);
-            let slots = a.n as usize * MAX_CANDIDATES;
-            let rows = CandidateRows {
-                cand: s(a.cand as *const u32, slots as u32),
-                n_cand: s(a.n_cand as *const u32, a.n),
-                pair_out: s(a.pair_out as *const PairForce<f32>, slots as u32),
-            };
-            let sums = (a.sums as *mut ContactSum<f32>).add(i);
-            *sums = gather_contacts::<f32, _, $friction>(i, *sums, &rows, &view, &inp);
-        }
-    };
-}
-gather_entry!(blaze_contacts_dyn_gather, false);
-gather_entry!(blaze_contacts_dyn_gather_friction, true);

@@ -23,6 +23,8 @@ pub mod forces;
 mod gpu;
 #[cfg(all(target_arch = "nvptx64", feature = "dynamic"))]
 mod gpu_dynamic;
+#[cfg(target_arch = "nvptx64")]
+mod gpu_split;
 pub mod grid;
 pub mod integrate;
 #[cfg(feature = "std")]

@@ -39,10 +39,14 @@ pub enum Kernel {
     ContactsDynChildFriction,
     ContactsDynGather,
     ContactsDynGatherFriction,
+    ContactsSplitRows,
+    ContactsSplitRowsFriction,
+    ContactsSplitPairs,
+    ContactsSplitPairsFriction,
 }
 
 impl Kernel {
-    pub const ALL: [Kernel; 28] = [
+    pub const ALL: [Kernel; 34] = [
         Kernel::Drift,
         Kernel::HashCount,
         Kernel::ScanReduce,
@@ -71,17 +75,21 @@ impl Kernel {
         Kernel::WorldPolyFrictionDrag,
         Kernel::KickGeneral,
         Kernel::Discharge,
+        Kernel::ContactsSplitRows,
+        Kernel::ContactsSplitRowsFriction,
+        Kernel::ContactsSplitPairs,
+        Kernel::ContactsSplitPairsFriction,
+        Kernel::ContactsDynGather,
+        Kernel::ContactsDynGatherFriction,
     ];
 
     /// The dynamic-parallelism narrow phase's entry points: only in the
     /// dynamic module (which has [`Kernel::ALL`] too).
-    pub const DYNAMIC: [Kernel; 6] = [
+    pub const DYNAMIC: [Kernel; 4] = [
         Kernel::ContactsDynParent,
         Kernel::ContactsDynParentFriction,
         Kernel::ContactsDynChild,
         Kernel::ContactsDynChildFriction,
-        Kernel::ContactsDynGather,
-        Kernel::ContactsDynGatherFriction,
     ];
 
     /// The PTX symbol.
@@ -121,6 +129,10 @@ impl Kernel {
             Kernel::ContactsDynChildFriction => "blaze_contacts_dyn_child_friction",
             Kernel::ContactsDynGather => "blaze_contacts_dyn_gather",
             Kernel::ContactsDynGatherFriction => "blaze_contacts_dyn_gather_friction",
+            Kernel::ContactsSplitRows => "blaze_contacts_split_rows",
+            Kernel::ContactsSplitRowsFriction => "blaze_contacts_split_rows_friction",
+            Kernel::ContactsSplitPairs => "blaze_contacts_split_pairs",
+            Kernel::ContactsSplitPairsFriction => "blaze_contacts_split_pairs_friction",
         }
     }
 }

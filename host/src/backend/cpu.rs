@@ -69,7 +69,7 @@ pub fn splits(model: &Model) -> bool {
     model.flags.polyhedra
         && match model.narrow_phase {
             NarrowPhase::Flat => false,
-            NarrowPhase::Dynamic | NarrowPhase::Auto => true,
+            NarrowPhase::Dynamic | NarrowPhase::Split | NarrowPhase::Auto => true,
         }
 }
 

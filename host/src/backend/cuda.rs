@@ -26,7 +26,7 @@ use blaze_kernels::stats::StatsPartial;
 use super::cuda_dynamic::{find_cudadevrt, link_with_devrt, ptr, DynamicPhase, StatePtrs};
 use crate::mesh::MeshGrid;
 use crate::model::NarrowPhase;
-use blaze_kernels::dynamic::{DynArgs, PARENT_BLOCK};
+use blaze_kernels::dynamic::{DynArgs, CHILD_BLOCK, PARENT_BLOCK, SPLIT_SPREAD};
 use cudarc::driver::{
     sys, CudaContext, CudaEvent, CudaFunction, CudaGraph, CudaModule, CudaSlice, CudaStream,
     DeviceRepr, LaunchConfig, PushKernelArg,
@@ -245,8 +245,10 @@ pub struct CudaBackend {
     /// Which of the two graphs replays next.
     graph_next: usize,
     use_graphs: bool,
-    /// The dynamic narrow phase, when it runs.
+    /// The dynamic or the split narrow phase's buffers, when one runs.
     dynamic: Option<DynamicPhase>,
+    /// The split phase runs: the pair threads launched from the host.
+    split: bool,
 }
 
 fn f32s<R: blaze_kernels::Scalar>(v: &[R::Vec3]) -> Vec<f32> {
@@ -291,10 +293,13 @@ impl CudaBackend {
         let want_dynamic = model.flags.polyhedra
             && layout == Layout::Sorted
             && match model.narrow_phase {
-                NarrowPhase::Flat => false,
+                NarrowPhase::Flat | NarrowPhase::Split => false,
                 NarrowPhase::Dynamic => true,
                 NarrowPhase::Auto => auto_picks_dynamic(model),
             };
+        let want_split = model.flags.polyhedra
+            && layout == Layout::Sorted
+            && model.narrow_phase == NarrowPhase::Split;
         let mut dynamic_module = None;
         if want_dynamic {
             match load_dynamic(&ctx, dynamic_table, cc) {
@@ -318,7 +323,11 @@ impl CudaBackend {
                 ctx.load_module(cudarc::nvrtc::Ptx::from_src(ptx))
                     .map_err(be("loading the PTX"))?,
                 ptx_target,
-                format!("{card} (sm_{cc}, PTX sm_{ptx_target})"),
+                if want_split {
+                    format!("{card} (sm_{cc}, PTX sm_{ptx_target}, split narrow phase)")
+                } else {
+                    format!("{card} (sm_{cc}, PTX sm_{ptx_target})")
+                },
             ),
         };
         let mut funcs = HashMap::new();
@@ -468,6 +477,7 @@ impl CudaBackend {
             graph_next: 0,
             use_graphs: true,
             dynamic: None,
+            split: want_split,
             _module: module,
             funcs,
             stream,
@@ -475,7 +485,7 @@ impl CudaBackend {
         };
         const _: () = assert!(std::mem::size_of::<ContactSum<f32>>() == 4 * SUM_WORDS);
         const _: () = assert!(BLOCK == PARENT_BLOCK);
-        if dynamic_on {
+        if dynamic_on || want_split {
             b.start_dynamic()?;
         }
         // Initial grid and forces, so the first step has a_0.
@@ -505,14 +515,18 @@ impl CudaBackend {
         Ok(sums.to_vec())
     }
 
-    /// Whether the dynamic narrow phase runs.
-    pub fn dynamic_narrow_phase(&self) -> bool {
-        self.dynamic.is_some()
+    /// The polyhedron narrow phase that runs: flat, dynamic or split.
+    pub fn narrow_phase_run(&self) -> NarrowPhase {
+        match (&self.dynamic, self.split) {
+            (None, _) => NarrowPhase::Flat,
+            (Some(_), false) => NarrowPhase::Dynamic,
+            (Some(_), true) => NarrowPhase::Split,
+        }
     }
 
-    /// Allocates the dynamic phase's buffers and argument blocks, and lets
-    /// the device runtime hold a step's child launches (one per parent
-    /// block; beyond the limit it would drop them).
+    /// Allocates the dynamic or split phase's buffers and argument blocks,
+    /// and for the dynamic one lets the device runtime hold a step's child
+    /// launches (one per parent block; beyond the limit it would drop them).
     fn start_dynamic(&mut self) -> Result<()> {
         let st = &self.stream;
         let ptrs = |d: &DeviceState| StatePtrs {
@@ -546,6 +560,10 @@ impl CudaBackend {
                     self.n
                 ))
             })?;
+        if self.split {
+            self.dynamic = Some(d);
+            return Ok(());
+        }
         let pending = (2 * d.parent_blocks).max(2048);
         self._ctx
             .set_limit(
@@ -781,19 +799,45 @@ impl CudaBackend {
             let args = d.args_for(pos).ok_or(cudarc::driver::DriverError(
                 sys::CUresult::CUDA_ERROR_INVALID_VALUE,
             ))?;
-            let (parent, gather) = if self.flags.friction {
-                (
-                    Kernel::ContactsDynParentFriction,
-                    Kernel::ContactsDynGatherFriction,
-                )
+            let fr = self.flags.friction;
+            let gather = if fr {
+                Kernel::ContactsDynGatherFriction
             } else {
-                (Kernel::ContactsDynParent, Kernel::ContactsDynGather)
+                Kernel::ContactsDynGather
             };
-            for k in [parent, gather] {
+            // (kernel, launch): the split's pair blocks from the host
+            // between the rows and the gather; the dynamic parents launch
+            // theirs.
+            let pair_blocks = LaunchConfig {
+                grid_dim: (d.parent_blocks as u32 * SPLIT_SPREAD, 1, 1),
+                block_dim: (CHILD_BLOCK, 1, 1),
+                shared_mem_bytes: 0,
+            };
+            let stages: &[(Kernel, LaunchConfig)] = match (self.split, fr) {
+                (true, false) => &[
+                    (Kernel::ContactsSplitRows, grid_for(self.n)),
+                    (Kernel::ContactsSplitPairs, pair_blocks),
+                    (gather, grid_for(self.n)),
+                ],
+                (true, true) => &[
+                    (Kernel::ContactsSplitRowsFriction, grid_for(self.n)),
+                    (Kernel::ContactsSplitPairsFriction, pair_blocks),
+                    (gather, grid_for(self.n)),
+                ],
+                (false, false) => &[
+                    (Kernel::ContactsDynParent, grid_for(self.n)),
+                    (gather, grid_for(self.n)),
+                ],
+                (false, true) => &[
+                    (Kernel::ContactsDynParentFriction, grid_for(self.n)),
+                    (gather, grid_for(self.n)),
+                ],
+            };
+            for &(k, cfg) in stages {
                 let f = self.f(k)?.clone();
                 let mut l = self.stream.launch_builder(&f);
                 l.arg(args);
-                unsafe { l.launch(grid_for(self.n)) }?;
+                unsafe { l.launch(cfg) }?;
             }
             return Ok(());
         }
@@ -1013,7 +1057,7 @@ impl CudaBackend {
         // buffers, so there is one graph per parity. Graphs need a rebuild
         // every step (sort_interval = 1) to keep the parity fixed.
         let graphable = self.use_graphs
-            && self.dynamic.is_none()
+            && (self.dynamic.is_none() || self.split)
             && !self.timing
             && self.sort_interval == 1
             && self.layout == Layout::Sorted;
