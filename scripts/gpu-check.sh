@@ -11,7 +11,7 @@
 # phase, then whole, then optionally the start of the million-prism packing;
 # corn, pack: the corn hopper, or the next piece of the million-prism
 # packing, each for LIMIT wall seconds; profile: Nsight Compute on the
-# flat polyhedron contact kernel of a dense bed; ab: another build's
+# polyhedron pair kernel of a dense bed (split or flat); ab: another build's
 # binary ($G/blaze-old.xz) against this one on dense prism beds.
 set -uo pipefail
 mode="${1:-full}"
@@ -97,22 +97,26 @@ piece() { # name scene wall-seconds: the next piece of a long scene. The
     python3 scripts/checkpoint-pack.py pack .gpu-work/$name-$k "$OUT/$name" 15
   fi
 }
-profile() { # shape: Nsight Compute on the flat polyhedron contact kernel
-  # of a dense bed of 10^5 (ncu does not profile device-launched grids).
+profile() { # shape [phase]: Nsight Compute on the polyhedron pair kernel
+  # of a dense bed of 10^5: the split phase's pair blocks by default (ncu
+  # does not profile device-launched grids, so not the dynamic children),
+  # or the flat contact kernel.
+  local phase="${2:-split}" k=blaze_contacts_split_pairs
+  [ "$phase" = flat ] && k=blaze_contacts_poly
   local ncu=$(command -v ncu || ls /usr/local/cuda/bin/ncu /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -n 1)
-  run profile-$1 timeout 150 "${ncu:-ncu}" -k regex:blaze_contacts_poly --launch-skip 3 --launch-count 1 \
+  run profile-$1-$phase timeout 150 "${ncu:-ncu}" -k regex:$k --launch-skip 3 --launch-count 1 \
     --section SpeedOfLight --section Occupancy --section LaunchStats \
     --section MemoryWorkloadAnalysis --section WarpStateStats --section ComputeWorkloadAnalysis \
-    $G/blaze bench --device gpu --shape "$1" --packing dense --narrow-phase flat \
+    $G/blaze bench --device gpu --shape "$1" --packing dense --narrow-phase $phase \
     --n 100000 --steps 3 --warmup 2
-  grep -v '^==PROF==' "$LOGS/profile-$1.log" | tail -n 120
+  grep -v '^==PROF==' "$LOGS/profile-$1-$phase.log" | tail -n 120
 }
 corn() { piece corn scenes/corn-hopper.toml "$1"; }
 pack() { piece gp scenes/gravity-packing.toml "$1"; }
 if [ "$mode" = profile ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
-  for shape in ${SHAPES:-polyhedron pebble16}; do profile $shape; done
+  for shape in ${SHAPES:-polyhedron pebble16}; do profile $shape ${PHASE:-split}; done
   exit 0
 fi
 if [ "$mode" = ab ]; then
@@ -190,7 +194,7 @@ if [ "$mode" = all ]; then
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "gravity packing" "$LOGS"/bench-*.log
   grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gp-*.log 2>/dev/null
-  [ "${PROFILE:-0}" = 1 ] && cp "$LOGS/profile-polyhedron.log" "$OUT/"
+  [ "${PROFILE:-0}" = 1 ] && cp "$LOGS"/profile-polyhedron-*.log "$OUT/"
   exit 0
 fi
 if [ "$mode" = hoppers ]; then
