@@ -273,3 +273,36 @@ fn split_phase_matches_dynamic_bit_for_bit_on_the_gpu() {
         );
     }
 }
+
+/// The split phase's pair threads (`SPLIT_SPREAD` blocks of `CHILD_BLOCK`
+/// per parent block, each striding through its parent block's list) visit
+/// every entry of every list once, and nothing past a list's end, for
+/// lists shorter than, equal to and longer than one pass, up to a full
+/// block of candidates. Run over every (block, thread) of the launch the
+/// host makes.
+#[test]
+fn split_pair_threads_visit_each_list_entry_once() {
+    use blaze_kernels::dynamic::{
+        split_pair_start, split_stride, CHILD_BLOCK, PARENT_BLOCK, SPLIT_SPREAD,
+    };
+    let full = PARENT_BLOCK as usize * MAX_CANDIDATES;
+    let totals = [0, 1, 63, 64, 65, 1023, 1024, 1025, 4097, full];
+    let mut seen: Vec<Vec<u32>> = totals.iter().map(|&n| vec![0; n]).collect();
+    for block in 0..totals.len() as u32 * SPLIT_SPREAD {
+        for thread in 0..CHILD_BLOCK {
+            let (b, mut t) = split_pair_start(block, thread);
+            let list = &mut seen[b as usize];
+            while (t as usize) < list.len() {
+                list[t as usize] += 1;
+                t += split_stride();
+            }
+        }
+    }
+    for (n, list) in totals.iter().zip(&seen) {
+        assert!(
+            list.iter().all(|&c| c == 1),
+            "a list of {n}: {:?}",
+            list.iter().position(|&c| c != 1)
+        );
+    }
+}

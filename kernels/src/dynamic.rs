@@ -28,6 +28,24 @@ pub const CHILD_BLOCK: u32 = 64;
 /// parent block's list, 1,024 pairs a pass (four per particle).
 pub const SPLIT_SPREAD: u32 = 16;
 
+/// The split phase's pair thread `thread` of pair block `block`: its
+/// parent block, and its first entry in that block's list; it then takes
+/// every [`split_stride`]-th entry. Over the [`SPLIT_SPREAD`] blocks of a
+/// parent block, the threads start at 0 .. stride, once each.
+#[inline(always)]
+pub fn split_pair_start(block: u32, thread: u32) -> (u32, u32) {
+    (
+        block / SPLIT_SPREAD,
+        (block % SPLIT_SPREAD) * CHILD_BLOCK + thread,
+    )
+}
+
+/// How far a split pair thread steps through its parent block's list.
+#[inline(always)]
+pub const fn split_stride() -> u32 {
+    SPLIT_SPREAD * CHILD_BLOCK
+}
+
 /// Device pointers (as `u64`) and sizes of one step's buffers.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]

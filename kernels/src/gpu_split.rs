@@ -8,7 +8,7 @@ use core::sync::atomic::{fence, AtomicU32, Ordering};
 
 use glam::{Quat, Vec3};
 
-use crate::dynamic::{DynArgs, CHILD_BLOCK, SPLIT_SPREAD};
+use crate::dynamic::{split_pair_start, split_stride, DynArgs};
 use crate::forces::{
     candidate_contact, evaluates, gather_contacts, particle_contacts_split, CandidateRows,
     ContactSum, PairForce, PairInputs, StateView, MAX_CANDIDATES,
@@ -118,20 +118,19 @@ rows_entry!(blaze_contacts_split_rows_friction, true);
 
 macro_rules! pairs_entry {
     ($name:ident, $friction:literal) => {
-        /// [`SPLIT_SPREAD`] blocks of [`CHILD_BLOCK`] threads per parent
+        /// [`crate::dynamic::SPLIT_SPREAD`] blocks of
+        /// [`crate::dynamic::CHILD_BLOCK`] threads per parent
         /// block, striding over its list: a thread per pair, spread over
         /// the SMs as a child grid would be.
         #[no_mangle]
         pub unsafe extern "ptx-kernel" fn $name(args: *const DynArgs) {
             let a = &*args;
-            let b = _block_idx_x() / SPLIT_SPREAD;
+            let (b, mut t) = split_pair_start(_block_idx_x(), _thread_idx_x());
             let (list, count) = block_list(a, b as usize);
             let total = count.load(Ordering::Relaxed);
-            let stride = SPLIT_SPREAD * CHILD_BLOCK;
-            let mut t = (_block_idx_x() % SPLIT_SPREAD) * CHILD_BLOCK + _thread_idx_x();
             while t < total {
                 child_pair::<$friction>(a, list, t);
-                t += stride;
+                t += split_stride();
             }
         }
     };
