@@ -799,46 +799,42 @@ impl CudaBackend {
             let args = d.args_for(pos).ok_or(cudarc::driver::DriverError(
                 sys::CUresult::CUDA_ERROR_INVALID_VALUE,
             ))?;
-            let fr = self.flags.friction;
-            let gather = if fr {
-                Kernel::ContactsDynGatherFriction
-            } else {
-                Kernel::ContactsDynGather
-            };
-            // (kernel, launch): the split's pair blocks from the host
-            // between the rows and the gather; the dynamic parents launch
-            // theirs.
-            let pair_blocks = LaunchConfig {
-                grid_dim: (d.parent_blocks as u32 * SPLIT_SPREAD, 1, 1),
-                block_dim: (CHILD_BLOCK, 1, 1),
-                shared_mem_bytes: 0,
-            };
-            let stages: &[(Kernel, LaunchConfig)] = match (self.split, fr) {
-                (true, false) => &[
-                    (Kernel::ContactsSplitRows, grid_for(self.n)),
-                    (Kernel::ContactsSplitPairs, pair_blocks),
-                    (gather, grid_for(self.n)),
-                ],
-                (true, true) => &[
-                    (Kernel::ContactsSplitRowsFriction, grid_for(self.n)),
-                    (Kernel::ContactsSplitPairsFriction, pair_blocks),
-                    (gather, grid_for(self.n)),
-                ],
-                (false, false) => &[
-                    (Kernel::ContactsDynParent, grid_for(self.n)),
-                    (gather, grid_for(self.n)),
-                ],
-                (false, true) => &[
-                    (Kernel::ContactsDynParentFriction, grid_for(self.n)),
-                    (gather, grid_for(self.n)),
-                ],
-            };
-            for &(k, cfg) in stages {
+            let pick = |plain, friction| if self.flags.friction { friction } else { plain };
+            let launch = |k: Kernel, cfg: LaunchConfig| {
                 let f = self.f(k)?.clone();
                 let mut l = self.stream.launch_builder(&f);
                 l.arg(args);
-                unsafe { l.launch(cfg) }?;
+                unsafe { l.launch(cfg) }.map(|_| ())
+            };
+            // The split launches the pair blocks from here, between the rows
+            // and the gather; the dynamic parents launch theirs themselves.
+            if self.split {
+                launch(
+                    pick(Kernel::ContactsSplitRows, Kernel::ContactsSplitRowsFriction),
+                    grid_for(self.n),
+                )?;
+                let pair_blocks = LaunchConfig {
+                    grid_dim: (d.parent_blocks as u32 * SPLIT_SPREAD, 1, 1),
+                    block_dim: (CHILD_BLOCK, 1, 1),
+                    shared_mem_bytes: 0,
+                };
+                launch(
+                    pick(
+                        Kernel::ContactsSplitPairs,
+                        Kernel::ContactsSplitPairsFriction,
+                    ),
+                    pair_blocks,
+                )?;
+            } else {
+                launch(
+                    pick(Kernel::ContactsDynParent, Kernel::ContactsDynParentFriction),
+                    grid_for(self.n),
+                )?;
             }
+            launch(
+                pick(Kernel::ContactsDynGather, Kernel::ContactsDynGatherFriction),
+                grid_for(self.n),
+            )?;
             return Ok(());
         }
         match self.layout {
