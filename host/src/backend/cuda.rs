@@ -55,10 +55,11 @@ pub fn register_ptx(plain: PtxTable, dynamic: PtxTable) {
 }
 
 /// Whether `--narrow-phase auto` runs the dynamic phase for `model`, from
-/// the measurements in bench/RESULTS.md (H100): in dense beds it won at
-/// every size measured (10^4 to 10^6, 1.4x to 3.6x), in loose falls it won
-/// 3x at 10^4 and lost 2-8 % from 10^5 up. Polyhedron scenes settle into
-/// beds, so any scene with polyhedra takes it.
+/// the sweep in bench/RESULTS.md (H100, 8-, 16- and 32-face shapes, 10^4
+/// to 10^6). In dense beds it was the fastest of the three phases at every
+/// size and shape: 2.4-13x the flat phase, 4-53 % faster than the split.
+/// Where few pairs touch (loose falls) it lost, by up to 2x. Polyhedron
+/// scenes spend their time in beds, so any scene with polyhedra takes it.
 pub fn auto_picks_dynamic(model: &Model) -> bool {
     model.flags.polyhedra
 }
