@@ -283,18 +283,17 @@ fn split_phase_matches_dynamic_bit_for_bit_on_the_gpu() {
 #[test]
 fn split_pair_threads_visit_each_list_entry_once() {
     use blaze_kernels::dynamic::{
-        split_pair_start, split_stride, CHILD_BLOCK, PARENT_BLOCK, SPLIT_SPREAD,
+        split_entries, split_pair_start, CHILD_BLOCK, PARENT_BLOCK, SPLIT_SPREAD,
     };
     let full = PARENT_BLOCK as usize * MAX_CANDIDATES;
     let totals = [0, 1, 63, 64, 65, 1023, 1024, 1025, 4097, full];
     let mut seen: Vec<Vec<u32>> = totals.iter().map(|&n| vec![0; n]).collect();
     for block in 0..totals.len() as u32 * SPLIT_SPREAD {
         for thread in 0..CHILD_BLOCK {
-            let (b, mut t) = split_pair_start(block, thread);
+            let (b, first) = split_pair_start(block, thread);
             let list = &mut seen[b as usize];
-            while (t as usize) < list.len() {
+            for t in split_entries(first, list.len() as u32) {
                 list[t as usize] += 1;
-                t += split_stride();
             }
         }
     }

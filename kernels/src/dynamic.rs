@@ -46,6 +46,35 @@ pub const fn split_stride() -> u32 {
     SPLIT_SPREAD * CHILD_BLOCK
 }
 
+/// The entries of a list of `total` that a split pair thread takes, from
+/// `first` ([`split_pair_start`]) on: the kernel's loop, so that the host
+/// can check it.
+#[inline(always)]
+pub fn split_entries(first: u32, total: u32) -> SplitEntries {
+    SplitEntries { next: first, total }
+}
+
+/// See [`split_entries`].
+pub struct SplitEntries {
+    next: u32,
+    total: u32,
+}
+
+impl Iterator for SplitEntries {
+    type Item = u32;
+    #[inline(always)]
+    fn next(&mut self) -> Option<u32> {
+        let t = self.next;
+        if t < self.total {
+            // t < total, a list's length, far below u32::MAX.
+            self.next = t.wrapping_add(split_stride());
+            Some(t)
+        } else {
+            None
+        }
+    }
+}
+
 /// Device pointers (as `u64`) and sizes of one step's buffers.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]

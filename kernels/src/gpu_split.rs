@@ -8,7 +8,7 @@ use core::sync::atomic::{fence, AtomicU32, Ordering};
 
 use glam::{Quat, Vec3};
 
-use crate::dynamic::{split_pair_start, split_stride, DynArgs};
+use crate::dynamic::{split_entries, split_pair_start, DynArgs};
 use crate::forces::{
     candidate_contact, evaluates, gather_contacts, particle_contacts_split, CandidateRows,
     ContactSum, PairForce, PairInputs, StateView, MAX_CANDIDATES,
@@ -125,12 +125,10 @@ macro_rules! pairs_entry {
         #[no_mangle]
         pub unsafe extern "ptx-kernel" fn $name(args: *const DynArgs) {
             let a = &*args;
-            let (b, mut t) = split_pair_start(_block_idx_x(), _thread_idx_x());
+            let (b, first) = split_pair_start(_block_idx_x(), _thread_idx_x());
             let (list, count) = block_list(a, b as usize);
-            let total = count.load(Ordering::Relaxed);
-            while t < total {
+            for t in split_entries(first, count.load(Ordering::Relaxed)) {
                 child_pair::<$friction>(a, list, t);
-                t += split_stride();
             }
         }
     };
