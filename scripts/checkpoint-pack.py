@@ -19,6 +19,7 @@ import array
 import lzma
 import os
 import shutil
+import subprocess
 import sys
 
 HEADER = ("id,type,x_m,y_m,z_m,vx_m_per_s,vy_m_per_s,vz_m_per_s,qw,qx,qy,qz,"
@@ -38,6 +39,18 @@ def blaze_float(x):
 
 def f32(x):
     return array.array("f", [x])[0]
+
+
+def compress(raw):
+    """xz at preset 6: through xz(1) on all cores where it is installed
+    (4 MiB blocks, so that a 60 MB checkpoint keeps 16 cores busy; the
+    multi-block stream decompresses with lzma all the same), else on one
+    core through lzma, which took 39 of the 54 s of a 10^6 pack."""
+    if shutil.which("xz"):
+        done = subprocess.run(["xz", "-T0", "-6", "--block-size=4MiB", "-c"], input=raw, capture_output=True)
+        if done.returncode == 0:
+            return done.stdout
+    return lzma.compress(raw, preset=6)
 
 
 def pack(run, dest, part_mib):
@@ -66,7 +79,7 @@ def pack(run, dest, part_mib):
         b = c.tobytes()
         for i in range(4):  # byte-shuffled: exponents together compress better
             raw += b[i::4]
-    blob = lzma.compress(bytes(raw), preset=6)
+    blob = compress(bytes(raw))
     os.makedirs(dest, exist_ok=True)
     part = part_mib * 1024 * 1024
     for i in range(0, len(blob), part):
