@@ -93,7 +93,9 @@ piece() { # name scene wall-seconds: the next piece of a long scene. The
   if [ "$size" -gt 0 ] && [ "$size" -lt 16000000 ]; then
     cp .gpu-work/$name-$k/final.csv "$OUT/$name/"
     cp .gpu-work/$name-$k/plots/*.png "$OUT/$name/" 2>/dev/null
-  elif [ "$size" -gt 0 ]; then
+  elif [ "$size" -gt 0 ] && [ "${PACK:-1}" = 1 ]; then
+    # PACK=0 leaves it on the machine, where the next piece on the same
+    # warm machine resumes from it (.gpu-work/ must be ignored there).
     python3 scripts/checkpoint-pack.py pack .gpu-work/$name-$k "$OUT/$name" 15
   fi
 }
