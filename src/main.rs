@@ -318,18 +318,28 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             };
             // Without a terminal (a log, a batch job) the bar is hidden, so a
             // plain line every half minute says how far a long run got.
+            // Each line gives the rate since the last line as well as the
+            // average since the start: a bed that forms slows a run several
+            // fold, and the average lags far behind (it read 43 steps/s in
+            // the million-prism packing where the bed ran at 15).
             let plain = !quiet && !std::io::stderr().is_terminal();
-            let mut last_line = std::time::Instant::now();
+            let mut last_line = (std::time::Instant::now(), model.start_step);
+            let n = model.n_particles() as f64;
             let summary = run_model(&model, &opts, &mut |p| {
                 bar.set_position(p.steps_done);
                 bar.set_message(format!("{:.3e} particle-steps/s", p.particle_steps_per_s));
-                if plain && last_line.elapsed().as_secs() >= 30 {
-                    last_line = std::time::Instant::now();
+                let since = last_line.0.elapsed().as_secs_f64();
+                if plain && since >= 30.0 {
+                    let steps_per_s = p.steps_done.saturating_sub(last_line.1) as f64 / since;
+                    last_line = (std::time::Instant::now(), p.steps_done);
                     eprintln!(
-                        "step {}/{} (t = {:.4} s), {:.3e} particle-steps/s",
+                        "step {}/{} (t = {:.4} s): {:.1} steps/s, {:.3e} particle-steps/s over the last {:.0} s; {:.3e} since the start",
                         p.steps_done,
                         p.steps_total,
                         p.steps_done as f64 * model.dt,
+                        steps_per_s,
+                        steps_per_s * n,
+                        since,
                         p.particle_steps_per_s
                     );
                 }
