@@ -62,8 +62,10 @@ keep() { # copy a run's plots and a few frames into $OUT/NAME-visuals
   cp "$d/stats.csv" "$OUT/$name-visuals/" 2>/dev/null
 }
 piece() { # name scene wall-seconds: the next piece of a long scene. The
-  # pieces live in .gpu-work/ (ignored, so kept while the machine is held):
-  # each resumes from the last and is cut cleanly by --wall-limit; frames
+  # pieces live in .gpu-work/, where a piece resumes from the last one of
+  # the same command; a later call, even on the same warm machine, finds
+  # .gpu-work/ gone (seen 2026-12-16), so it resumes from a carried seed
+  # (below). Each piece is cut cleanly by --wall-limit; frames
   # every 10,000 steps, VTK only at the end of a piece.
   local name="$1" scene="$2" limit="$3"
   [ "$limit" -gt 60 ] || return 0
@@ -94,8 +96,7 @@ piece() { # name scene wall-seconds: the next piece of a long scene. The
     cp .gpu-work/$name-$k/final.csv "$OUT/$name/"
     cp .gpu-work/$name-$k/plots/*.png "$OUT/$name/" 2>/dev/null
   elif [ "$size" -gt 0 ] && [ "${PACK:-1}" = 1 ]; then
-    # PACK=0 leaves it on the machine, where the next piece on the same
-    # warm machine resumes from it (.gpu-work/ must be ignored there).
+    # PACK=0 skips this, for a last piece whose checkpoint is not needed.
     python3 scripts/checkpoint-pack.py pack .gpu-work/$name-$k "$OUT/$name" 15
   fi
 }
