@@ -2,7 +2,7 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|profile|ab]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|profile|ab|regs]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
 # final: the narrow phases' GPU tests, and flat against dynamic across N,
@@ -12,7 +12,8 @@
 # corn, pack: the corn hopper, or the next piece of the million-prism
 # packing, each for LIMIT wall seconds; profile: Nsight Compute on the
 # polyhedron pair kernel of a dense bed (split or flat); ab: another build's
-# binary ($G/blaze-old.xz) against this one on dense prism beds.
+# binary ($G/blaze-old.xz) against this one on dense prism beds; regs:
+# the dynamic module with its registers capped against uncapped.
 set -uo pipefail
 mode="${1:-full}"
 OUT="${OUT:-/tmp/blaze-gpu}"
@@ -142,6 +143,26 @@ if [ "$mode" = ab ]; then
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   for f in "$LOGS"/ab-*.log; do echo "$(basename $f .log): $(grep -h "gravity packing" $f)"; done
   grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gp-*.log 2>/dev/null
+  exit 0
+fi
+if [ "$mode" = regs ]; then
+  # The dynamic module with its registers capped (BLAZE_MAX_REGISTERS)
+  # against uncapped, on dense beds of 10^5 and 10^6; then (END > 0) the
+  # next piece of PIECE until END seconds.
+  LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
+  exec > >(tee "$OUT/summary.log") 2>&1
+  for shape in ${SHAPES:-polyhedron pebble16}; do
+    for ns in ${REG_SIZES:-100000:20 1000000:4}; do
+      for cap in ${CAPS:-none 168 128 96}; do
+        cap_env=(); [ "$cap" = none ] || cap_env=(BLAZE_MAX_REGISTERS=$cap)
+        run regs-$shape-${ns%%:*}-$cap env "${cap_env[@]}" timeout 60 $G/blaze bench --device gpu \
+          --shape $shape --packing dense --narrow-phase dynamic --n ${ns%%:*} --steps ${ns##*:} --warmup 2
+      done
+    done
+  done
+  [ "${END:-0}" -gt 0 ] && ${PIECE:-pack} "$(( END - SECONDS - 25 ))"
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  for f in "$LOGS"/regs-*.log; do echo "$(basename $f .log): $(grep -h "gravity packing" $f)"; done
   exit 0
 fi
 if [ "$mode" = corn ] || [ "$mode" = pack ]; then

@@ -23,7 +23,10 @@ use blaze_kernels::registry::Kernel;
 use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::StatsPartial;
 
-use super::cuda_dynamic::{find_cudadevrt, link_with_devrt, ptr, DynamicPhase, StatePtrs};
+use super::cuda_dynamic::{
+    find_cudadevrt, link_with_devrt, parse_max_registers, ptr, DynamicPhase, StatePtrs,
+    MAX_REGISTERS_VAR,
+};
 use crate::mesh::MeshGrid;
 use crate::model::NarrowPhase;
 use blaze_kernels::dynamic::{DynArgs, CHILD_BLOCK, PARENT_BLOCK, SPLIT_SPREAD};
@@ -69,6 +72,7 @@ fn load_dynamic(
     ctx: &Arc<CudaContext>,
     table: PtxTable,
     cc: u32,
+    max_registers: Option<u32>,
 ) -> std::result::Result<(Arc<CudaModule>, u32, PathBuf), String> {
     let (target, ptx) =
         select_ptx(table, cc).ok_or_else(|| format!("the device (sm_{cc}) is older than sm_35"))?;
@@ -78,7 +82,7 @@ fn load_dynamic(
     })?;
     ctx.bind_to_thread()
         .map_err(|e| format!("binding the context: {e}"))?;
-    let cubin = link_with_devrt(ptx, &devrt)?;
+    let cubin = link_with_devrt(ptx, &devrt, max_registers)?;
     let module = ctx
         .load_module(cudarc::nvrtc::Ptx::from_binary(cubin))
         .map_err(|e| format!("loading the linked module: {e}"))?;
@@ -302,8 +306,13 @@ impl CudaBackend {
             && layout == Layout::Sorted
             && model.narrow_phase == NarrowPhase::Split;
         let mut dynamic_module = None;
+        // A bad value is an error, not a quiet fall back to the flat phase.
+        let max_registers = match std::env::var(MAX_REGISTERS_VAR) {
+            Ok(v) if want_dynamic => Some(parse_max_registers(&v).map_err(Error::Backend)?),
+            _ => None,
+        };
         if want_dynamic {
-            match load_dynamic(&ctx, dynamic_table, cc) {
+            match load_dynamic(&ctx, dynamic_table, cc, max_registers) {
                 Ok(m) => dynamic_module = Some(m),
                 Err(why) => eprintln!(
                     "note: dynamic narrow phase unavailable ({why}); running the flat one"
@@ -316,8 +325,11 @@ impl CudaBackend {
                 m,
                 target,
                 format!(
-                    "{card} (sm_{cc}, PTX sm_{target}, dynamic narrow phase, {})",
-                    devrt.display()
+                    "{card} (sm_{cc}, PTX sm_{target}, dynamic narrow phase, {}{})",
+                    devrt.display(),
+                    max_registers
+                        .map(|n| format!(", at most {n} registers a thread"))
+                        .unwrap_or_default()
                 ),
             ),
             None => (

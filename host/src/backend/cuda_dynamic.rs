@@ -50,19 +50,47 @@ pub fn find_cudadevrt() -> Option<PathBuf> {
     candidates.into_iter().find(|p| p.is_file())
 }
 
+/// The environment variable that caps the registers a thread of the
+/// dynamic module may use (the JIT's `CU_JIT_MAX_REGISTERS`), for
+/// measuring occupancy against spills: the polyhedron pair kernel takes
+/// 255 and so runs at 12.5 % occupancy (Nsight Compute, 2026-12-15). Unset,
+/// the JIT chooses. It caps every kernel of the module.
+pub const MAX_REGISTERS_VAR: &str = "BLAZE_MAX_REGISTERS";
+
+/// [`MAX_REGISTERS_VAR`]'s value: a whole number from 16 to 255 (the
+/// architectural limit), or an error naming the variable and the value.
+pub fn parse_max_registers(value: &str) -> Result<u32, String> {
+    match value.trim().parse::<u32>() {
+        Ok(n) if (16..=255).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "{MAX_REGISTERS_VAR} = {value:?}: expected a whole number of registers from 16 to 255"
+        )),
+    }
+}
+
 /// Links `ptx` with the device runtime into a cubin for the current
-/// context's device. The error carries the linker's log.
-pub fn link_with_devrt(ptx: &str, devrt: &Path) -> Result<Vec<u8>, String> {
+/// context's device, with at most `max_registers` a thread where given.
+/// The error carries the linker's log.
+pub fn link_with_devrt(
+    ptx: &str,
+    devrt: &Path,
+    max_registers: Option<u32>,
+) -> Result<Vec<u8>, String> {
     let ptx = CString::new(ptx).map_err(|_| "the PTX has a NUL byte".to_string())?;
     let lib = CString::new(devrt.to_string_lossy().as_bytes())
         .map_err(|_| format!("{} has a NUL byte in its path", devrt.display()))?;
     let name = CString::new("blaze_kernels_dynamic").map_err(|e| e.to_string())?;
     let mut log = vec![0u8; 8192];
-    let mut opts = [
+    let mut opts = vec![
         sys::CUjit_option::CU_JIT_ERROR_LOG_BUFFER,
         sys::CUjit_option::CU_JIT_ERROR_LOG_BUFFER_SIZE_BYTES,
     ];
-    let mut vals = [log.as_mut_ptr() as *mut c_void, log.len() as *mut c_void];
+    let mut vals = vec![log.as_mut_ptr() as *mut c_void, log.len() as *mut c_void];
+    if let Some(n) = max_registers {
+        // The driver reads an unsigned int option from the pointer's bits.
+        opts.push(sys::CUjit_option::CU_JIT_MAX_REGISTERS);
+        vals.push(n as usize as *mut c_void);
+    }
     let check = |r: sys::CUresult, what: &str, log: &[u8]| -> Result<(), String> {
         if r == sys::CUresult::CUDA_SUCCESS {
             return Ok(());
@@ -78,7 +106,12 @@ pub fn link_with_devrt(ptx: &str, devrt: &Path) -> Result<Vec<u8>, String> {
     // out before that.
     unsafe {
         let mut state: sys::CUlinkState = std::ptr::null_mut();
-        let r = sys::cuLinkCreate_v2(2, opts.as_mut_ptr(), vals.as_mut_ptr(), &mut state);
+        let r = sys::cuLinkCreate_v2(
+            opts.len() as u32,
+            opts.as_mut_ptr(),
+            vals.as_mut_ptr(),
+            &mut state,
+        );
         check(r, "cuLinkCreate", &log)?;
         let out = (|| {
             let r = sys::cuLinkAddData_v2(
@@ -194,5 +227,21 @@ impl DynamicPhase {
     /// The argument block of the state whose positions are at `pos`.
     pub fn args_for(&self, pos: u64) -> Option<&CudaSlice<u8>> {
         self.args.iter().find(|(p, _)| *p == pos).map(|(_, a)| a)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn register_caps_outside_16_to_255_are_refused_by_name() {
+        assert_eq!(parse_max_registers("128"), Ok(128));
+        assert_eq!(parse_max_registers(" 16 "), Ok(16));
+        assert_eq!(parse_max_registers("255"), Ok(255));
+        for bad in ["15", "256", "0", "-64", "12.5", "many", ""] {
+            let e = parse_max_registers(bad).expect_err(bad);
+            assert!(e.contains(MAX_REGISTERS_VAR) && e.contains(&format!("{bad:?}")), "{e}");
+        }
     }
 }
