@@ -71,9 +71,9 @@ enum Command {
         /// that --resume carries on from.
         #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
         until: Option<f64>,
-        /// Stop cleanly at the first statistics row after this much wall
-        /// time (s), leaving a final.csv that --resume carries on from
-        /// (for batch jobs with a time limit).
+        /// Stop cleanly at the first step after this much wall time (s),
+        /// with a statistics row there, leaving a final.csv that --resume
+        /// carries on from (for batch jobs with a time limit).
         #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
         wall_limit: Option<f64>,
     },

@@ -233,16 +233,17 @@ fn wall_limit_cut(device: Device) {
     let whole = load(&text, "flight");
     run(device, &whole, &dir.join("whole"), None);
 
-    // A limit of zero has passed at the first statistics row (step 50):
-    // the cut must land on a row, since a resumed run starts from the last.
+    // A limit of zero has passed after the first step, between the
+    // statistics rows (every 50): the cut writes a row there, since a
+    // resumed run starts from the last.
     let first = load(&text, "flight");
     let cut = run_limited(device, &first, &dir.join("a"), None, Some(Duration::ZERO));
-    assert_eq!((cut.last_step, cut.steps), (50, 50));
+    assert_eq!((cut.last_step, cut.steps), (1, 1));
     let mut second = load(&text, "flight");
     let r = resume(&mut second, &dir.join("a")).expect("a cut run is a checkpoint");
-    assert_eq!(second.start_step, 50);
+    assert_eq!(second.start_step, 1);
     let rest = run_limited(device, &second, &dir.join("b"), Some(r), None);
-    assert_eq!((rest.last_step, rest.steps), (2000, 1950));
+    assert_eq!((rest.last_step, rest.steps), (2000, 1999));
     assert_eq!(
         read_particles(&dir.join("whole/final.csv")).expect("whole"),
         read_particles(&dir.join("b/final.csv")).expect("pieces"),

@@ -20,9 +20,10 @@ pub struct RunOptions {
     /// The run this one continues (`--resume`); the model's `start_step`
     /// says where.
     pub resume: Option<crate::restart::Resume>,
-    /// Stop cleanly at the first statistics row after this much wall time
-    /// (`--wall-limit`), as `--until` would there: final.csv is then a
-    /// checkpoint for `--resume`. For batch jobs with a time limit.
+    /// Stop cleanly at the first step after this much wall time
+    /// (`--wall-limit`), with a statistics row there, as `--until` would:
+    /// final.csv is then a checkpoint for `--resume`. For batch jobs with a
+    /// time limit.
     pub wall_limit: Option<Duration>,
 }
 
@@ -139,9 +140,13 @@ pub fn run_model(
             Ok(recorded.is_some())
         })();
         match checked {
-            // Only where a statistics row was just written: a resumed run
-            // starts from the last row.
-            Ok(true) if opts.wall_limit.is_some_and(|w| start.elapsed() >= w) => {
+            // A resumed run starts from the last row, so the cut writes one
+            // where none was just written: waiting for the next regular row
+            // overran the limit by up to 33 s in a settled bed of 10^6.
+            Ok(recorded) if opts.wall_limit.is_some_and(|w| start.elapsed() >= w) => {
+                if !recorded {
+                    record(backend.as_mut(), &mut stats, &mut trace)?;
+                }
                 last_step = step;
                 break;
             }
