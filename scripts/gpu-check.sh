@@ -117,6 +117,15 @@ profile() { # shape [phase]: Nsight Compute on the polyhedron pair kernel
 }
 corn() { piece corn scenes/corn-hopper.toml "$1"; }
 pack() { piece gp scenes/gravity-packing.toml "$1"; }
+benches_then_piece() { # prefix default-piece: after a mode's benches,
+  # (END > 0) the next piece of PIECE until END seconds, then the summary,
+  # each bench's result line and the pieces' last lines; exits.
+  [ "${END:-0}" -gt 0 ] && ${PIECE:-$2} "$(( END - SECONDS - 25 ))"
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  for f in "$LOGS"/$1-*.log; do echo "$(basename $f .log): $(grep -h "gravity packing" $f)"; done
+  grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gp-*.log 2>/dev/null
+  exit 0
+}
 if [ "$mode" = profile ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
@@ -139,11 +148,7 @@ if [ "$mode" = ab ]; then
       done
     done
   done
-  [ "${END:-0}" -gt 0 ] && ${PIECE:-corn} "$(( END - SECONDS - 25 ))"
-  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
-  for f in "$LOGS"/ab-*.log; do echo "$(basename $f .log): $(grep -h "gravity packing" $f)"; done
-  grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gp-*.log 2>/dev/null
-  exit 0
+  benches_then_piece ab corn
 fi
 if [ "$mode" = regs ]; then
   # The dynamic module with its registers capped (BLAZE_MAX_REGISTERS)
@@ -160,10 +165,7 @@ if [ "$mode" = regs ]; then
       done
     done
   done
-  [ "${END:-0}" -gt 0 ] && ${PIECE:-pack} "$(( END - SECONDS - 25 ))"
-  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
-  for f in "$LOGS"/regs-*.log; do echo "$(basename $f .log): $(grep -h "gravity packing" $f)"; done
-  exit 0
+  benches_then_piece regs pack
 fi
 if [ "$mode" = corn ] || [ "$mode" = pack ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
