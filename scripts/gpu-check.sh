@@ -2,7 +2,7 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|profile|ab|regs]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|packcaps|profile|ab|regs]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
 # final: the narrow phases' GPU tests, and flat against dynamic across N,
@@ -13,7 +13,9 @@
 # packing, each for LIMIT wall seconds; profile: Nsight Compute on the
 # polyhedron pair kernel of a dense bed (split or flat); ab: another build's
 # binary ($G/blaze-old.xz) against this one on dense prism beds; regs:
-# the dynamic module with its registers capped against uncapped.
+# the dynamic module with its registers capped against uncapped;
+# packcaps: the next pieces of the million-prism packing, the first few
+# under each register cap, then on to END seconds under the fastest.
 set -uo pipefail
 mode="${1:-full}"
 OUT="${OUT:-/tmp/blaze-gpu}"
@@ -166,6 +168,33 @@ if [ "$mode" = regs ]; then
     done
   done
   benches_then_piece regs pack
+fi
+if [ "$mode" = packcaps ]; then
+  # The settled bed itself as the benchmark of BLAZE_MAX_REGISTERS: a piece
+  # of SEG wall seconds under each of CAPS, each resuming from the last, so
+  # that no step is spent on measuring alone; then the rest until END
+  # seconds under the cap whose rate over its last half minute was highest.
+  # Segments longer than 60 s give one progress line clear of start-up.
+  LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
+  exec > >(tee "$OUT/summary.log") 2>&1
+  best=none; best_rate=0
+  for cap in ${CAPS:-none 128 96}; do
+    if [ "$cap" = none ]; then unset BLAZE_MAX_REGISTERS; else export BLAZE_MAX_REGISTERS=$cap; fi
+    PACK=0 pack "${SEG:-65}"
+    log=$(ls -t "$LOGS"/gp-*.log | head -n 1)
+    rate=$(grep -h "over the last" "$log" | tail -n 1 | sed -E 's/.*\): ([0-9.]+) steps\/s.*/\1/')
+    echo "cap $cap: ${rate:-no rate} steps/s over the segment's last progress window"
+    if [ -n "$rate" ] && awk -v a="$rate" -v b="$best_rate" 'BEGIN { exit !(a > b) }'; then
+      best=$cap; best_rate=$rate
+    fi
+  done
+  echo "fastest: cap $best at $best_rate steps/s"
+  if [ "$best" = none ]; then unset BLAZE_MAX_REGISTERS; else export BLAZE_MAX_REGISTERS=$best; fi
+  pack "$(( ${END:-580} - SECONDS - 25 ))"
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  grep -h "over the last" "$LOGS"/gp-*.log | tail -n 3
+  grep -h "^done\|^stopped\|error" "$LOGS"/gp-*.log 2>/dev/null
+  exit 0
 fi
 if [ "$mode" = corn ] || [ "$mode" = pack ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
