@@ -89,6 +89,10 @@ piece() { # name scene wall-seconds: the next piece of a long scene. The
     --out .gpu-work/$name-$k --device gpu --narrow-phase dynamic --wall-limit "$limit" "${from[@]}"
   mkdir -p "$OUT/$name"
   cp .gpu-work/$name-$k/stats.csv "$OUT/$name/" 2>/dev/null
+  # Only the newest frame: the tool returns at most 8 files, and a piece's
+  # stats.csv and rows matter more (packcaps' segments once crowded them
+  # out with a frame each, 2026-12-16).
+  rm -f "$OUT/$name"/frame_*.png
   cp "$(ls .gpu-work/$name-$k/frames/*.png 2>/dev/null | sort | tail -n 1)" "$OUT/$name/" 2>/dev/null
   # The checkpoint comes back for a later session: as it is where small
   # enough (the corn hopper's is 2.3 MB), else packed (the million-prism
