@@ -241,7 +241,10 @@ mod tests {
         assert_eq!(parse_max_registers("255"), Ok(255));
         for bad in ["15", "256", "0", "-64", "12.5", "many", ""] {
             let e = parse_max_registers(bad).expect_err(bad);
-            assert!(e.contains(MAX_REGISTERS_VAR) && e.contains(&format!("{bad:?}")), "{e}");
+            assert!(
+                e.contains(MAX_REGISTERS_VAR) && e.contains(&format!("{bad:?}")),
+                "{e}"
+            );
         }
     }
 }
