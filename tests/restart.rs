@@ -352,6 +352,34 @@ fn resume_names_what_it_cannot_carry() {
         other => panic!("expected a refusal, got {other:?}"),
     }
 
+    // A checkpoint put together from two runs: a later final.csv beside
+    // the earlier run's stats.csv, whose last row would name the step.
+    let mut later = load(&flight(0.2), "flight");
+    stop_at(&mut later, 0.08).expect("inside");
+    run(Device::Cpu, &later, &dir.join("b"), None);
+    let mixed = dir.join("mixed");
+    std::fs::create_dir_all(&mixed).expect("mkdir");
+    std::fs::copy(dir.join("b/final.csv"), mixed.join("final.csv")).expect("copy");
+    std::fs::copy(dir.join("a/stats.csv"), mixed.join("stats.csv")).expect("copy");
+    let mut mixed_model = load(&flight(0.2), "flight");
+    match resume(&mut mixed_model, &mixed) {
+        Err(Error::SceneValue {
+            file,
+            field,
+            reason,
+            ..
+        }) => {
+            assert!(file.ends_with("stats.csv"), "{file}");
+            assert!(field.starts_with("last row (step 500)"), "{field}");
+            assert!(reason.contains("not of the same step"), "{reason}");
+        }
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+    // Each run's own pair resumes.
+    let mut own = load(&flight(0.2), "flight");
+    resume(&mut own, &dir.join("b")).expect("its own files agree");
+    assert_eq!(own.start_step, 800);
+
     // Stopping before the resumed start, or past nothing.
     let mut second = load(&flight(0.2), "flight");
     resume(&mut second, &dir.join("a")).expect("resumes");

@@ -1,7 +1,8 @@
 //! Runs in pieces: `blaze run --until T` stops a run at simulated time T
 //! (its `final.csv` is then a checkpoint), and `blaze run --resume DIR`
 //! carries on from such a run. The earlier run's `final.csv` becomes the
-//! initial state, the last row of its `stats.csv` the starting step, and
+//! initial state, the last row of its `stats.csv` the starting step (once
+//! checked against `final.csv`: the two must be of one step), and
 //! its statistics rows the head of the new `stats.csv`, so the pieces plot
 //! as one run. A long scene (the million-prism packing) can so be run one
 //! batch job at a time.
@@ -9,9 +10,13 @@
 use std::path::Path;
 
 use blaze_kernels::discharge::REMOVED;
+use blaze_kernels::stats::particle_energy;
+use blaze_kernels::{Rotation, Q};
 
+use crate::backend::ParticleRow;
 use crate::model::Model;
 use crate::output::{read_particles, stats_header, StatsTable};
+use crate::state::v3;
 use crate::{Error, Result};
 
 /// What a resumed run takes from the run it continues.
@@ -145,6 +150,15 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
         )));
     }
 
+    check_same_step(model, &rows, &table.header, &last).map_err(|(field, value, reason)| {
+        Error::SceneValue {
+            file: stats_csv.display().to_string(),
+            field,
+            value,
+            reason,
+        }
+    })?;
+
     let discharge_history = match (table.column("time_s"), table.column("discharged_mass_kg")) {
         (Some(t), Some(m)) => t.into_iter().zip(m).collect(),
         _ => Vec::new(),
@@ -165,4 +179,85 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
         stats_rows,
         discharge_history,
     })
+}
+
+/// How far the last statistics row may lie from the same figures
+/// recomputed from final.csv, relative to their size: f32 sums on the GPU
+/// against f64 sums here, from values written to 10 digits, differ by about
+/// 1e-7; a checkpoint one stats interval away differs by far more.
+const SAME_STEP_TOLERANCE: f64 = 1e-5;
+
+/// Checks that `final.csv` is the state of the last statistics row, which
+/// names the step a resume starts at: its kinetic energies and centre of
+/// mass, wherever the row has them, recomputed with the kernels' own
+/// `particle_energy`. A checkpoint assembled by hand from two runs' files
+/// (a newer final.csv, an older stats.csv) would otherwise resume under the
+/// wrong step and time, as happened once to the million-prism packing.
+fn check_same_step(
+    model: &Model,
+    rows: &[ParticleRow],
+    header: &[String],
+    last: &[f64],
+) -> std::result::Result<(), (String, String, String)> {
+    let gravity = v3::<f64>(model.gravity);
+    let (mut ke_trans, mut ke_rot, mut mass) = (0.0, 0.0, 0.0);
+    let mut moment = [0.0f64; 3];
+    for row in rows.iter().filter(|r| r.ptype & REMOVED == 0) {
+        // Types were checked against the scene above.
+        let Some(t) = model.types.get(row.ptype as usize) else {
+            continue;
+        };
+        let [w, x, y, z] = row.quat;
+        let e = particle_energy(
+            v3::<f64>(row.pos),
+            v3::<f64>(row.vel),
+            Q::<f64>::from_wxyz(w, x, y, z),
+            v3::<f64>(row.angvel),
+            &t.to_kernel::<f64>(),
+            gravity,
+        );
+        ke_trans += e.ke_trans;
+        ke_rot += e.ke_rot;
+        mass += t.mass;
+        for (m, p) in moment.iter_mut().zip(row.pos) {
+            *m += t.mass * p;
+        }
+    }
+    // The centre of mass is compared on the scale of the distances involved.
+    let extent = rows
+        .iter()
+        .filter(|r| r.ptype & REMOVED == 0)
+        .flat_map(|r| r.pos)
+        .fold(0.0f64, |a, p| a.max(p.abs()));
+    let com = |k: usize| if mass > 0.0 { moment[k] / mass } else { 0.0 };
+    let checks = [
+        ("ke_trans_J", ke_trans, ke_trans),
+        ("ke_rot_J", ke_rot, ke_rot),
+        ("com_x_m", com(0), extent),
+        ("com_y_m", com(1), extent),
+        ("com_z_m", com(2), extent),
+    ];
+    for (name, recomputed, scale) in checks {
+        let Some(k) = header.iter().position(|h| h == name) else {
+            continue;
+        };
+        let Some(&written) = last.get(k) else {
+            continue;
+        };
+        if name.starts_with("com") && mass == 0.0 {
+            continue;
+        }
+        let bound = SAME_STEP_TOLERANCE * scale.abs().max(written.abs());
+        if !((written - recomputed).abs() <= bound) {
+            return Err((
+                format!("last row (step {}): {name}", last.first().copied().unwrap_or(f64::NAN)),
+                format!("{written:.9e}"),
+                format!(
+                    "final.csv beside it gives {recomputed:.9e}: the two files are not of the same step \
+                     (a checkpoint's final.csv and stats.csv must come from one run)"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
