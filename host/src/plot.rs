@@ -31,6 +31,35 @@ struct Series {
     log_y: bool,
 }
 
+/// A gap in time this many times the usual spacing of the rows breaks the
+/// line: rows lost between the pieces of a long run are then drawn as
+/// missing, not as a straight line across them.
+const GAP_FACTOR: f64 = 4.0;
+
+/// `points` (in time order) cut into runs wherever the time step exceeds
+/// [`GAP_FACTOR`] times the median step.
+fn runs(points: &[(f64, f64)]) -> Vec<&[(f64, f64)]> {
+    let mut steps: Vec<f64> = points
+        .windows(2)
+        .map(|w| w[1].0 - w[0].0)
+        .filter(|d| *d > 0.0)
+        .collect();
+    steps.sort_by(f64::total_cmp);
+    let Some(&median) = steps.get(steps.len() / 2) else {
+        return vec![points];
+    };
+    let mut out = Vec::new();
+    let mut start = 0;
+    for k in 1..points.len() {
+        if points[k].0 - points[k - 1].0 > GAP_FACTOR * median {
+            out.push(&points[start..k]);
+            start = k;
+        }
+    }
+    out.push(&points[start..]);
+    out
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     s: &Series,
@@ -70,11 +99,15 @@ where
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()
             .map_err(e)?;
-        c.draw_series(LineSeries::new(
-            s.points.iter().copied().filter(|p| p.1 > 0.0),
-            BLUE.stroke_width(2),
-        ))
-        .map_err(e)?;
+        let positive: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
+        for run in runs(&positive) {
+            c.draw_series(LineSeries::new(run.iter().copied(), BLUE.stroke_width(2)))
+                .map_err(e)?;
+            if let [p] = run {
+                c.draw_series(std::iter::once(Circle::new(*p, 2, BLUE.filled())))
+                    .map_err(e)?;
+            }
+        }
     } else {
         let lo = s.points.iter().map(|p| p.1).fold(0.0, f64::min);
         let hi = s.points.iter().map(|p| p.1).fold(0.0, f64::max);
@@ -85,11 +118,14 @@ where
             .y_desc(s.y_label)
             .draw()
             .map_err(e)?;
-        c.draw_series(LineSeries::new(
-            s.points.iter().copied(),
-            BLUE.stroke_width(2),
-        ))
-        .map_err(e)?;
+        for run in runs(&s.points) {
+            c.draw_series(LineSeries::new(run.iter().copied(), BLUE.stroke_width(2)))
+                .map_err(e)?;
+            if let [p] = run {
+                c.draw_series(std::iter::once(Circle::new(*p, 2, BLUE.filled())))
+                    .map_err(e)?;
+            }
+        }
     }
     root.present().map_err(e)
 }
@@ -177,4 +213,30 @@ pub fn plot_stats(stats: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
         }
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::runs;
+
+    #[test]
+    fn a_gap_in_the_rows_breaks_the_line() {
+        // Rows every 0.5 s, a shorter one where a piece was cut, then 4 s lost.
+        let p = [
+            (0.0, 1.0),
+            (0.5, 1.0),
+            (0.7, 1.0),
+            (1.0, 1.0),
+            (5.0, 1.0),
+            (5.5, 1.0),
+        ];
+        let r = runs(&p);
+        assert_eq!(r.len(), 2);
+        assert_eq!(r[0], &p[..4]);
+        assert_eq!(r[1], &p[4..]);
+        // Even rows: one run; a single row: itself.
+        let even: Vec<(f64, f64)> = (0..10).map(|k| (k as f64, 0.0)).collect();
+        assert_eq!(runs(&even).len(), 1);
+        assert_eq!(runs(&p[..1]), vec![&p[..1]]);
+    }
 }
