@@ -60,6 +60,21 @@ fn runs(points: &[(f64, f64)]) -> Vec<&[(f64, f64)]> {
     out
 }
 
+/// The line through `points`, broken at gaps ([`runs`]); a run of one row
+/// is a dot.
+fn draw_runs<DB: DrawingBackend, CT: CoordTranslate<From = (f64, f64)>>(
+    c: &mut ChartContext<'_, DB, CT>,
+    points: &[(f64, f64)],
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    for run in runs(points) {
+        c.draw_series(LineSeries::new(run.iter().copied(), BLUE.stroke_width(2)))?;
+        if let [p] = run {
+            c.draw_series(std::iter::once(Circle::new(*p, 2, BLUE.filled())))?;
+        }
+    }
+    Ok(())
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     s: &Series,
@@ -100,14 +115,7 @@ where
             .draw()
             .map_err(e)?;
         let positive: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
-        for run in runs(&positive) {
-            c.draw_series(LineSeries::new(run.iter().copied(), BLUE.stroke_width(2)))
-                .map_err(e)?;
-            if let [p] = run {
-                c.draw_series(std::iter::once(Circle::new(*p, 2, BLUE.filled())))
-                    .map_err(e)?;
-            }
-        }
+        draw_runs(&mut c, &positive).map_err(e)?;
     } else {
         let lo = s.points.iter().map(|p| p.1).fold(0.0, f64::min);
         let hi = s.points.iter().map(|p| p.1).fold(0.0, f64::max);
@@ -118,14 +126,7 @@ where
             .y_desc(s.y_label)
             .draw()
             .map_err(e)?;
-        for run in runs(&s.points) {
-            c.draw_series(LineSeries::new(run.iter().copied(), BLUE.stroke_width(2)))
-                .map_err(e)?;
-            if let [p] = run {
-                c.draw_series(std::iter::once(Circle::new(*p, 2, BLUE.filled())))
-                    .map_err(e)?;
-            }
-        }
+        draw_runs(&mut c, &s.points).map_err(e)?;
     }
     root.present().map_err(e)
 }
