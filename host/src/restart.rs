@@ -150,14 +150,14 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
         )));
     }
 
-    check_same_step(model, &rows, &table.header, &last).map_err(|(field, value, reason)| {
-        Error::SceneValue {
+    check_same_step(model, &rows, &table.header, &last, step).map_err(
+        |(field, value, reason)| Error::SceneValue {
             file: stats_csv.display().to_string(),
             field,
             value,
             reason,
-        }
-    })?;
+        },
+    )?;
 
     let discharge_history = match (table.column("time_s"), table.column("discharged_mass_kg")) {
         (Some(t), Some(m)) => t.into_iter().zip(m).collect(),
@@ -198,10 +198,13 @@ fn check_same_step(
     rows: &[ParticleRow],
     header: &[String],
     last: &[f64],
+    step: u64,
 ) -> std::result::Result<(), (String, String, String)> {
     let gravity = v3::<f64>(model.gravity);
     let (mut ke_trans, mut ke_rot, mut mass) = (0.0, 0.0, 0.0);
     let mut moment = [0.0f64; 3];
+    // The centre of mass is compared on the scale of the distances involved.
+    let mut extent = 0.0f64;
     for row in rows.iter().filter(|r| r.ptype & REMOVED == 0) {
         // Types were checked against the scene above.
         let Some(t) = model.types.get(row.ptype as usize) else {
@@ -221,14 +224,9 @@ fn check_same_step(
         mass += t.mass;
         for (m, p) in moment.iter_mut().zip(row.pos) {
             *m += t.mass * p;
+            extent = extent.max(p.abs());
         }
     }
-    // The centre of mass is compared on the scale of the distances involved.
-    let extent = rows
-        .iter()
-        .filter(|r| r.ptype & REMOVED == 0)
-        .flat_map(|r| r.pos)
-        .fold(0.0f64, |a, p| a.max(p.abs()));
     let com = |k: usize| if mass > 0.0 { moment[k] / mass } else { 0.0 };
     let checks = [
         ("ke_trans_J", ke_trans, ke_trans),
@@ -250,7 +248,7 @@ fn check_same_step(
         let bound = SAME_STEP_TOLERANCE * scale.abs().max(written.abs());
         if !((written - recomputed).abs() <= bound) {
             return Err((
-                format!("last row (step {}): {name}", last.first().copied().unwrap_or(f64::NAN)),
+                format!("last row (step {step}): {name}"),
                 format!("{written:.9e}"),
                 format!(
                     "final.csv beside it gives {recomputed:.9e}: the two files are not of the same step \
