@@ -123,6 +123,9 @@ profile() { # shape [phase]: Nsight Compute on the polyhedron pair kernel
 }
 corn() { piece corn scenes/corn-hopper.toml "$1"; }
 pack() { piece gp scenes/gravity-packing.toml "$1"; }
+use_cap() { # none or N: the dynamic module's register cap for what follows
+  if [ "$1" = none ]; then unset BLAZE_MAX_REGISTERS; else export BLAZE_MAX_REGISTERS=$1; fi
+}
 benches_then_piece() { # prefix default-piece: after a mode's benches,
   # (END > 0) the next piece of PIECE until END seconds, then the summary,
   # each bench's result line and the pieces' last lines; exits.
@@ -165,12 +168,13 @@ if [ "$mode" = regs ]; then
   for shape in ${SHAPES:-polyhedron pebble16}; do
     for ns in ${REG_SIZES:-100000:20 1000000:4}; do
       for cap in ${CAPS:-none 168 128 96}; do
-        cap_env=(); [ "$cap" = none ] || cap_env=(BLAZE_MAX_REGISTERS=$cap)
-        run regs-$shape-${ns%%:*}-$cap env "${cap_env[@]}" timeout 60 $G/blaze bench --device gpu \
+        use_cap $cap
+        run regs-$shape-${ns%%:*}-$cap timeout 60 $G/blaze bench --device gpu \
           --shape $shape --packing dense --narrow-phase dynamic --n ${ns%%:*} --steps ${ns##*:} --warmup 2
       done
     done
   done
+  use_cap none
   benches_then_piece regs pack
 fi
 if [ "$mode" = packcaps ]; then
@@ -183,7 +187,7 @@ if [ "$mode" = packcaps ]; then
   exec > >(tee "$OUT/summary.log") 2>&1
   best=none; best_rate=0
   for cap in ${CAPS:-none 128 96}; do
-    if [ "$cap" = none ]; then unset BLAZE_MAX_REGISTERS; else export BLAZE_MAX_REGISTERS=$cap; fi
+    use_cap $cap
     PACK=0 pack "${SEG:-65}"
     log=$(ls -t "$LOGS"/gp-*.log | head -n 1)
     rate=$(grep -h "over the last" "$log" | tail -n 1 | sed -E 's/.*\): ([0-9.]+) steps\/s.*/\1/')
@@ -193,7 +197,7 @@ if [ "$mode" = packcaps ]; then
     fi
   done
   echo "fastest: cap $best at $best_rate steps/s"
-  if [ "$best" = none ]; then unset BLAZE_MAX_REGISTERS; else export BLAZE_MAX_REGISTERS=$best; fi
+  use_cap $best
   pack "$(( ${END:-580} - SECONDS - 25 ))"
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   grep -h "over the last" "$LOGS"/gp-*.log | tail -n 3
