@@ -124,7 +124,7 @@ profile() { # shape [phase]: Nsight Compute on the polyhedron pair kernel
 corn() { piece corn scenes/corn-hopper.toml "$1"; }
 pack() { piece gp scenes/gravity-packing.toml "$1"; }
 use_cap() { # none or N: the dynamic module's register cap for what follows
-  if [ "$1" = none ]; then unset BLAZE_MAX_REGISTERS; else export BLAZE_MAX_REGISTERS=$1; fi
+  export BLAZE_MAX_REGISTERS=$1
 }
 benches_then_piece() { # prefix default-piece: after a mode's benches,
   # (END > 0) the next piece of PIECE until END seconds, then the summary,
@@ -174,7 +174,7 @@ if [ "$mode" = regs ]; then
       done
     done
   done
-  use_cap none
+  unset BLAZE_MAX_REGISTERS # the piece at the binary's default cap
   benches_then_piece regs pack
 fi
 if [ "$mode" = packcaps ]; then

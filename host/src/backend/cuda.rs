@@ -25,7 +25,7 @@ use blaze_kernels::stats::StatsPartial;
 
 use super::cuda_dynamic::{
     find_cudadevrt, link_with_devrt, parse_max_registers, ptr, DynamicPhase, StatePtrs,
-    MAX_REGISTERS_VAR,
+    DEFAULT_MAX_REGISTERS, MAX_REGISTERS_VAR,
 };
 use crate::mesh::MeshGrid;
 use crate::model::NarrowPhase;
@@ -308,8 +308,8 @@ impl CudaBackend {
         let mut dynamic_module = None;
         // A bad value is an error, not a quiet fall back to the flat phase.
         let max_registers = match std::env::var(MAX_REGISTERS_VAR) {
-            Ok(v) if want_dynamic => Some(parse_max_registers(&v).map_err(Error::Backend)?),
-            _ => None,
+            Ok(v) if want_dynamic => parse_max_registers(&v).map_err(Error::Backend)?,
+            _ => Some(DEFAULT_MAX_REGISTERS),
         };
         if want_dynamic {
             match load_dynamic(&ctx, dynamic_table, cc, max_registers) {
@@ -325,11 +325,11 @@ impl CudaBackend {
                 m,
                 target,
                 format!(
-                    "{card} (sm_{cc}, PTX sm_{target}, dynamic narrow phase, {}{})",
+                    "{card} (sm_{cc}, PTX sm_{target}, dynamic narrow phase, {}, {})",
                     devrt.display(),
                     max_registers
-                        .map(|n| format!(", at most {n} registers a thread"))
-                        .unwrap_or_default()
+                        .map(|n| format!("at most {n} registers a thread"))
+                        .unwrap_or_else(|| "registers uncapped".to_string())
                 ),
             ),
             None => (

@@ -50,20 +50,32 @@ pub fn find_cudadevrt() -> Option<PathBuf> {
     candidates.into_iter().find(|p| p.is_file())
 }
 
-/// The environment variable that caps the registers a thread of the
-/// dynamic module may use (the JIT's `CU_JIT_MAX_REGISTERS`), for
-/// measuring occupancy against spills: the polyhedron pair kernel takes
-/// 255 and so runs at 12.5 % occupancy (Nsight Compute, 2026-12-15). Unset,
-/// the JIT chooses. It caps every kernel of the module.
+/// The environment variable that sets the registers a thread of the
+/// dynamic module may use (the JIT's `CU_JIT_MAX_REGISTERS`): a number, or
+/// `none` for the JIT's own choice. It caps every kernel of the module.
 pub const MAX_REGISTERS_VAR: &str = "BLAZE_MAX_REGISTERS";
 
+/// The cap where [`MAX_REGISTERS_VAR`] is unset. Left to the JIT, the
+/// polyhedron pair kernel takes 255 registers and runs at 12.5 %
+/// occupancy (Nsight Compute, 2026-12-15); at 128 the spills cost less
+/// than the latency the doubled warps hide. Dense beds of 10^5 and 10^6
+/// prisms and 16- and 32-face pebbles ran 1.3-1.55x faster at 128 on an
+/// H100, and the settled million-prism bed 1.34x on an H200; no shape was
+/// slower (bench/RESULTS.md).
+pub const DEFAULT_MAX_REGISTERS: u32 = 128;
+
 /// [`MAX_REGISTERS_VAR`]'s value: a whole number from 16 to 255 (the
-/// architectural limit), or an error naming the variable and the value.
-pub fn parse_max_registers(value: &str) -> Result<u32, String> {
-    match value.trim().parse::<u32>() {
-        Ok(n) if (16..=255).contains(&n) => Ok(n),
+/// architectural limit), `none` (no cap: `None`), or an error naming the
+/// variable and the value.
+pub fn parse_max_registers(value: &str) -> Result<Option<u32>, String> {
+    let value_t = value.trim();
+    if value_t.eq_ignore_ascii_case("none") {
+        return Ok(None);
+    }
+    match value_t.parse::<u32>() {
+        Ok(n) if (16..=255).contains(&n) => Ok(Some(n)),
         _ => Err(format!(
-            "{MAX_REGISTERS_VAR} = {value:?}: expected a whole number of registers from 16 to 255"
+            "{MAX_REGISTERS_VAR} = {value:?}: expected a whole number of registers from 16 to 255, or none"
         )),
     }
 }
@@ -236,10 +248,12 @@ mod tests {
 
     #[test]
     fn register_caps_outside_16_to_255_are_refused_by_name() {
-        assert_eq!(parse_max_registers("128"), Ok(128));
-        assert_eq!(parse_max_registers(" 16 "), Ok(16));
-        assert_eq!(parse_max_registers("255"), Ok(255));
-        for bad in ["15", "256", "0", "-64", "12.5", "many", ""] {
+        assert_eq!(parse_max_registers("128"), Ok(Some(128)));
+        assert_eq!(parse_max_registers(" 16 "), Ok(Some(16)));
+        assert_eq!(parse_max_registers("255"), Ok(Some(255)));
+        assert_eq!(parse_max_registers("none"), Ok(None));
+        assert_eq!(parse_max_registers(" None "), Ok(None));
+        for bad in ["15", "256", "0", "-64", "12.5", "many", "", "nonee"] {
             let e = parse_max_registers(bad).expect_err(bad);
             assert!(
                 e.contains(MAX_REGISTERS_VAR) && e.contains(&format!("{bad:?}")),
