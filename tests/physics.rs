@@ -125,3 +125,59 @@ fn packing_settles(device: Device) {
     );
 }
 test_device!(packing, packing_settles);
+
+/// A bead falling from rest at 0.75 m with dt = 2e-6 s, in f32. Each step
+/// advances it by less than half an ulp of its height (3e-8 m) for the
+/// first 760 steps: a plain f32 position stays at 0.75 m, and the energy
+/// guard then read its kinetic energy as a blow-up, none of the potential
+/// energy having been released. With compensated positions it falls as
+/// z0 - g t^2 / 2, up to the velocity's own rounding: 1,000 f32 additions
+/// of half an ulp of |v| at most, integrated over t.
+fn slow_fall_in_f32(device: Device) {
+    let text = r#"
+[simulation]
+dt = 2.0e-6
+duration = 2.0e-3
+gravity = [0.0, 0.0, -9.81]
+[output]
+stats_interval = 100
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = 1.0e4
+restitution = 0.5
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = 0.005
+density = 2500.0
+material = "m"
+[[particles]]
+type = "bead"
+list = [{ position = [0.25, -0.5, 0.75] }]
+"#;
+    let model = parse_scene(text, "slow-fall", &LoadOptions::default()).expect("scene");
+    let dir = common::scratch_dir(&format!("slow-fall-{device:?}"));
+    let opts = blaze_host::run::RunOptions {
+        out_dir: dir.join("o"),
+        device,
+        precision: Precision::F32,
+        resume: None,
+        wall_limit: None,
+    };
+    blaze_host::run::run_model(&model, &opts, &mut |_| {}).expect("a slow fall is no blow-up");
+    let p = blaze_host::output::read_particles(&dir.join("o/final.csv")).expect("final.csv")[0];
+    let t = model.steps as f64 * model.dt;
+    let (g, v) = (9.81, 9.81 * t);
+    let rounding = model.steps as f64 * (f32::EPSILON as f64 / 2.0) * v * t;
+    let z = 0.75 - 0.5 * g * t * t;
+    assert!(
+        (p.pos[2] - z).abs() < rounding,
+        "z = {} after {t} s, closed form {z} (fallen {:.3e} m, bound {rounding:.1e} m)",
+        p.pos[2],
+        0.75 - p.pos[2]
+    );
+    assert_eq!((p.pos[0], p.pos[1]), (0.25, -0.5), "no horizontal motion");
+}
+test_device!(slow_fall, slow_fall_in_f32);

@@ -403,8 +403,8 @@ fn resume_names_what_it_cannot_carry() {
 /// `scripts/checkpoint-pack.py`, which carries a million-particle
 /// checkpoint to and from the device machine (packed f32 columns): an f32
 /// run's final.csv comes back byte for byte, removed marks included, and
-/// resumes; an f64 run's is refused with the file and column named, not
-/// rounded.
+/// resumes; an f64 run's is refused with the file, line and column named,
+/// not rounded.
 #[test]
 fn a_packed_checkpoint_unpacks_byte_for_byte() {
     let dir = common::scratch_dir("restart-pack");
@@ -446,8 +446,24 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
     let refused = tool(&[Path::new("pack"), &dir.join("f64"), &q]);
     let err = String::from_utf8_lossy(&refused.stderr);
     assert!(!refused.status.success());
+    // The first value that f32 cannot hold, positions aside (f64 there in
+    // either precision: a compensated f32 position is an f64 sum).
+    let text = std::fs::read_to_string(dir.join("f64/final.csv")).expect("f64 final.csv");
+    let header: Vec<&str> = text.lines().next().expect("header").split(',').collect();
+    let (line, column) = text
+        .lines()
+        .enumerate()
+        .skip(1)
+        .find_map(|(i, l)| {
+            l.split(',').enumerate().skip(5).find_map(|(k, v)| {
+                let x: f64 = v.parse().expect("a number");
+                (x as f32 as f64 != x).then(|| (i + 1, header[k]))
+            })
+        })
+        .expect("an f64 run has values f32 cannot hold");
     assert!(
-        err.contains("f64/final.csv: line 2") && err.contains("not an f32 value"),
+        err.contains(&format!("f64/final.csv: line {line}, column {column}"))
+            && err.contains("not an f32 value"),
         "{err}"
     );
     assert!(!q.exists(), "nothing written for a refused checkpoint");

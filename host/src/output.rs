@@ -165,9 +165,14 @@ pub fn stats_line(s: &StepStats, kinds: &[StatKind]) -> String {
 
 pub const PARTICLE_HEADER: &str = "id,type,x_m,y_m,z_m,vx_m_per_s,vy_m_per_s,vz_m_per_s,qw,qx,qy,qz,wx_rad_per_s,wy_rad_per_s,wz_rad_per_s";
 
+/// One particle's row. The position is printed in full (the shortest
+/// decimal that reads back as the same f64), since in f32 it is a
+/// compensated pair, `pos + carry` (`State::pos_carry`), which a resumed
+/// run splits back exactly; the rest are f32 numbers, which ten digits
+/// give back exactly.
 pub fn particle_line(r: &ParticleRow) -> String {
     format!(
-        "{},{},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+        "{},{},{:e},{:e},{:e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
         r.id,
         r.ptype,
         r.pos[0],

@@ -9,6 +9,10 @@ use crate::model::Model;
 #[derive(Clone, Debug, Default)]
 pub struct State<R: Scalar> {
     pub pos: Vec<V3<R>>,
+    /// What the rounding of `pos` has dropped (under half an ulp): the
+    /// position is `pos + pos_carry`, advanced by
+    /// [`blaze_kernels::integrate::drift_compensated`]. Contacts see `pos`.
+    pub pos_carry: Vec<V3<R>>,
     pub vel: Vec<V3<R>>,
     /// Acceleration of the last force evaluation (Verlet's `a_(k-1)`).
     pub acc: Vec<V3<R>>,
@@ -26,11 +30,28 @@ pub fn to_f64x3<R: Scalar>(v: V3<R>) -> [f64; 3] {
     [v.x().to_f64(), v.y().to_f64(), v.z().to_f64()]
 }
 
+/// The part of `a` that [`v3`] rounds away, as the carry of a compensated
+/// position (zero in f64). A position written as `pos + carry` (rows,
+/// `final.csv`) splits back into the same pair: TwoSum's `pos` is the
+/// rounded sum of the two.
+pub fn carry_of<R: Scalar>(a: [f64; 3]) -> V3<R> {
+    let x = v3::<R>(a);
+    let x64 = to_f64x3::<R>(x);
+    v3::<R>([a[0] - x64[0], a[1] - x64[1], a[2] - x64[2]])
+}
+
+/// The position a compensated pair stands for, in f64.
+pub fn position_f64<R: Scalar>(pos: V3<R>, carry: V3<R>) -> [f64; 3] {
+    let (x, c) = (to_f64x3::<R>(pos), to_f64x3::<R>(carry));
+    [x[0] + c[0], x[1] + c[1], x[2] + c[2]]
+}
+
 impl<R: Scalar> State<R> {
     pub fn from_model(model: &Model) -> Self {
         let p = &model.particles;
         State {
             pos: p.iter().map(|p| v3::<R>(p.pos)).collect(),
+            pos_carry: p.iter().map(|p| carry_of::<R>(p.pos)).collect(),
             vel: p.iter().map(|p| v3::<R>(p.vel)).collect(),
             acc: vec![V3::<R>::ZERO; p.len()],
             quat: p
@@ -68,6 +89,7 @@ impl<R: Scalar> State<R> {
         }
         self.resize_like(src);
         g(&mut self.pos, &src.pos, order);
+        g(&mut self.pos_carry, &src.pos_carry, order);
         g(&mut self.vel, &src.vel, order);
         g(&mut self.acc, &src.acc, order);
         g(&mut self.quat, &src.quat, order);
@@ -79,6 +101,7 @@ impl<R: Scalar> State<R> {
     fn resize_like(&mut self, src: &State<R>) {
         let n = src.len();
         self.pos.resize(n, V3::<R>::ZERO);
+        self.pos_carry.resize(n, V3::<R>::ZERO);
         self.vel.resize(n, V3::<R>::ZERO);
         self.acc.resize(n, V3::<R>::ZERO);
         self.quat.resize(n, Q::<R>::IDENTITY);

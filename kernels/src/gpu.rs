@@ -16,7 +16,7 @@ use crate::forces::{
     Unsorted, WorldInputs,
 };
 use crate::grid::hash_position;
-use crate::integrate::{drift, kick_particle};
+use crate::integrate::{drift_compensated, kick_particle};
 use crate::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
 use crate::shape::ConvexShape;
 use crate::sort::{chunk_scan, chunk_sum, insertion_sort};
@@ -46,6 +46,7 @@ pub(crate) unsafe fn s<'a, T>(p: *const T, n: u32) -> &'a [T] {
 pub unsafe extern "ptx-kernel" fn blaze_drift(
     n: u32,
     pos: *mut Vec3,
+    carry: *mut Vec3,
     vel: *const Vec3,
     acc: *const Vec3,
     dt: f32,
@@ -54,8 +55,8 @@ pub unsafe extern "ptx-kernel" fn blaze_drift(
     if i >= n as usize {
         return;
     }
-    let p = pos.add(i);
-    *p = drift(*p, *vel.add(i), *acc.add(i), dt);
+    let (p, c) = (pos.add(i), carry.add(i));
+    (*p, *c) = drift_compensated(*p, *c, *vel.add(i), *acc.add(i), dt);
 }
 
 /// Removes the particles below the discharge plane.
@@ -213,6 +214,7 @@ pub unsafe extern "ptx-kernel" fn blaze_gather(
     n: u32,
     order: *const u32,
     pos: *const Vec3,
+    carry: *const Vec3,
     vel: *const Vec3,
     acc: *const Vec3,
     quat: *const Quat,
@@ -220,6 +222,7 @@ pub unsafe extern "ptx-kernel" fn blaze_gather(
     ptype: *const u32,
     id: *const u32,
     pos_out: *mut Vec3,
+    carry_out: *mut Vec3,
     vel_out: *mut Vec3,
     acc_out: *mut Vec3,
     quat_out: *mut Quat,
@@ -236,6 +239,7 @@ pub unsafe extern "ptx-kernel" fn blaze_gather(
         return;
     }
     *pos_out.add(i) = *pos.add(o);
+    *carry_out.add(i) = *carry.add(o);
     *vel_out.add(i) = *vel.add(o);
     *acc_out.add(i) = *acc.add(o);
     *quat_out.add(i) = *quat.add(o);

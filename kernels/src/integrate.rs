@@ -11,6 +11,31 @@ pub fn drift<R: Scalar>(x: V3<R>, v: V3<R>, a: V3<R>, dt: R) -> V3<R> {
     x + v * dt + a * (R::HALF * dt * dt)
 }
 
+/// Eq. 5 with compensated summation: `x + carry` is the position, `x` its
+/// nearest value in `R` and `carry` the rest, under half an ulp of `x`.
+/// Returns the new pair.
+///
+/// Plain [`drift`] in f32 drops any advance below half an ulp of the
+/// position: 3e-8 m near 0.75 m, so a bead there at dt = 2e-6 s did not
+/// move until it fell at 15 mm/s, and slow creep at small steps is lost
+/// the same way. Here what rounding drops is kept and added to the next
+/// advance. The error is Knuth's TwoSum, exact in any rounding-to-nearest
+/// arithmetic; it has no product, so no FMA contraction can alter it.
+#[inline(always)]
+pub fn drift_compensated<R: Scalar>(
+    x: V3<R>,
+    carry: V3<R>,
+    v: V3<R>,
+    a: V3<R>,
+    dt: R,
+) -> (V3<R>, V3<R>) {
+    let dx = v * dt + a * (R::HALF * dt * dt) + carry;
+    let x_new = x + dx;
+    let dx_kept = x_new - x;
+    let x_kept = x_new - dx_kept;
+    (x_new, (x - x_kept) + (dx - dx_kept))
+}
+
 /// Eq. 6: `v_k = v + (a_old + a_new) dt / 2`.
 #[inline(always)]
 pub fn kick<R: Scalar>(v: V3<R>, a_old: V3<R>, a_new: V3<R>, dt: R) -> V3<R> {

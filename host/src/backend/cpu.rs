@@ -13,7 +13,7 @@ use blaze_kernels::forces::{
     world_contacts, CandidateRows, ContactSum, MeshView, PairForce, PairInputs, StateView,
     WorldInputs, MAX_CANDIDATES,
 };
-use blaze_kernels::integrate::{acceleration, drift, kick_particle};
+use blaze_kernels::integrate::{acceleration, drift_compensated, kick_particle};
 use blaze_kernels::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
 use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
@@ -27,7 +27,7 @@ use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::mesh::MeshGrid;
 use crate::model::{Model, ModelFlags, NarrowPhase};
-use crate::state::{to_f64x3, v3, State};
+use crate::state::{position_f64, to_f64x3, v3, State};
 
 pub struct CpuBackend<R: Scalar> {
     types: Vec<ParticleType<R>>,
@@ -274,9 +274,14 @@ impl<R: Scalar> CpuBackend<R> {
         let t = Instant::now();
         let dt = self.dt;
         let s = &mut self.state;
-        (s.pos.par_iter_mut(), s.vel.par_iter(), s.acc.par_iter())
+        (
+            s.pos.par_iter_mut(),
+            s.pos_carry.par_iter_mut(),
+            s.vel.par_iter(),
+            s.acc.par_iter(),
+        )
             .into_par_iter()
-            .for_each(|(x, &v, &a)| *x = drift(*x, v, a, dt));
+            .for_each(|(x, c, &v, &a)| (*x, *c) = drift_compensated(*x, *c, v, a, dt));
         self.times.integrate += t.elapsed();
     }
 
@@ -318,7 +323,7 @@ impl<R: Scalar> CpuBackend<R> {
         ParticleRow {
             id: s.id[slot],
             ptype: s.ptype[slot],
-            pos: to_f64x3::<R>(s.pos[slot]),
+            pos: position_f64::<R>(s.pos[slot], s.pos_carry[slot]),
             vel: to_f64x3::<R>(s.vel[slot]),
             quat: [q[0].to_f64(), q[1].to_f64(), q[2].to_f64(), q[3].to_f64()],
             angvel: to_f64x3::<R>(s.angvel[slot]),

@@ -176,6 +176,8 @@ fn grid_for(n: usize) -> LaunchConfig {
 /// Device copies of the state arrays; two sets, swapped by the gather.
 struct DeviceState {
     pos: CudaSlice<f32>,
+    /// The compensated positions' carries ([`State::pos_carry`]).
+    carry: CudaSlice<f32>,
     vel: CudaSlice<f32>,
     acc: CudaSlice<f32>,
     quat: CudaSlice<f32>,
@@ -398,6 +400,7 @@ impl CudaBackend {
         let make_state = |what: &'static str| -> Result<DeviceState> {
             Ok(DeviceState {
                 pos: up_f(&f32s::<f32>(&host.pos), what)?,
+                carry: up_f(&f32s::<f32>(&host.pos_carry), what)?,
                 vel: up_f(&f32s::<f32>(&host.vel), what)?,
                 acc: up_f(&f32s::<f32>(&host.acc), what)?,
                 quat: up_f(&quat, what)?,
@@ -637,6 +640,7 @@ impl CudaBackend {
         let mut l = self.stream.launch_builder(&f);
         l.arg(&n)
             .arg(&mut s.pos)
+            .arg(&mut s.carry)
             .arg(&s.vel)
             .arg(&s.acc)
             .arg(&self.dt);
@@ -783,6 +787,7 @@ impl CudaBackend {
             l.arg(&n)
                 .arg(&self.order)
                 .arg(&s.pos)
+                .arg(&s.carry)
                 .arg(&s.vel)
                 .arg(&s.acc)
                 .arg(&s.quat)
@@ -790,6 +795,7 @@ impl CudaBackend {
                 .arg(&s.ptype)
                 .arg(&s.id)
                 .arg(&d.pos)
+                .arg(&d.carry)
                 .arg(&d.vel)
                 .arg(&d.acc)
                 .arg(&d.quat)
@@ -1216,6 +1222,7 @@ impl CudaBackend {
         let e = |err| self.launch_error("reading back the state", err);
         let s = &self.state;
         let pos = self.stream.clone_dtoh(&s.pos).map_err(e)?;
+        let carry = self.stream.clone_dtoh(&s.carry).map_err(e)?;
         let vel = self.stream.clone_dtoh(&s.vel).map_err(e)?;
         let quat = self.stream.clone_dtoh(&s.quat).map_err(e)?;
         let angvel = self.stream.clone_dtoh(&s.angvel).map_err(e)?;
@@ -1226,7 +1233,10 @@ impl CudaBackend {
             .map(|i| ParticleRow {
                 id: id[i],
                 ptype: ptype[i],
-                pos: v3(&pos, i),
+                pos: {
+                    let (x, c) = (v3(&pos, i), v3(&carry, i));
+                    [x[0] + c[0], x[1] + c[1], x[2] + c[2]]
+                },
                 vel: v3(&vel, i),
                 // Stored as glam's (x, y, z, w).
                 quat: [
