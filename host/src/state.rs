@@ -40,10 +40,9 @@ pub fn carry_of<R: Scalar>(a: [f64; 3]) -> V3<R> {
     v3::<R>([a[0] - x64[0], a[1] - x64[1], a[2] - x64[2]])
 }
 
-/// The position a compensated pair stands for, in f64.
-pub fn position_f64<R: Scalar>(pos: V3<R>, carry: V3<R>) -> [f64; 3] {
-    let (x, c) = (to_f64x3::<R>(pos), to_f64x3::<R>(carry));
-    [x[0] + c[0], x[1] + c[1], x[2] + c[2]]
+/// The position a compensated pair `pos`, `carry` stands for, in f64.
+pub fn compensated_position(pos: [f64; 3], carry: [f64; 3]) -> [f64; 3] {
+    [pos[0] + carry[0], pos[1] + carry[1], pos[2] + carry[2]]
 }
 
 impl<R: Scalar> State<R> {

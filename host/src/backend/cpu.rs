@@ -27,7 +27,7 @@ use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::mesh::MeshGrid;
 use crate::model::{Model, ModelFlags, NarrowPhase};
-use crate::state::{position_f64, to_f64x3, v3, State};
+use crate::state::{compensated_position, to_f64x3, v3, State};
 
 pub struct CpuBackend<R: Scalar> {
     types: Vec<ParticleType<R>>,
@@ -323,7 +323,7 @@ impl<R: Scalar> CpuBackend<R> {
         ParticleRow {
             id: s.id[slot],
             ptype: s.ptype[slot],
-            pos: position_f64::<R>(s.pos[slot], s.pos_carry[slot]),
+            pos: compensated_position(to_f64x3::<R>(s.pos[slot]), to_f64x3::<R>(s.pos_carry[slot])),
             vel: to_f64x3::<R>(s.vel[slot]),
             quat: [q[0].to_f64(), q[1].to_f64(), q[2].to_f64(), q[3].to_f64()],
             angvel: to_f64x3::<R>(s.angvel[slot]),

@@ -42,7 +42,7 @@ use super::{
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::model::{Model, ModelFlags};
-use crate::state::State;
+use crate::state::{compensated_position, State};
 
 /// Embedded PTX, oldest target first, as (compute capability x 10, text).
 pub type PtxTable = &'static [(u32, &'static str)];
@@ -1233,10 +1233,7 @@ impl CudaBackend {
             .map(|i| ParticleRow {
                 id: id[i],
                 ptype: ptype[i],
-                pos: {
-                    let (x, c) = (v3(&pos, i), v3(&carry, i));
-                    [x[0] + c[0], x[1] + c[1], x[2] + c[2]]
-                },
+                pos: compensated_position(v3(&pos, i), v3(&carry, i)),
                 vel: v3(&vel, i),
                 // Stored as glam's (x, y, z, w).
                 quat: [
