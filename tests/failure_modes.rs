@@ -11,39 +11,6 @@ use blaze_host::run::{run_model, RunOptions};
 use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::sim::{Device, Precision};
 
-fn one_bead(extra_sim: &str, kn: f64, velocity: [f64; 3], wall: bool) -> String {
-    let wall = if wall {
-        "[[wall]]\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = \"m\"\n"
-    } else {
-        ""
-    };
-    format!(
-        r#"
-[simulation]
-{extra_sim}
-[output]
-stats_interval = 1000
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = {kn:e}
-restitution = 0.5
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = 0.005
-density = 2500.0
-material = "m"
-{wall}
-[[particles]]
-type = "bead"
-list = [{{ position = [0.0, 0.0, 0.02], velocity = [{:e}, {:e}, {:e}] }}]
-"#,
-        velocity[0], velocity[1], velocity[2]
-    )
-}
-
 /// Runs a scene and returns the failure's step and message. Every stopped
 /// run leaves its statistics up to the stop (the last row at or before the
 /// step it stopped at) and the state it stopped in, and no `final.csv`.
@@ -120,13 +87,13 @@ fn tunnelling_is_caught() {
     // Under 500 m/s^2 from 10 cm up at dt = 4e-4 s, the bead passes the
     // limit speed 0.5 r / dt = 6.25 m/s at step 31, before it reaches the
     // floor (step 49).
-    let text = one_bead(
+    let text = common::one_bead(
         "dt = 4e-4\nsteps = 100\ngravity = [0.0, 0.0, -500.0]",
         1e4,
+        [0.0, 0.0, 0.1],
         [0.0; 3],
         true,
-    )
-    .replace("0.0, 0.0, 0.02", "0.0, 0.0, 0.1");
+    );
     let (step, msg) = failure("tunnel", &text, false);
     assert!(
         msg.contains("tunnelling") && msg.contains("particle 0"),
@@ -142,8 +109,13 @@ fn tunnelling_is_caught() {
 fn overlap_too_deep_is_caught() {
     // A spring of 1 N/m cannot hold a 1.3 g bead: it sinks past a quarter
     // of its radius into the floor.
-    let text = one_bead("dt = \"auto\"\nduration = 1.0", 1.0, [0.0; 3], true)
-        .replace("0.0, 0.0, 0.02", "0.0, 0.0, 0.00501");
+    let text = common::one_bead(
+        "dt = \"auto\"\nduration = 1.0",
+        1.0,
+        [0.0, 0.0, 0.00501],
+        [0.0; 3],
+        true,
+    );
     let (step, msg) = failure("deep", &text, false);
     assert!(
         msg.contains("overlap too deep") && msg.contains("particle 0"),
@@ -158,9 +130,10 @@ fn overlap_too_deep_is_caught() {
 fn non_finite_state_is_caught() {
     // Drag of 100 kg/m on a 1.3 g bead at dt = 1e-4 overshoots by a factor
     // of 8 a step and overflows f32 within six steps.
-    let text = one_bead(
+    let text = common::one_bead(
         "dt = 1e-4\nsteps = 1000\ndrag = 100.0\ngravity = [0.0, 0.0, 0.0]",
         1e4,
+        [0.0, 0.0, 0.02],
         [1.0, 0.0, 0.0],
         false,
     );

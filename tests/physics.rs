@@ -134,30 +134,14 @@ test_device!(packing, packing_settles);
 /// z0 - g t^2 / 2, up to the velocity's own rounding: 1,000 f32 additions
 /// of half an ulp of |v| at most, integrated over t.
 fn slow_fall_in_f32(device: Device) {
-    let text = r#"
-[simulation]
-dt = 2.0e-6
-duration = 2.0e-3
-gravity = [0.0, 0.0, -9.81]
-[output]
-stats_interval = 100
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e4
-restitution = 0.5
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = 0.005
-density = 2500.0
-material = "m"
-[[particles]]
-type = "bead"
-list = [{ position = [0.25, -0.5, 0.75] }]
-"#;
-    let model = parse_scene(text, "slow-fall", &LoadOptions::default()).expect("scene");
+    let text = common::one_bead(
+        "dt = 2.0e-6\nduration = 2.0e-3\ngravity = [0.0, 0.0, -9.81]",
+        1.0e4,
+        [0.25, -0.5, 0.75],
+        [0.0; 3],
+        false,
+    );
+    let model = parse_scene(&text, "slow-fall", &LoadOptions::default()).expect("scene");
     let dir = common::scratch_dir(&format!("slow-fall-{device:?}"));
     let opts = blaze_host::run::RunOptions {
         out_dir: dir.join("o"),
