@@ -446,8 +446,9 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
     let refused = tool(&[Path::new("pack"), &dir.join("f64"), &q]);
     let err = String::from_utf8_lossy(&refused.stderr);
     assert!(!refused.status.success());
-    // The first value that f32 cannot hold, positions aside (f64 there in
-    // either precision: a compensated f32 position is an f64 sum).
+    // The first value that is not an f32 as blaze prints one (`{:.9e}`),
+    // positions aside (f64 there in either precision: a compensated f32
+    // position is an f64 sum).
     let text = std::fs::read_to_string(dir.join("f64/final.csv")).expect("f64 final.csv");
     let header: Vec<&str> = text.lines().next().expect("header").split(',').collect();
     let (line, column) = text
@@ -457,7 +458,7 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
         .find_map(|(i, l)| {
             l.split(',').enumerate().skip(5).find_map(|(k, v)| {
                 let x: f64 = v.parse().expect("a number");
-                (x as f32 as f64 != x).then(|| (i + 1, header[k]))
+                (format!("{:.9e}", x as f32 as f64) != v).then(|| (i + 1, header[k]))
             })
         })
         .expect("an f64 run has values f32 cannot hold");
