@@ -8,14 +8,14 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use blaze_host::backend::PhaseTimes;
-use blaze_host::bench::{
+use blaze_host::tools::bench::{
     default_steps, run_ablations, run_bench, BenchResult, BenchShape, BenchSpec, Packing,
 };
-use blaze_host::model::NarrowPhase;
-use blaze_host::run::{run_model, RunOptions};
+use blaze_host::engine::model::NarrowPhase;
+use blaze_host::engine::run::{run_model, RunOptions};
 use blaze_host::scene::{load_scene, LoadOptions};
-use blaze_host::sim::{Device, Precision};
-use blaze_host::validate::{run_case, CASES};
+use blaze_host::engine::sim::{Device, Precision};
+use blaze_host::tools::validate::{run_case, CASES};
 use clap::{Parser, Subcommand};
 
 mod ptx {
@@ -271,12 +271,12 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                         }
                         .into());
                     }
-                    Some(blaze_host::restart::resume(&mut model, dir)?)
+                    Some(blaze_host::engine::restart::resume(&mut model, dir)?)
                 }
                 None => None,
             };
             if let Some(t) = until {
-                blaze_host::restart::stop_at(&mut model, t)?;
+                blaze_host::engine::restart::stop_at(&mut model, t)?;
             }
             if model.start_step > 0 {
                 eprintln!(
@@ -388,7 +388,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 },
             )
             .with_context(|| format!("the scene for {} (pass --scene)", snapshot.display()))?;
-            let rows = blaze_host::output::read_particles(&snapshot)?;
+            let rows = blaze_host::io::output::read_particles(&snapshot)?;
             let mut spec = model.render.clone();
             if let Some(c) = color {
                 spec.color = c.parse().map_err(|reason| blaze_host::Error::BadOption {
@@ -413,8 +413,8 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             if let Some(h) = height {
                 spec.height = h;
             }
-            let img = blaze_host::render::render(&model, &rows, &spec, None)?;
-            blaze_host::render::write_png(&img, &out)?;
+            let img = blaze_host::io::render::render(&model, &rows, &spec, None)?;
+            blaze_host::io::render::write_png(&img, &out)?;
             println!(
                 "wrote {} ({} x {}, {} particles)",
                 out.display(),
@@ -425,7 +425,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Plot { stats, out } => {
-            for p in blaze_host::plot::plot_stats(&stats, &out)? {
+            for p in blaze_host::io::plot::plot_stats(&stats, &out)? {
                 println!("wrote {}", p.display());
             }
             Ok(ExitCode::SUCCESS)
@@ -438,7 +438,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             device,
             force_dt,
         } => {
-            use blaze_host::study;
+            use blaze_host::tools::study;
             let device: Device = device.parse()?;
             let mut jobs = Vec::new();
             match (builtin, scene) {
@@ -509,8 +509,8 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
         }
         Command::Stability { out } => {
             let zetas: Vec<f64> = (0..10).map(|k| k as f64 * 0.1).collect();
-            let map = blaze_host::stability::stability_map(&zetas)?;
-            blaze_host::stability::write_map(&map, &out)?;
+            let map = blaze_host::tools::stability::stability_map(&zetas)?;
+            blaze_host::tools::stability::write_map(&map, &out)?;
             println!("{:>6} {:>10} {:>10}", "zeta", "measured", "theory");
             for p in &map {
                 println!("{:>6.2} {:>10.4} {:>10.4}", p.zeta, p.measured, p.theory);
@@ -562,7 +562,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                     trace: vec![],
                 },
             )?;
-            blaze_host::sim::check_initial_overlaps(&model)?;
+            blaze_host::engine::sim::check_initial_overlaps(&model)?;
             if let Some(note) = size_ratio_note(&model) {
                 println!("{note}");
             }
@@ -733,7 +733,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                     })).collect::<Vec<_>>(),
                 });
                 let text = serde_json::to_string_pretty(&v)?;
-                blaze_host::output::write_atomic(&path, text.as_bytes())?;
+                blaze_host::io::output::write_atomic(&path, text.as_bytes())?;
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -742,7 +742,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
 
 /// Bounding radii more than 2x apart (the paper's limit) still find every
 /// contact, but small particles crowd the cells sized for the large ones.
-fn size_ratio_note(model: &blaze_host::model::Model) -> Option<String> {
+fn size_ratio_note(model: &blaze_host::engine::model::Model) -> Option<String> {
     let (lo, hi) = model
         .types
         .iter()

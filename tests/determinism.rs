@@ -3,7 +3,7 @@
 mod common;
 
 use blaze_host::scene::{parse_scene, LoadOptions};
-use blaze_host::sim::{build_backend, Device, Precision};
+use blaze_host::engine::sim::{build_backend, Device, Precision};
 
 fn run_on(
     threads: usize,

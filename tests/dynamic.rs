@@ -12,9 +12,9 @@
 mod common;
 
 use blaze_host::backend::Backend;
-use blaze_host::model::{Model, NarrowPhase, ParticleInit};
+use blaze_host::engine::model::{Model, NarrowPhase, ParticleInit};
 use blaze_host::scene::{parse_scene, LoadOptions, SplitMix64};
-use blaze_host::sim::Device;
+use blaze_host::engine::sim::Device;
 use blaze_kernels::forces::{ContactSum, MAX_CANDIDATES};
 
 const SCENE: &str = r#"

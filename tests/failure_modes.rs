@@ -6,10 +6,10 @@
 mod common;
 
 use blaze_host::error::Error;
-use blaze_host::guard::GUARD_INTERVAL;
-use blaze_host::run::{run_model, RunOptions};
+use blaze_host::engine::guard::GUARD_INTERVAL;
+use blaze_host::engine::run::{run_model, RunOptions};
 use blaze_host::scene::{parse_scene, LoadOptions};
-use blaze_host::sim::{Device, Precision};
+use blaze_host::engine::sim::{Device, Precision};
 
 /// Runs a scene and returns the failure's step and message. Every stopped
 /// run leaves its statistics up to the stop (the last row at or before the
@@ -58,7 +58,7 @@ fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
 fn time_step_beyond_critical_blows_up_and_is_caught() {
     // The benchmark packing (beads colliding from the first step) at 3x
     // the critical step, forced past the load-time refusal.
-    let text = blaze_host::bench::packing_scene(500).replace("dt = \"auto\"", "dt = 1.25e-3");
+    let text = blaze_host::tools::bench::packing_scene(500).replace("dt = \"auto\"", "dt = 1.25e-3");
     let model = parse_scene(
         &text,
         "unstable",

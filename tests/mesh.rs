@@ -9,9 +9,9 @@ mod common;
 
 use std::path::Path;
 
-use blaze_host::run::{run_model, FlowMeter, RunOptions};
+use blaze_host::engine::run::{run_model, FlowMeter, RunOptions};
 use blaze_host::scene::{load_scene, LoadOptions};
-use blaze_host::sim::{Device, Precision};
+use blaze_host::engine::sim::{Device, Precision};
 
 /// A square floor of half-width 0.1 m at z = 0: four triangles fanning from
 /// a centre vertex, so the centre is shared by four and each diagonal by two.
@@ -341,7 +341,7 @@ fn cube_contacts(
     pos: glam::DVec3,
     tri: &blaze_kernels::params::Triangle<f64>,
 ) -> Vec<blaze_kernels::force_law::ContactGeom<f64>> {
-    use blaze_host::shapes::{builtin, ConvexHull};
+    use blaze_host::scene::shapes::{builtin, ConvexHull};
     use blaze_kernels::query::{contact_polyhedron_triangle, Pose};
     let hull = ConvexHull::from_points(&builtin::cuboid(0.01, 0.01, 0.01)).unwrap();
     let shape = hull.to_kernel::<f64>();
@@ -424,7 +424,7 @@ fn rim_edge_cuts_a_face_and_no_corner_past_it_is_caught() {
 /// the bottom is concave seen from inside the bin.
 #[test]
 fn hopper_mesh_edges_are_marked() {
-    use blaze_host::mesh::{check_mesh, hopper_triangles, HopperSpec};
+    use blaze_host::scene::mesh::{check_mesh, hopper_triangles, HopperSpec};
     use blaze_kernels::params::{TRI_EDGE_ABOVE0, TRI_EDGE_BELOW0, TRI_EDGE_FLAT0};
     let spec = HopperSpec {
         outlet_centre: [0.0, 0.0, 0.0],

@@ -2,7 +2,7 @@
 //! point, and a randomised cross-check against parry3d's contact query.
 
 use blaze_host::scene::SplitMix64;
-use blaze_host::shapes::{builtin, ConvexHull};
+use blaze_host::scene::shapes::{builtin, ConvexHull};
 use blaze_kernels::query::{contact_polyhedron_polyhedron, Pose};
 use blaze_kernels::shape::ConvexShape;
 use glam::{DQuat, DVec3};

@@ -4,7 +4,7 @@
 mod common;
 
 use blaze_host::scene::{parse_scene, LoadOptions};
-use blaze_host::sim::{build_backend, Device, Precision};
+use blaze_host::engine::sim::{build_backend, Device, Precision};
 
 fn slide_scene(friction: f64) -> String {
     format!(
@@ -143,15 +143,15 @@ fn slow_fall_in_f32(device: Device) {
     );
     let model = parse_scene(&text, "slow-fall", &LoadOptions::default()).expect("scene");
     let dir = common::scratch_dir(&format!("slow-fall-{device:?}"));
-    let opts = blaze_host::run::RunOptions {
+    let opts = blaze_host::engine::run::RunOptions {
         out_dir: dir.join("o"),
         device,
         precision: Precision::F32,
         resume: None,
         wall_limit: None,
     };
-    blaze_host::run::run_model(&model, &opts, &mut |_| {}).expect("a slow fall is no blow-up");
-    let p = blaze_host::output::read_particles(&dir.join("o/final.csv")).expect("final.csv")[0];
+    blaze_host::engine::run::run_model(&model, &opts, &mut |_| {}).expect("a slow fall is no blow-up");
+    let p = blaze_host::io::output::read_particles(&dir.join("o/final.csv")).expect("final.csv")[0];
     let t = model.steps as f64 * model.dt;
     let (g, v) = (9.81, 9.81 * t);
     let rounding = model.steps as f64 * (f32::EPSILON as f64 / 2.0) * v * t;

@@ -4,8 +4,8 @@
 mod common;
 
 use blaze_host::scene::{parse_scene, LoadOptions};
-use blaze_host::sim::{build_backend, Device, Precision};
-use blaze_host::validate::{run_case, Check};
+use blaze_host::engine::sim::{build_backend, Device, Precision};
+use blaze_host::tools::validate::{run_case, Check};
 
 fn assert_case(name: &str, device: Device) {
     let checks: Vec<Check> = run_case(name, device).expect("case runs");
@@ -45,13 +45,13 @@ fn assert_checks(checks: &[Check]) {
 #[test]
 fn cube_on_incline_in_f32() {
     assert_checks(
-        &blaze_host::validate::cube_on_incline_with(Device::Cpu, Precision::F32).unwrap(),
+        &blaze_host::tools::validate::cube_on_incline_with(Device::Cpu, Precision::F32).unwrap(),
     );
 }
 
 #[test]
 fn cube_at_rest_in_f32() {
-    assert_checks(&blaze_host::validate::cube_at_rest_with(Device::Cpu, Precision::F32).unwrap());
+    assert_checks(&blaze_host::tools::validate::cube_at_rest_with(Device::Cpu, Precision::F32).unwrap());
 }
 
 /// A cube dropped onto one corner, its centre of mass a little to +x of

@@ -6,10 +6,10 @@
 mod common;
 
 use blaze_host::backend::ParticleRow;
-use blaze_host::render::{render, ColorBy, RenderSpec};
+use blaze_host::io::render::{render, ColorBy, RenderSpec};
 use blaze_host::scene::{parse_scene, LoadOptions};
 
-fn model(shape: &str) -> blaze_host::model::Model {
+fn model(shape: &str) -> blaze_host::engine::model::Model {
     let text = format!(
         r#"
 [simulation]
@@ -46,7 +46,7 @@ fn row(ptype: u32) -> ParticleRow {
 }
 
 /// Pixels that are not background (the background is grey: r = g).
-fn covered(model: &blaze_host::model::Model, spec: &RenderSpec) -> f64 {
+fn covered(model: &blaze_host::engine::model::Model, spec: &RenderSpec) -> f64 {
     let img = render(model, &[row(0)], spec, None).unwrap();
     img.rgb.chunks(3).filter(|p| p[0] != p[1]).count() as f64
 }
@@ -115,7 +115,7 @@ fn vtk_holds_real_polyhedra_and_spheres() {
             ..row(0)
         },
     ];
-    let bytes = blaze_host::vtk::vtu_bytes(&m, &rows);
+    let bytes = blaze_host::io::vtk::vtu_bytes(&m, &rows);
     let text = String::from_utf8_lossy(&bytes);
     assert!(
         text.contains("NumberOfPoints=\"16\" NumberOfCells=\"12\""),
@@ -139,7 +139,7 @@ fn vtk_holds_real_polyhedra_and_spheres() {
             "{p:?}"
         );
     }
-    let pvd = blaze_host::vtk::pvd_text(&[(0.0, "snap_0.vtu".into()), (0.5, "snap_1.vtu".into())]);
+    let pvd = blaze_host::io::vtk::pvd_text(&[(0.0, "snap_0.vtu".into()), (0.5, "snap_1.vtu".into())]);
     assert_eq!(pvd.matches("<DataSet").count(), 2);
 }
 
@@ -148,7 +148,7 @@ fn stats_plots_are_written() {
     let dir = common::scratch_dir("plots");
     let csv = "step,time_s,ke_trans_J,ke_rot_J,discharged,discharged_mass_kg,flow_rate_kg_per_s\n0,0,1,0,0,0,0\n1,0.1,0.5,0.1,3,0.3,3\n2,0.2,0.25,0.05,6,0.6,3\n";
     std::fs::write(dir.join("stats.csv"), csv).unwrap();
-    let files = blaze_host::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots")).unwrap();
+    let files = blaze_host::io::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots")).unwrap();
     assert_eq!(files.len(), 6, "{files:?}");
     for f in files {
         assert!(
@@ -157,7 +157,7 @@ fn stats_plots_are_written() {
         );
     }
     std::fs::write(dir.join("bad.csv"), "a,b\n1,2\n").unwrap();
-    let e = blaze_host::plot::plot_stats(&dir.join("bad.csv"), &dir.join("p2")).unwrap_err();
+    let e = blaze_host::io::plot::plot_stats(&dir.join("bad.csv"), &dir.join("p2")).unwrap_err();
     assert!(
         e.to_string().contains("bad.csv") && e.to_string().contains("step,time_s"),
         "{e}"

@@ -11,12 +11,12 @@ use std::path::Path;
 use std::time::Duration;
 
 use blaze_host::error::Error;
-use blaze_host::model::Model;
-use blaze_host::output::{read_particles, StatsTable};
-use blaze_host::restart::{resume, stop_at, Resume};
-use blaze_host::run::{run_model, RunOptions, RunSummary};
+use blaze_host::engine::model::Model;
+use blaze_host::io::output::{read_particles, StatsTable};
+use blaze_host::engine::restart::{resume, stop_at, Resume};
+use blaze_host::engine::run::{run_model, RunOptions, RunSummary};
 use blaze_host::scene::{load_scene, parse_scene, LoadOptions};
-use blaze_host::sim::{Device, Precision};
+use blaze_host::engine::sim::{Device, Precision};
 use blaze_kernels::discharge::REMOVED;
 
 /// Beads and spinning prisms thrown apart, far from each other and from

@@ -1,6 +1,6 @@
 //! Convex hulls and exact mass properties against closed forms.
 
-use blaze_host::shapes::{builtin, ConvexHull, HullError};
+use blaze_host::scene::shapes::{builtin, ConvexHull, HullError};
 
 fn close(a: f64, b: f64, rel: f64) -> bool {
     (a - b).abs() <= rel * b.abs().max(1e-300)

@@ -3,7 +3,7 @@
 //! at least the central-difference bound it refuses steps above, and the
 //! default dt_safety of 0.1 sits well below both.
 
-use blaze_host::stability::stability_map;
+use blaze_host::tools::stability::stability_map;
 
 #[test]
 fn measured_stable_step_is_at_least_the_bound() {

@@ -5,8 +5,8 @@
 mod common;
 
 use blaze_host::scene::{parse_scene, LoadOptions};
-use blaze_host::sim::Device;
-use blaze_host::study::{parse_vary, run_study, write_report, Setting};
+use blaze_host::engine::sim::Device;
+use blaze_host::tools::study::{parse_vary, run_study, write_report, Setting};
 
 #[test]
 fn dt_sweep_converges_at_second_order_and_marks_the_front() {

@@ -5,8 +5,8 @@
 
 mod common;
 
-use blaze_host::sim::Device;
-use blaze_host::validate::{run_case, Check};
+use blaze_host::engine::sim::Device;
+use blaze_host::tools::validate::{run_case, Check};
 
 fn assert_case(name: &str, device: Device) {
     let checks: Vec<Check> = run_case(name, device).expect("case runs");

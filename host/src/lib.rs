@@ -1,27 +1,18 @@
-//! The blaze engine: scene files, the checked model, structure-of-arrays
+//! The blaze engine: scene files and the checked model, structure-of-arrays
 //! state, the sorted hash grid, backends, outputs, verification cases and
 //! benchmarks. The physics lives in `blaze-kernels`.
+//!
+//! The folders follow one step's data flow (ARCHITECTURE.md): `scene`
+//! reads and checks what the user wrote, `engine` holds the checked model,
+//! the state and the run loop, `backend` advances the state on the CPU or
+//! the GPU, `io` writes what a run produces, and `tools` are the commands
+//! built on runs (validate, study, bench, the stability map).
 
 pub mod backend;
-pub mod bench;
+pub mod engine;
 pub mod error;
-pub mod grid;
-pub mod guard;
-pub mod mesh;
-pub mod meshio;
-pub mod model;
-pub mod output;
-pub mod plot;
-pub mod render;
-pub mod restart;
-pub mod run;
+pub mod io;
 pub mod scene;
-pub mod shapes;
-pub mod sim;
-pub mod stability;
-pub mod state;
-pub mod study;
-pub mod validate;
-pub mod vtk;
+pub mod tools;
 
 pub use error::{Error, Result};

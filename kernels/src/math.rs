@@ -388,3 +388,15 @@ impl_scalar!(
 pub type V3<R> = <R as Scalar>::Vec3;
 /// Shorthand for a scalar type's quaternion.
 pub type Q<R> = <R as Scalar>::Quat;
+
+/// A vector of precision `R` from f64 components (rounded to nearest).
+#[inline(always)]
+pub fn v3<R: Scalar>(a: [f64; 3]) -> V3<R> {
+    V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]))
+}
+
+/// A vector's components in f64 (exact).
+#[inline(always)]
+pub fn to_f64x3<R: Scalar>(v: V3<R>) -> [f64; 3] {
+    [v.x().to_f64(), v.y().to_f64(), v.z().to_f64()]
+}

@@ -7,7 +7,7 @@
 
 use std::path::PathBuf;
 
-use blaze_host::sim::{Device, Precision};
+use blaze_host::engine::sim::{Device, Precision};
 
 #[allow(dead_code)]
 mod ptx {
@@ -20,13 +20,13 @@ macro_rules! test_device {
         mod $name {
             #[test]
             fn cpu() {
-                super::$f(blaze_host::sim::Device::Cpu)
+                super::$f(blaze_host::engine::sim::Device::Cpu)
             }
             #[test]
             #[ignore = "needs a CUDA GPU: scripts/gpu-check.sh runs it on the device machine"]
             fn gpu() {
                 $crate::common::init_gpu();
-                super::$f(blaze_host::sim::Device::Gpu)
+                super::$f(blaze_host::engine::sim::Device::Gpu)
             }
         }
     };
@@ -36,7 +36,7 @@ macro_rules! test_device {
 pub fn init_gpu() {
     blaze_host::backend::cuda::register_ptx(ptx::PTX, ptx::PTX_DYNAMIC);
     assert!(
-        blaze_host::sim::gpu_available(),
+        blaze_host::engine::sim::gpu_available(),
         "a GPU test ran on a machine without a usable CUDA device"
     );
 }

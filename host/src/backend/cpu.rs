@@ -24,10 +24,11 @@ use super::{
     reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK,
 };
 use crate::error::{Error, Result};
-use crate::grid::Grid;
-use crate::mesh::MeshGrid;
-use crate::model::{Model, ModelFlags, NarrowPhase};
-use crate::state::{compensated_position, to_f64x3, v3, State};
+use crate::engine::grid::Grid;
+use crate::scene::mesh::MeshGrid;
+use crate::engine::model::{Model, ModelFlags, NarrowPhase};
+use crate::engine::state::{compensated_position, State};
+use blaze_kernels::math::{to_f64x3, v3};
 
 pub struct CpuBackend<R: Scalar> {
     types: Vec<ParticleType<R>>,

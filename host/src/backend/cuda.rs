@@ -27,8 +27,8 @@ use super::cuda_dynamic::{
     find_cudadevrt, link_with_devrt, parse_max_registers, ptr, DynamicPhase, StatePtrs,
     DEFAULT_MAX_REGISTERS, MAX_REGISTERS_VAR,
 };
-use crate::mesh::MeshGrid;
-use crate::model::NarrowPhase;
+use crate::scene::mesh::MeshGrid;
+use crate::engine::model::NarrowPhase;
 use blaze_kernels::dynamic::{DynArgs, CHILD_BLOCK, PARENT_BLOCK, SPLIT_SPREAD};
 use cudarc::driver::{
     sys, CudaContext, CudaEvent, CudaFunction, CudaGraph, CudaModule, CudaSlice, CudaStream,
@@ -40,9 +40,9 @@ use super::{
     reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK,
 };
 use crate::error::{Error, Result};
-use crate::grid::Grid;
-use crate::model::{Model, ModelFlags};
-use crate::state::{compensated_position, State};
+use crate::engine::grid::Grid;
+use crate::engine::model::{Model, ModelFlags};
+use crate::engine::state::{compensated_position, State};
 
 /// Embedded PTX, oldest target first, as (compute capability x 10, text).
 pub type PtxTable = &'static [(u32, &'static str)];
@@ -260,7 +260,7 @@ pub struct CudaBackend {
 
 fn f32s<R: blaze_kernels::Scalar>(v: &[R::Vec3]) -> Vec<f32> {
     v.iter()
-        .flat_map(|x| crate::state::to_f64x3::<R>(*x).map(|c| c as f32))
+        .flat_map(|x| blaze_kernels::math::to_f64x3::<R>(*x).map(|c| c as f32))
         .collect()
 }
 

@@ -1,4 +1,4 @@
-//! Backends advance a [`crate::model::Model`]'s state. The CPU backend runs
+//! Backends advance a [`crate::engine::model::Model`]'s state. The CPU backend runs
 //! the kernels' pure functions over particle indices with rayon; a GPU
 //! backend runs the same functions compiled to PTX.
 

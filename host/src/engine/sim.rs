@@ -13,9 +13,9 @@ use crate::backend::cpu::CpuBackend;
 use crate::backend::cuda::{CudaBackend, Layout};
 use crate::backend::{Backend, ParticleRow};
 use crate::error::{Error, Result};
-use crate::grid::Grid;
-use crate::model::Model;
-use crate::state::v3;
+use crate::engine::grid::Grid;
+use crate::engine::model::Model;
+use blaze_kernels::math::v3;
 
 /// Floating-point precision of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -11,7 +11,7 @@ use blaze_kernels::params::{
 };
 use blaze_kernels::Scalar;
 
-use crate::state::v3;
+use blaze_kernels::math::v3;
 
 /// Vertices closer than this fraction of the mesh's size are one vertex.
 pub const WELD_TOLERANCE: f64 = 1e-9;

@@ -17,7 +17,7 @@
 
 use crate::backend::{Backend, StepStats};
 use crate::error::{Error, Result};
-use crate::model::Model;
+use crate::engine::model::Model;
 
 /// Steps between guard checks (besides the initial state and every stats
 /// row): a lasting failure is reported at most this many steps after it

@@ -5,12 +5,12 @@ use std::time::{Duration, Instant};
 
 use crate::backend::{Backend, StepStats};
 use crate::error::{Error, Result};
-use crate::guard::{Guard, GUARD_INTERVAL};
-use crate::model::Model;
-use crate::output::{
+use crate::engine::guard::{Guard, GUARD_INTERVAL};
+use crate::engine::model::Model;
+use crate::io::output::{
     particle_line, stats_header, stats_line, write_atomic, AtomicFile, PARTICLE_HEADER,
 };
-use crate::sim::{build_backend, Device, Precision};
+use crate::engine::sim::{build_backend, Device, Precision};
 
 #[derive(Clone, Debug)]
 pub struct RunOptions {
@@ -19,7 +19,7 @@ pub struct RunOptions {
     pub precision: Precision,
     /// The run this one continues (`--resume`); the model's `start_step`
     /// says where.
-    pub resume: Option<crate::restart::Resume>,
+    pub resume: Option<crate::engine::restart::Resume>,
     /// Stop cleanly at the first step after this much wall time
     /// (`--wall-limit`), with a statistics row there, as `--until` would:
     /// final.csv is then a checkpoint for `--resume`. For batch jobs with a
@@ -46,7 +46,7 @@ pub struct RunSummary {
     pub particles: usize,
     pub wall_time: Duration,
     pub particle_steps_per_s: f64,
-    /// Run-time warnings (each cause once), see [`crate::guard`].
+    /// Run-time warnings (each cause once), see [`crate::engine::guard`].
     pub warnings: Vec<String>,
 }
 
@@ -189,7 +189,7 @@ pub fn run_model(
     }
     write_final(&dir.join("final.csv"), backend.as_mut())?;
     visuals.finish()?;
-    crate::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots"))?;
+    crate::io::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots"))?;
     let steps = last_step - model.start_step;
     Ok(RunSummary {
         backend: backend.describe(),
@@ -254,12 +254,12 @@ impl Visuals {
         let rows = b.snapshot()?;
         if let (true, Some((_, d))) = (want_frame, &self.frames) {
             let img =
-                crate::render::render(model, &rows, &model.render, Some(step as f64 * model.dt))?;
-            crate::render::write_png(&img, &d.join(format!("frame_{step:08}.png")))?;
+                crate::io::render::render(model, &rows, &model.render, Some(step as f64 * model.dt))?;
+            crate::io::render::write_png(&img, &d.join(format!("frame_{step:08}.png")))?;
         }
         if let (true, Some((_, d, entries))) = (want_vtk, &mut self.vtk) {
             let name = format!("snap_{step:08}.vtu");
-            crate::vtk::write_vtu(model, &rows, &d.join(&name))?;
+            crate::io::vtk::write_vtu(model, &rows, &d.join(&name))?;
             entries.push((step as f64 * model.dt, name));
         }
         Ok(())
@@ -269,7 +269,7 @@ impl Visuals {
         if let Some((_, d, entries)) = &self.vtk {
             write_atomic(
                 &d.join("series.pvd"),
-                crate::vtk::pvd_text(entries).as_bytes(),
+                crate::io::vtk::pvd_text(entries).as_bytes(),
             )?;
         }
         Ok(())

@@ -7,10 +7,10 @@ use std::time::Instant;
 use crate::backend::cuda::{CudaBackend, Layout};
 use crate::backend::{Backend, PhaseTimes};
 use crate::error::Result;
-use crate::model::{Model, NarrowPhase};
+use crate::engine::model::{Model, NarrowPhase};
 use crate::scene::SplitMix64;
 use crate::scene::{parse_scene, LoadOptions};
-use crate::sim::{build_backend_unchecked, gpu_available, Device, Precision};
+use crate::engine::sim::{build_backend_unchecked, gpu_available, Device, Precision};
 
 /// The benchmark scene: glass beads of 1 cm diameter on a jittered grid
 /// with spacing 1.2 d and random velocities up to 0.5 m/s per axis, in a

@@ -11,8 +11,8 @@ use glam::{DQuat, DVec3};
 
 use crate::backend::ParticleRow;
 use crate::error::Result;
-use crate::model::Model;
-use crate::output::write_atomic;
+use crate::engine::model::Model;
+use crate::io::output::write_atomic;
 
 const VTK_VERTEX: u8 = 1;
 const VTK_POLYGON: u8 = 7;

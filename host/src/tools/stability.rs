@@ -14,9 +14,9 @@ use std::path::Path;
 use blaze_kernels::closed_form;
 
 use crate::error::{Error, Result};
-use crate::output::write_atomic;
+use crate::io::output::write_atomic;
 use crate::scene::{parse_scene, LoadOptions};
-use crate::sim::{build_backend, Device, Precision};
+use crate::engine::sim::{build_backend, Device, Precision};
 
 const R: f64 = 0.01;
 const DENSITY: f64 = 2500.0;
@@ -144,7 +144,7 @@ pub fn write_map(points: &[StabilityPoint], dir: &Path) -> Result<()> {
 
 fn chart(points: &[StabilityPoint]) -> std::result::Result<String, Box<dyn std::error::Error>> {
     use plotters::prelude::*;
-    crate::plot::font_ready();
+    crate::io::plot::font_ready();
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (720, 480)).into_drawing_area();

@@ -11,8 +11,8 @@ use rayon::prelude::*;
 
 use crate::backend::ParticleRow;
 use crate::error::{Error, Result};
-use crate::model::Model;
-use crate::output::write_atomic;
+use crate::engine::model::Model;
+use crate::io::output::write_atomic;
 
 /// What sets a particle's colour.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -180,7 +180,7 @@ struct Body {
 
 /// Ray (origin o, unit direction d) against a convex polyhedron in its body
 /// frame: entry distance and outward normal, by clipping against each face.
-fn hit_polyhedron(o: DVec3, d: DVec3, hull: &crate::shapes::ConvexHull) -> Option<(f64, DVec3)> {
+fn hit_polyhedron(o: DVec3, d: DVec3, hull: &crate::scene::shapes::ConvexHull) -> Option<(f64, DVec3)> {
     let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
     let mut n0 = DVec3::ZERO;
     for f in &hull.faces {

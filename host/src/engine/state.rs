@@ -1,10 +1,11 @@
 //! Structure-of-arrays particle state. Arrays stay in grid-sorted order
 //! between sorts; `id` maps a slot back to the particle's scene index.
 
+use blaze_kernels::math::{to_f64x3, v3};
 use blaze_kernels::{Rotation, Scalar, Vector3, Q, V3};
 use rayon::prelude::*;
 
-use crate::model::Model;
+use crate::engine::model::Model;
 
 #[derive(Clone, Debug, Default)]
 pub struct State<R: Scalar> {
@@ -20,14 +21,6 @@ pub struct State<R: Scalar> {
     pub angvel: Vec<V3<R>>,
     pub ptype: Vec<u32>,
     pub id: Vec<u32>,
-}
-
-pub fn v3<R: Scalar>(a: [f64; 3]) -> V3<R> {
-    V3::<R>::new(R::lit(a[0]), R::lit(a[1]), R::lit(a[2]))
-}
-
-pub fn to_f64x3<R: Scalar>(v: V3<R>) -> [f64; 3] {
-    [v.x().to_f64(), v.y().to_f64(), v.z().to_f64()]
 }
 
 /// The part of `a` that [`v3`] rounds away, as the carry of a compensated

@@ -17,10 +17,10 @@ use std::path::Path;
 use std::time::Instant;
 
 use crate::error::{Error, Result};
-use crate::model::Model;
-use crate::output::write_atomic;
+use crate::engine::model::Model;
+use crate::io::output::write_atomic;
 use crate::scene::{parse_scene, LoadOptions};
-use crate::sim::{build_backend, count_overlaps, Device, Precision};
+use crate::engine::sim::{build_backend, count_overlaps, Device, Precision};
 
 /// Samples of the kinetic energy curve.
 const SAMPLES: usize = 20;
@@ -306,20 +306,20 @@ pub fn builtin(name: &str) -> Result<(Model, Vec<Vec<Setting>>)> {
     // layer lands at 0.047 s.
     let packing = || {
         let text =
-            crate::bench::packing_scene(10_000).replace("steps = 1000000", "duration = 0.15");
+            crate::tools::bench::packing_scene(10_000).replace("steps = 1000000", "duration = 0.15");
         load(&text, "packing-10000")
     };
     match name {
         "free-fall-drag" => Ok((
             load(
-                include_str!("../../scenes/free-fall-drag.toml"),
+                include_str!("../../../scenes/free-fall-drag.toml"),
                 "scenes/free-fall-drag.toml",
             )?,
             vec![dts(&[1e-2, 3e-3, 1e-3, 3e-4, 1e-4]), both],
         )),
         "impact" => Ok((
             load(
-                include_str!("../../scenes/impact.toml"),
+                include_str!("../../../scenes/impact.toml"),
                 "scenes/impact.toml",
             )?,
             vec![dts(&[1e-4, 3e-5, 1e-5, 3e-6, 1e-6]), both],
@@ -395,7 +395,7 @@ pub fn write_report(r: &StudyReport, dir: &Path) -> Result<()> {
 
 fn chart_svg(r: &StudyReport) -> std::result::Result<String, Box<dyn std::error::Error>> {
     use plotters::prelude::*;
-    crate::plot::font_ready();
+    crate::io::plot::font_ready();
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (720, 480)).into_drawing_area();

@@ -9,10 +9,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::output::{write_atomic, StatsTable};
+use crate::io::output::{write_atomic, StatsTable};
 
 /// The labels' font, embedded (see host/assets/README.md).
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSansMono.ttf");
 
 /// Registers the embedded font with plotters once; every chart (SVG or
 /// PNG) measures its text with it.
@@ -202,8 +202,8 @@ pub fn plot_stats(stats: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
             )
             .map_err(|e| fail(s.file, e))?;
             let p = dir.join(format!("{}.png", s.file));
-            crate::render::write_png(
-                &crate::render::Image {
+            crate::io::render::write_png(
+                &crate::io::render::Image {
                     width: w,
                     height: h,
                     rgb: buf,

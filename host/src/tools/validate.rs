@@ -14,9 +14,9 @@ use blaze_kernels::query::contact_sphere_sphere;
 
 use crate::backend::cpu::CpuBackend;
 use crate::error::{Error, Result};
-use crate::model::Model;
+use crate::engine::model::Model;
 use crate::scene::{parse_scene, LoadOptions, SplitMix64};
-use crate::sim::{build_backend, Device, Precision};
+use crate::engine::sim::{build_backend, Device, Precision};
 
 /// How a measured value is judged.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -8,7 +8,7 @@ use blaze_kernels::params::GridParams;
 use blaze_kernels::{CellKey, Scalar, V3};
 use rayon::prelude::*;
 
-use crate::state::v3;
+use blaze_kernels::math::v3;
 
 /// Cap on the number of cells: tables cost 8-12 bytes a cell and the GPU
 /// scans them every rebuild, and a domain much

@@ -14,9 +14,9 @@ use blaze_kernels::stats::particle_energy;
 use blaze_kernels::{Rotation, Q};
 
 use crate::backend::ParticleRow;
-use crate::model::Model;
-use crate::output::{read_particles, stats_header, StatsTable};
-use crate::state::v3;
+use crate::engine::model::Model;
+use crate::io::output::{read_particles, stats_header, StatsTable};
+use blaze_kernels::math::v3;
 use crate::{Error, Result};
 
 /// What a resumed run takes from the run it continues.

@@ -3,7 +3,11 @@
 //! description a backend is built from.
 //!
 //! Every check names the file, the field and the value. Checks that need the
-//! grid (initial overlaps) run in [`crate::sim`] once the state exists.
+//! grid (initial overlaps) run in [`crate::engine::sim`] once the state exists.
+
+pub mod mesh;
+pub mod meshio;
+pub mod shapes;
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -13,9 +17,9 @@ use blaze_kernels::params::ContactParams;
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
-use crate::mesh::{check_mesh, hopper_triangles, HopperSpec, MeshWall};
-use crate::model::{Discharge, Model, ModelFlags, ParticleInit, StatKind, TypeDef, WallPlane};
-use crate::shapes::{builtin, ConvexHull};
+use crate::scene::mesh::{check_mesh, hopper_triangles, HopperSpec, MeshWall};
+use crate::engine::model::{Discharge, Model, ModelFlags, ParticleInit, StatKind, TypeDef, WallPlane};
+use crate::scene::shapes::{builtin, ConvexHull};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -522,7 +526,7 @@ impl Resolver<'_> {
                     })?;
                     let path = self.base_dir.join(file);
                     let scale = self.positive(&field("scale"), t.scale.unwrap_or(1.0))?;
-                    let pts = crate::meshio::read_points(&path).map_err(|e| {
+                    let pts = crate::scene::meshio::read_points(&path).map_err(|e| {
                         self.bad(field("file"), format!("\"{}\"", path.display()), e)
                     })?;
                     pts.into_iter().map(|p| p.map(|c| c * scale)).collect()
@@ -713,7 +717,7 @@ impl Resolver<'_> {
                     self.positive(&format!("wall[{i}].scale"), w.scale)?;
                     let offset = self.finite3(&format!("wall[{i}].offset"), w.offset)?;
                     let path = self.base_dir.join(file);
-                    let tris = crate::meshio::read_triangles(&path).map_err(|e| {
+                    let tris = crate::scene::meshio::read_triangles(&path).map_err(|e| {
                         self.bad(
                             format!("wall[{i}].file"),
                             format!("\"{}\"", path.display()),
@@ -724,7 +728,7 @@ impl Resolver<'_> {
                         .iter()
                         .map(|t| t.map(|v| [0, 1, 2].map(|k| v[k] * w.scale + offset[k])))
                         .collect();
-                    let flags = crate::mesh::check_mesh(&tris).map_err(|e| {
+                    let flags = crate::scene::mesh::check_mesh(&tris).map_err(|e| {
                         self.bad(
                             format!("wall[{i}].file"),
                             format!("\"{}\"", path.display()),
@@ -1105,7 +1109,7 @@ impl Resolver<'_> {
 
         // Particles against mesh walls, by the kernels' own contact tests.
         let reach = types.iter().map(|t| t.radius).fold(0.0, f64::max);
-        let mesh_grid = crate::mesh::MeshGrid::build(&meshes, reach);
+        let mesh_grid = crate::scene::mesh::MeshGrid::build(&meshes, reach);
         if !meshes.is_empty() {
             use blaze_kernels::forces::MeshView;
             use blaze_kernels::query::{
@@ -1159,8 +1163,8 @@ impl Resolver<'_> {
         let gravity = self.finite3("simulation.gravity", sim.gravity)?;
         let drag = self.non_negative("simulation.drag", sim.drag)?;
         let narrow_phase = match &sim.narrow_phase {
-            None => crate::model::NarrowPhase::Auto,
-            Some(v) => crate::model::NarrowPhase::parse(v).ok_or_else(|| {
+            None => crate::engine::model::NarrowPhase::Auto,
+            Some(v) => crate::engine::model::NarrowPhase::parse(v).ok_or_else(|| {
                 self.bad(
                     "simulation.narrow_phase",
                     format!("{v:?}"),
@@ -1334,7 +1338,7 @@ impl Resolver<'_> {
                 return Err(self.bad(f, 0, "must be at least 1"));
             }
         }
-        let mut render = crate::render::RenderSpec::framing(domain.0, domain.1);
+        let mut render = crate::io::render::RenderSpec::framing(domain.0, domain.1);
         let r = &s.render;
         if let Some(v) = r.eye {
             render.eye = self.finite3("render.eye", v)?;

@@ -4,7 +4,7 @@
 use blaze_kernels::params::{ContactParams, ParticleType, Plane};
 use blaze_kernels::{Scalar, Vector3, V3};
 
-use crate::shapes::ConvexHull;
+use crate::scene::shapes::ConvexHull;
 
 /// A particle type with its mass properties in the principal body frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -256,10 +256,10 @@ pub struct Model {
     pub walls: Vec<WallPlane>,
     /// Triangle-mesh walls (hoppers, gates, STL/OBJ files); their rows of
     /// `wall_params` follow the planes'.
-    pub meshes: Vec<crate::mesh::MeshWall>,
+    pub meshes: Vec<crate::scene::mesh::MeshWall>,
     /// Their triangles and grid, built once at load (reach: the largest
     /// bounding radius).
-    pub mesh_grid: crate::mesh::MeshGrid,
+    pub mesh_grid: crate::scene::mesh::MeshGrid,
     pub discharge: Option<Discharge>,
     /// Wall-type contact parameters, `(walls.len() + meshes.len()) * n_types`.
     pub wall_params: Vec<ContactParams<f64>>,
@@ -271,7 +271,7 @@ pub struct Model {
     /// The step the run ends at (the scene's duration over dt, or `--until`).
     pub steps: u64,
     /// Steps already done when the run starts: 0 from a scene, more for a
-    /// run resumed from a checkpoint (`--resume`, [`crate::restart`]).
+    /// run resumed from a checkpoint (`--resume`, [`crate::engine::restart`]).
     pub start_step: u64,
     pub sort_interval: u32,
     pub narrow_phase: NarrowPhase,
@@ -282,7 +282,7 @@ pub struct Model {
     /// Steps between rendered frames and between VTK snapshots.
     pub frame_interval: Option<u64>,
     pub vtk_interval: Option<u64>,
-    pub render: crate::render::RenderSpec,
+    pub render: crate::io::render::RenderSpec,
     pub stats: Vec<StatKind>,
     pub trace: Vec<u32>,
     pub flags: ModelFlags,

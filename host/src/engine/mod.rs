@@ -1,0 +1,11 @@
+//! The engine between a scene and a backend: the checked [`model::Model`],
+//! the structure-of-arrays state, the host's sorted grid, choosing a
+//! backend, the run loop with its guards, and runs in pieces.
+
+pub mod grid;
+pub mod guard;
+pub mod model;
+pub mod restart;
+pub mod run;
+pub mod sim;
+pub mod state;
