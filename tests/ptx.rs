@@ -3,7 +3,9 @@
 //! runtime's.
 
 use blaze_host::backend::cuda::select_ptx;
-use blaze_kernels::registry::Kernel;
+use std::collections::HashSet;
+
+use blaze_kernels::registry::{Family, Flags, Kernel};
 
 #[allow(dead_code)]
 mod ptx {
@@ -23,17 +25,10 @@ const DEVICE_RUNTIME: [&str; 4] = [
 /// those and the dynamic narrow phase's.
 #[test]
 fn every_kernel_is_an_entry_of_every_target() {
-    let modules: [(&str, &[(u32, &str)], Vec<Kernel>); 2] = [
-        ("plain", ptx::PTX, Kernel::ALL.to_vec()),
-        (
-            "dynamic",
-            ptx::PTX_DYNAMIC,
-            Kernel::ALL
-                .iter()
-                .chain(&Kernel::DYNAMIC)
-                .copied()
-                .collect(),
-        ),
+    type Module<'a> = (&'a str, &'a [(u32, &'a str)], Vec<Kernel>);
+    let modules: [Module; 2] = [
+        ("plain", ptx::PTX, Kernel::all(false).collect()),
+        ("dynamic", ptx::PTX_DYNAMIC, Kernel::all(true).collect()),
     ];
     for (module, table, kernels) in modules {
         assert_eq!(
@@ -46,12 +41,8 @@ fn every_kernel_is_an_entry_of_every_target() {
                 "{module} sm_{cc} file has another target"
             );
             for k in &kernels {
-                let entry = format!(".entry {}(", k.symbol());
-                assert!(
-                    text.contains(&entry),
-                    "{module} sm_{cc} PTX lacks {}",
-                    k.symbol()
-                );
+                let entry = format!(".entry {k}(");
+                assert!(text.contains(&entry), "{module} sm_{cc} PTX lacks {k}");
             }
             let entries = text.matches(".entry ").count();
             assert_eq!(
@@ -61,6 +52,34 @@ fn every_kernel_is_an_entry_of_every_target() {
             );
         }
     }
+}
+
+/// Every variant a scene's flags can select, through the one dispatch
+/// both backends use, is a registered kernel, and every registered variant
+/// is one some flags select: nothing is compiled that no scene can run.
+#[test]
+fn every_flag_combination_selects_a_registered_kernel() {
+    let registered: HashSet<Kernel> = Kernel::all(true).collect();
+    let mut selected = HashSet::new();
+    let every = Flags::NAMES.iter().fold(Flags::NONE, |a, (f, _)| a.union(*f));
+    for flags in every.subsets() {
+        for family in Family::ALL {
+            let k = Kernel::of(family, flags);
+            assert!(registered.contains(&k), "{k} (flags {flags:?}) is not registered");
+            selected.insert(k);
+        }
+    }
+    assert_eq!(selected, registered);
+}
+
+/// The names compose from the flags, in one order.
+#[test]
+fn kernel_names_compose_from_their_flags() {
+    let k = Kernel::of(Family::World, Flags::POLY.union(Flags::FRICTION).union(Flags::ROTATION));
+    assert_eq!(k.to_string(), "blaze_world_friction_poly");
+    assert_eq!(Kernel::of(Family::Drift, Flags::FRICTION).to_string(), "blaze_drift");
+    let names: HashSet<String> = Kernel::all(true).map(|k| k.to_string()).collect();
+    assert_eq!(names.len(), Kernel::all(true).count(), "two variants share a symbol");
 }
 
 /// The plain module loads without the device runtime: it calls nothing

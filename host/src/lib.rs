@@ -8,6 +8,14 @@
 //! the GPU, `io` writes what a run produces, and `tools` are the commands
 //! built on runs (validate, study, bench, the stability map).
 
+// Lint policy: clippy's defaults are errors in CI (`-D warnings`); library
+// code returns errors instead of unwrapping. Allowed, with its reason:
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "`!(a < b)` is how scene checks and guards reject NaN with the out-of-range case"
+)]
+
 pub mod backend;
 pub mod engine;
 pub mod error;

@@ -35,7 +35,10 @@ pub fn park_position<R: Scalar>(slot: usize, grid: &GridParams<R>) -> V3<R> {
 
 /// Removes the particle in `slot` to its park if it is below the plane.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one particle's state arrays, each passed by itself as the GPU entry reads them"
+)]
 pub fn discharge_particle<R: Scalar>(
     slot: usize,
     pos: &mut V3<R>,

@@ -18,7 +18,8 @@
 //! so both PTX modules have it; the dynamic phase's parents differ only
 //! in launching their block's pairs themselves.
 
-use crate::params::GridParams;
+use crate::args::{DevPtr, PairTables, StatePtrs};
+use crate::forces::{ContactSum, PairForce};
 
 /// Parent threads per block (the host launches the parents with it).
 pub const PARENT_BLOCK: u32 = 256;
@@ -75,50 +76,40 @@ impl Iterator for SplitEntries {
     }
 }
 
-/// Device pointers (as `u64`) and sizes of one step's buffers.
+/// The dynamic and split phases' argument block: one per state buffer,
+/// kept on the device, since device-side child launches reach it through a
+/// pointer.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct DynArgs {
-    pub pos: u64,
-    pub vel: u64,
-    pub acc: u64,
-    pub angvel: u64,
-    pub ptype: u64,
-    pub quat: u64,
-    pub cell_start: u64,
-    pub cell_end: u64,
-    pub types: u64,
-    pub pairs: u64,
-    pub shapes: u64,
-    /// `ContactSum` per particle: the parents' in-place sums, then the
-    /// gather's totals.
-    pub sums: u64,
-    /// `MAX_CANDIDATES` u32 per particle: the candidates' indices.
-    pub cand: u64,
-    /// u32 per particle: how many candidates it wrote.
-    pub n_cand: u64,
-    /// `PARENT_BLOCK * MAX_CANDIDATES` u32 per parent block: the candidate
+    pub state: StatePtrs,
+    pub tables: PairTables,
+    /// Per particle: the parents' in-place sums, then the gather's totals.
+    pub sums: DevPtr<ContactSum<f32>>,
+    /// `MAX_CANDIDATES` per particle: the candidates' indices.
+    pub cand: DevPtr<u32>,
+    /// Per particle: how many candidates it wrote.
+    pub n_cand: DevPtr<u32>,
+    /// `PARENT_BLOCK * MAX_CANDIDATES` per parent block: the candidate
     /// slots (`i * MAX_CANDIDATES + k`) the block evaluates, compacted.
-    pub pair_list: u64,
-    /// u32 per parent block: the length of its `pair_list`; its thread 0
+    pub pair_list: DevPtr<u32>,
+    /// Per parent block: the length of its `pair_list`; its thread 0
     /// clears it after the launch.
-    pub block_count: u64,
-    /// `PairForce` per candidate slot.
-    pub pair_out: u64,
-    /// u32: device-side launches that failed (their pairs were evaluated
-    /// by the parent instead).
-    pub failures: u64,
-    pub n: u32,
-    pub n_cells: u32,
-    pub n_types: u32,
-    pub n_shapes: u32,
-    pub dt: f32,
-    pub grid: GridParams<f32>,
+    pub block_count: DevPtr<u32>,
+    /// Per candidate slot.
+    pub pair_out: DevPtr<PairForce<f32>>,
+    /// Device-side launches that failed (their pairs were evaluated by the
+    /// parent instead).
+    pub failures: DevPtr<u32>,
 }
 
-// SAFETY: repr(C): 18 u64, then five 4-byte fields, then GridParams<f32>
-// (nine 4-byte fields): 144 + 20 + 36 = 200 bytes, a multiple of 8: no
-// padding.
-unsafe impl bytemuck::Zeroable for DynArgs {}
-unsafe impl bytemuck::Pod for DynArgs {}
-const _: () = assert!(core::mem::size_of::<DynArgs>() == 200);
+/// A child grid's parameters: the block, and the parent block's list of
+/// `total` pairs. The device runtime's parameter buffer holds it as is.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ChildArgs {
+    pub args: DevPtr<DynArgs>,
+    pub list: DevPtr<u32>,
+    pub total: u32,
+    pub _pad: u32,
+}

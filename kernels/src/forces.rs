@@ -274,7 +274,10 @@ fn wall_hit<R: Scalar, const FRICTION: bool, const SPIN: bool>(
 /// one of each, after a bounding-sphere cull; with the contact, whether it
 /// is ill-conditioned.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "both bodies of a pair, each a position, a type and an orientation"
+)]
 pub fn narrow_phase<R: Scalar, const POLY: bool>(
     pos1: V3<R>,
     type1: &ParticleType<R>,

@@ -1,591 +1,279 @@
 //! GPU entry points: thin shims that compute the thread's index, bounds-check
-//! it, turn raw pointers into slices, and call the same pure functions the
-//! CPU backend calls. Every symbol is listed in [`crate::registry::Kernel`].
+//! it, build the views of their family's argument block ([`crate::args`]),
+//! and call the same pure functions the CPU backend calls. [`entries!`]
+//! defines each family once and compiles it per flag combination under the
+//! symbols [`crate::registry::Kernel`] names.
 //!
-//! Pointer arguments come from the CUDA backend, which allocates each buffer
-//! with the element count passed beside it.
+//! Every pointer in a block comes from the CUDA backend, which allocates
+//! each buffer with the element count that travels beside it.
 
-use core::arch::nvptx::{_block_dim_x, _block_idx_x, _thread_idx_x};
 use core::sync::atomic::{AtomicU32, Ordering};
 
-use glam::{Quat, Vec3};
-
+use crate::args::{ContactArgs, DriftArgs, GridArgs, KickArgs, ScanArgs, StatsArgs, WorldArgs};
 use crate::discharge::discharge_particle;
-use crate::forces::{
-    particle_contacts, world_contacts, ContactSum, MeshView, PairInputs, ParticleAos, StateView,
-    Unsorted, WorldInputs,
-};
+use crate::forces::{particle_contacts, world_contacts, ParticleAos, Unsorted};
 use crate::grid::hash_position;
 use crate::integrate::{drift_compensated, kick_particle};
-use crate::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
-use crate::shape::ConvexShape;
 use crate::sort::{chunk_scan, chunk_sum, insertion_sort};
-use crate::stats::{chunk_partial, StatsInputs, StatsPartial};
+use crate::stats::chunk_partial;
 
+#[cfg(target_arch = "nvptx64")]
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     // Unreachable by construction (no panicking indexing); trap if it is not.
     unsafe { core::arch::nvptx::trap() }
 }
 
+/// The thread and block registers and the block barrier: the hardware's on
+/// the GPU; stand-ins where the entry files are compiled for the host only
+/// to be linted (feature `gpu-lint`), never to run.
+pub(crate) mod arch {
+    #[cfg(target_arch = "nvptx64")]
+    pub use core::arch::nvptx::{_block_dim_x, _block_idx_x, _syncthreads, _thread_idx_x};
+
+    #[cfg(not(target_arch = "nvptx64"))]
+    mod host {
+        pub unsafe fn _block_dim_x() -> i32 {
+            1
+        }
+        pub unsafe fn _block_idx_x() -> i32 {
+            0
+        }
+        pub unsafe fn _thread_idx_x() -> i32 {
+            0
+        }
+        pub unsafe fn _syncthreads() {}
+    }
+    #[cfg(not(target_arch = "nvptx64"))]
+    pub use host::*;
+}
+
+/// Defines entry points whose one parameter is their family's argument
+/// block, once per subset of the listed flags (in the order of
+/// [`crate::registry::Flags::NAMES`]): each symbol gets `_name` for each
+/// flag set, and the bodies read each flag as a `const` boolean. Functions
+/// of one invocation share each variant's scope, so a parent can launch its
+/// own variant's child by name.
+macro_rules! entries {
+    ([$($flag:ident $name:literal),*] $($f:ident $base:literal ($a:ident: $args:ty) $body:block)+) => {
+        $crate::gpu::entries!(@split [] [] [$($flag $name),*] {$($f $base ($a: $args) $body)+});
+    };
+    (@split [$($set:ident = $val:literal),*] $suffix:tt [] {$($f:ident $base:literal ($a:ident: $args:ty) $body:block)+}) => {
+        const _: () = {
+            $(
+                #[allow(dead_code)]
+                const $set: bool = $val;
+            )*
+            $($crate::gpu::entry_fn!($suffix $f $base ($a: $args) $body);)+
+        };
+    };
+    (@split [$($set:ident = $val:literal),*] [$($on:literal)*] [$flag:ident $name:literal $(, $rf:ident $rn:literal)*] $fns:tt) => {
+        $crate::gpu::entries!(@split [$($set = $val,)* $flag = false] [$($on)*] [$($rf $rn),*] $fns);
+        $crate::gpu::entries!(@split [$($set = $val,)* $flag = true] [$($on)* $name] [$($rf $rn),*] $fns);
+    };
+}
+pub(crate) use entries;
+
+/// One entry point of [`entries!`]: a PTX kernel, or, where the entry files
+/// are compiled for the host to be linted, a C function of the same body.
+macro_rules! entry_fn {
+    ([$($on:literal)*] $f:ident $base:literal ($a:ident: $args:ty) $body:block) => {
+        #[cfg(target_arch = "nvptx64")]
+        #[export_name = concat!($base $(, "_", $on)*)]
+        pub unsafe extern "ptx-kernel" fn $f($a: $args) $body
+        #[cfg(not(target_arch = "nvptx64"))]
+        #[export_name = concat!($base $(, "_", $on)*)]
+        pub unsafe extern "C" fn $f($a: $args) $body
+    };
+}
+pub(crate) use entry_fn;
+
 #[inline(always)]
 pub(crate) fn index() -> usize {
+    use arch::{_block_dim_x, _block_idx_x, _thread_idx_x};
     unsafe { (_block_idx_x() as usize) * (_block_dim_x() as usize) + _thread_idx_x() as usize }
 }
 
+/// This thread's item of `n`, or none past the end.
 #[inline(always)]
-pub(crate) unsafe fn s<'a, T>(p: *const T, n: u32) -> &'a [T] {
-    if p.is_null() {
-        &[]
-    } else {
-        core::slice::from_raw_parts(p, n as usize)
-    }
+pub(crate) fn item(n: u32) -> Option<usize> {
+    let i = index();
+    (i < n as usize).then_some(i)
 }
 
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_drift(
-    n: u32,
-    pos: *mut Vec3,
-    carry: *mut Vec3,
-    vel: *const Vec3,
-    acc: *const Vec3,
-    dt: f32,
-) {
-    let i = index();
-    if i >= n as usize {
-        return;
-    }
-    let (p, c) = (pos.add(i), carry.add(i));
-    (*p, *c) = drift_compensated(*p, *c, *vel.add(i), *acc.add(i), dt);
-}
+entries!([] entry "blaze_drift" (a: DriftArgs) {
+    let s = a.state;
+    let Some(i) = item(s.n) else { return };
+    let (p, c) = (s.pos.at(i), s.carry.at(i));
+    (*p, *c) = drift_compensated(*p, *c, *s.vel.at(i), *s.acc.at(i), a.dt);
+});
 
-/// Removes the particles below the discharge plane.
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_discharge(
-    n: u32,
-    pos: *mut Vec3,
-    vel: *mut Vec3,
-    acc: *mut Vec3,
-    angvel: *mut Vec3,
-    ptype: *mut u32,
-    plane: Plane<f32>,
-    grid: GridParams<f32>,
-) {
-    let i = index();
-    if i >= n as usize {
-        return;
-    }
+// Removes the particles below the discharge plane.
+entries!([] entry "blaze_discharge" (a: DriftArgs) {
+    let s = a.state;
+    let Some(i) = item(s.n) else { return };
+    let (plane, grid) = (a.discharge, a.grid);
     discharge_particle(
         i,
-        &mut *pos.add(i),
-        &mut *vel.add(i),
-        &mut *acc.add(i),
-        &mut *angvel.add(i),
-        &mut *ptype.add(i),
+        &mut *s.pos.at(i),
+        &mut *s.vel.at(i),
+        &mut *s.acc.at(i),
+        &mut *s.angvel.at(i),
+        &mut *s.ptype.at(i),
         &plane,
         &grid,
     );
-}
+});
 
-/// Cell key of each particle, and its rank among the particles of its cell
-/// (from an atomic counter, so in no particular order).
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_hash_count(
-    n: u32,
-    pos: *const Vec3,
-    grid: GridParams<f32>,
-    keys: *mut u32,
-    rank: *mut u32,
-    counts: *mut u32,
-    n_cells: u32,
-) {
-    let i = index();
-    if i >= n as usize {
-        return;
+// Cell key of each particle, and its rank among the particles of its cell
+// (from an atomic counter, so in no particular order).
+entries!([] entry "blaze_hash_count" (a: GridArgs) {
+    let Some(i) = item(a.src.n) else { return };
+    let grid = a.grid;
+    let k = hash_position(*a.src.pos.at(i), &grid);
+    *a.keys.at(i) = k;
+    if k < a.n_cells {
+        let counter = AtomicU32::from_ptr(a.counts.at(k as usize));
+        *a.rank.at(i) = counter.fetch_add(1, Ordering::Relaxed);
     }
-    let k = hash_position(*pos.add(i), &grid);
-    *keys.add(i) = k;
-    if k < n_cells {
-        let counter = AtomicU32::from_ptr(counts.add(k as usize));
-        *rank.add(i) = counter.fetch_add(1, Ordering::Relaxed);
-    }
-}
+});
 
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_scan_reduce(
-    n: u32,
-    input: *const u32,
-    chunk: u32,
-    partial: *mut u32,
-    n_chunks: u32,
-) {
-    let t = index();
-    if t >= n_chunks as usize {
-        return;
-    }
-    *partial.add(t) = chunk_sum(t, s(input, n), chunk as usize);
-}
+entries!([] entry "blaze_scan_reduce" (a: ScanArgs) {
+    let Some(t) = item(a.n_chunks) else { return };
+    *a.partial.at(t) = chunk_sum(t, a.input.slice(a.n), a.chunk as usize);
+});
 
-/// Exclusive scan of each chunk from its offset; writes `start` and, when
-/// `end` is not null, the inclusive sums too (cell end = start + count).
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_scan_apply(
-    n: u32,
-    input: *const u32,
-    chunk: u32,
-    offsets: *const u32,
-    n_chunks: u32,
-    start: *mut u32,
-    end: *mut u32,
-) {
-    let t = index();
-    if t >= n_chunks as usize {
-        return;
-    }
-    chunk_scan(
-        t,
-        s(input, n),
-        chunk as usize,
-        *offsets.add(t),
-        |k, pre, post| {
-            *start.add(k) = pre;
-            if !end.is_null() {
-                *end.add(k) = post;
-            }
-        },
-    );
-}
+// Exclusive scan of each chunk from its offset; writes `start` and, when
+// `end` is not null, the inclusive sums too (cell end = start + count).
+entries!([] entry "blaze_scan_apply" (a: ScanArgs) {
+    let Some(t) = item(a.n_chunks) else { return };
+    chunk_scan(t, a.input.slice(a.n), a.chunk as usize, *a.offsets.at(t), |k, pre, post| {
+        *a.start.at(k) = pre;
+        if !a.end.is_null() {
+            *a.end.at(k) = post;
+        }
+    });
+});
 
-/// One thread scans a short array (the top of the scan hierarchy).
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_scan_serial(n: u32, input: *const u32, out: *mut u32) {
+// One thread scans a short array (the top of the scan hierarchy).
+entries!([] entry "blaze_scan_serial" (a: ScanArgs) {
     if index() != 0 {
         return;
     }
-    chunk_scan(0, s(input, n), n as usize, 0, |k, pre, _| *out.add(k) = pre);
-}
+    chunk_scan(0, a.input.slice(a.n), a.n as usize, 0, |k, pre, _| *a.start.at(k) = pre);
+});
 
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_scatter(
-    n: u32,
-    keys: *const u32,
-    rank: *const u32,
-    cell_start: *const u32,
-    n_cells: u32,
-    order: *mut u32,
-) {
-    let i = index();
-    if i >= n as usize {
+entries!([] entry "blaze_scatter" (a: GridArgs) {
+    let n = a.src.n;
+    let Some(i) = item(n) else { return };
+    let k = *a.keys.at(i);
+    if k >= a.n_cells {
         return;
     }
-    let k = *keys.add(i);
-    if k >= n_cells {
-        return;
-    }
-    let slot = *cell_start.add(k as usize) + *rank.add(i);
+    let slot = *a.cell_start.at(k as usize) + *a.rank.at(i);
     if slot < n {
-        *order.add(slot as usize) = i as u32;
+        *a.order.at(slot as usize) = i as u32;
     }
-}
+});
 
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_sort_cells(
-    n_cells: u32,
-    cell_start: *const u32,
-    cell_end: *const u32,
-    order: *mut u32,
-    n: u32,
-) {
-    let c = index();
-    if c >= n_cells as usize {
-        return;
-    }
-    let (a, b) = (*cell_start.add(c), *cell_end.add(c));
-    if b > a + 1 && b <= n {
+entries!([] entry "blaze_sort_cells" (a: GridArgs) {
+    let Some(c) = item(a.n_cells) else { return };
+    let (start, end) = (*a.cell_start.at(c), *a.cell_end.at(c));
+    if end > start + 1 && end <= a.src.n {
         insertion_sort(core::slice::from_raw_parts_mut(
-            order.add(a as usize),
-            (b - a) as usize,
+            a.order.at(start as usize),
+            (end - start) as usize,
         ));
     }
-}
+});
 
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_gather(
-    n: u32,
-    order: *const u32,
-    pos: *const Vec3,
-    carry: *const Vec3,
-    vel: *const Vec3,
-    acc: *const Vec3,
-    quat: *const Quat,
-    angvel: *const Vec3,
-    ptype: *const u32,
-    id: *const u32,
-    pos_out: *mut Vec3,
-    carry_out: *mut Vec3,
-    vel_out: *mut Vec3,
-    acc_out: *mut Vec3,
-    quat_out: *mut Quat,
-    angvel_out: *mut Vec3,
-    ptype_out: *mut u32,
-    id_out: *mut u32,
-) {
-    let i = index();
-    if i >= n as usize {
+entries!([] entry "blaze_gather" (a: GridArgs) {
+    let (s, d) = (a.src, a.dst);
+    let Some(i) = item(s.n) else { return };
+    let o = *a.order.at(i) as usize;
+    if o >= s.n as usize {
         return;
     }
-    let o = *order.add(i) as usize;
-    if o >= n as usize {
-        return;
-    }
-    *pos_out.add(i) = *pos.add(o);
-    *carry_out.add(i) = *carry.add(o);
-    *vel_out.add(i) = *vel.add(o);
-    *acc_out.add(i) = *acc.add(o);
-    *quat_out.add(i) = *quat.add(o);
-    *angvel_out.add(i) = *angvel.add(o);
-    *ptype_out.add(i) = *ptype.add(o);
-    *id_out.add(i) = *id.add(o);
-}
+    *d.pos.at(i) = *s.pos.at(o);
+    *d.carry.at(i) = *s.carry.at(o);
+    *d.vel.at(i) = *s.vel.at(o);
+    *d.acc.at(i) = *s.acc.at(o);
+    *d.quat.at(i) = *s.quat.at(o);
+    *d.angvel.at(i) = *s.angvel.at(o);
+    *d.ptype.at(i) = *s.ptype.at(o);
+    *d.id.at(i) = *s.id.at(o);
+});
 
-/// Tables shared by the particle passes, passed as one argument list.
-macro_rules! pair_inputs {
-    ($cell_start:ident, $cell_end:ident, $n_cells:ident, $grid:ident, $types:ident, $n_types:ident, $pairs:ident, $dt:ident) => {
-        PairInputs {
-            cell_start: s($cell_start, $n_cells),
-            cell_end: s($cell_end, $n_cells),
-            grid: $grid,
-            types: s($types, $n_types),
-            pairs: s($pairs, $n_types * $n_types),
-            shapes: &[],
-            n_types: $n_types,
-            dt: $dt,
-        }
-    };
-}
+entries!([FRICTION "friction", POLY "poly"] entry "blaze_contacts" (a: ContactArgs) {
+    let Some(i) = item(a.state.n) else { return };
+    let (view, inp) = (a.state.view(), a.tables.inputs());
+    *a.sums.at(i) = particle_contacts::<f32, _, FRICTION, POLY>(i, &view, &inp);
+});
 
-macro_rules! contacts_entry {
-    ($name:ident, $friction:literal) => {
-        #[no_mangle]
-        pub unsafe extern "ptx-kernel" fn $name(
-            n: u32,
-            pos: *const Vec3,
-            vel: *const Vec3,
-            acc: *const Vec3,
-            angvel: *const Vec3,
-            ptype: *const u32,
-            cell_start: *const u32,
-            cell_end: *const u32,
-            n_cells: u32,
-            grid: GridParams<f32>,
-            types: *const ParticleType<f32>,
-            n_types: u32,
-            pairs: *const ContactParams<f32>,
-            dt: f32,
-            out: *mut ContactSum<f32>,
-        ) {
-            let i = index();
-            if i >= n as usize {
-                return;
-            }
-            let view = StateView {
-                pos: s(pos, n),
-                vel: s(vel, n),
-                acc: s(acc, n),
-                angvel: s(angvel, n),
-                ptype: s(ptype, n),
-                quat: &[],
-            };
-            let inp = pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
-            *out.add(i) = particle_contacts::<f32, _, $friction, false>(i, &view, &inp);
-        }
-    };
-}
-contacts_entry!(blaze_contacts, false);
-contacts_entry!(blaze_contacts_friction, true);
-
-/// Contacts in a scene with polyhedra: orientations and the shape table too.
-macro_rules! contacts_poly_entry {
-    ($name:ident, $friction:literal) => {
-        #[no_mangle]
-        pub unsafe extern "ptx-kernel" fn $name(
-            n: u32,
-            pos: *const Vec3,
-            vel: *const Vec3,
-            acc: *const Vec3,
-            angvel: *const Vec3,
-            ptype: *const u32,
-            quat: *const Quat,
-            cell_start: *const u32,
-            cell_end: *const u32,
-            n_cells: u32,
-            grid: GridParams<f32>,
-            types: *const ParticleType<f32>,
-            n_types: u32,
-            pairs: *const ContactParams<f32>,
-            shapes: *const ConvexShape<f32>,
-            n_shapes: u32,
-            dt: f32,
-            out: *mut ContactSum<f32>,
-        ) {
-            let i = index();
-            if i >= n as usize {
-                return;
-            }
-            let view = StateView {
-                pos: s(pos, n),
-                vel: s(vel, n),
-                acc: s(acc, n),
-                angvel: s(angvel, n),
-                ptype: s(ptype, n),
-                quat: s(quat, n),
-            };
-            let mut inp =
-                pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
-            inp.shapes = s(shapes, n_shapes);
-            *out.add(i) = particle_contacts::<f32, _, $friction, true>(i, &view, &inp);
-        }
-    };
-}
-contacts_poly_entry!(blaze_contacts_poly, false);
-contacts_poly_entry!(blaze_contacts_poly_friction, true);
-
-/// Frictionless contacts with the state left in scene order: thread `i`
-/// is particle `i`, neighbours are reached through the sort permutation.
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_contacts_unsorted(
-    n: u32,
-    pos: *const Vec3,
-    vel: *const Vec3,
-    acc: *const Vec3,
-    angvel: *const Vec3,
-    ptype: *const u32,
-    order: *const u32,
-    cell_start: *const u32,
-    cell_end: *const u32,
-    n_cells: u32,
-    grid: GridParams<f32>,
-    types: *const ParticleType<f32>,
-    n_types: u32,
-    pairs: *const ContactParams<f32>,
-    dt: f32,
-    out: *mut ContactSum<f32>,
-) {
-    let i = index();
-    if i >= n as usize {
-        return;
-    }
-    let state = StateView {
-        pos: s(pos, n),
-        vel: s(vel, n),
-        acc: s(acc, n),
-        angvel: s(angvel, n),
-        ptype: s(ptype, n),
-        quat: &[],
-    };
+// Frictionless contacts with the state left in scene order: thread `i` is
+// particle `i`, neighbours are reached through the sort permutation.
+entries!([] entry "blaze_contacts_unsorted" (a: ContactArgs) {
+    let Some(i) = item(a.state.n) else { return };
     let src = Unsorted {
-        state,
-        order: s(order, n),
+        state: a.state.view(),
+        order: a.order.slice(a.state.n),
     };
-    let inp = pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
-    *out.add(i) = particle_contacts::<f32, _, false, false>(i, &src, &inp);
-}
+    let inp = a.tables.inputs();
+    *a.sums.at(i) = particle_contacts::<f32, _, false, false>(i, &src, &inp);
+});
 
-/// Frictionless contacts reading an array-of-structures copy of the state.
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_contacts_aos(
-    n: u32,
-    aos: *const ParticleAos<f32>,
-    cell_start: *const u32,
-    cell_end: *const u32,
-    n_cells: u32,
-    grid: GridParams<f32>,
-    types: *const ParticleType<f32>,
-    n_types: u32,
-    pairs: *const ContactParams<f32>,
-    dt: f32,
-    out: *mut ContactSum<f32>,
-) {
-    let i = index();
-    if i >= n as usize {
+// Frictionless contacts reading an array-of-structures copy of the state.
+entries!([] entry "blaze_contacts_aos" (a: ContactArgs) {
+    let Some(i) = item(a.state.n) else { return };
+    let src: &[ParticleAos<f32>] = a.aos.slice(a.state.n);
+    let inp = a.tables.inputs();
+    *a.sums.at(i) = particle_contacts::<f32, _, false, false>(i, &src, &inp);
+});
+
+entries!([] entry "blaze_pack_aos" (a: ContactArgs) {
+    let s = a.state;
+    let Some(i) = item(s.n) else { return };
+    *a.aos.at(i) = ParticleAos {
+        pos: *s.pos.at(i),
+        vel: *s.vel.at(i),
+        acc: *s.acc.at(i),
+        angvel: *s.angvel.at(i),
+        ptype: *s.ptype.at(i),
+    };
+});
+
+entries!([FRICTION "friction", DRAG "drag", POLY "poly"] entry "blaze_world" (a: WorldArgs) {
+    let Some(i) = item(a.state.n) else { return };
+    let inp = a.inputs();
+    let out = a.sums.at(i);
+    *out = world_contacts::<f32, FRICTION, DRAG, POLY>(i, *out, &inp);
+});
+
+// Without polyhedra, inertia is isotropic and needs no body frame.
+entries!([POLY "poly", ROTATION "rotation"] entry "blaze_kick" (a: KickArgs) {
+    let s = a.state;
+    let Some(i) = item(s.n) else { return };
+    let Some(ty) = a.types.slice(a.n_types).get(*s.ptype.at(i) as usize) else {
         return;
-    }
-    let src: &[ParticleAos<f32>] = s(aos, n);
-    let inp = pair_inputs!(cell_start, cell_end, n_cells, grid, types, n_types, pairs, dt);
-    *out.add(i) = particle_contacts::<f32, _, false, false>(i, &src, &inp);
-}
-
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_pack_aos(
-    n: u32,
-    pos: *const Vec3,
-    vel: *const Vec3,
-    acc: *const Vec3,
-    angvel: *const Vec3,
-    ptype: *const u32,
-    out: *mut ParticleAos<f32>,
-) {
-    let i = index();
-    if i >= n as usize {
-        return;
-    }
-    *out.add(i) = ParticleAos {
-        pos: *pos.add(i),
-        vel: *vel.add(i),
-        acc: *acc.add(i),
-        angvel: *angvel.add(i),
-        ptype: *ptype.add(i),
     };
-}
+    let sum = *a.sums.at(i);
+    kick_particle::<f32, ROTATION, { !POLY }>(
+        &mut *s.vel.at(i),
+        &mut *s.acc.at(i),
+        &mut *s.angvel.at(i),
+        &mut *s.quat.at(i),
+        ty,
+        sum.force,
+        sum.torque,
+        a.gravity,
+        a.dt,
+    );
+});
 
-macro_rules! world_entry {
-    ($name:ident, $friction:literal, $drag:literal, $poly:literal) => {
-        #[no_mangle]
-        pub unsafe extern "ptx-kernel" fn $name(
-            n: u32,
-            pos: *const Vec3,
-            vel: *const Vec3,
-            acc: *const Vec3,
-            angvel: *const Vec3,
-            ptype: *const u32,
-            quat: *const Quat,
-            types: *const ParticleType<f32>,
-            n_types: u32,
-            planes: *const Plane<f32>,
-            n_planes: u32,
-            wall_params: *const ContactParams<f32>,
-            n_walls: u32,
-            shapes: *const ConvexShape<f32>,
-            n_shapes: u32,
-            triangles: *const Triangle<f32>,
-            n_triangles: u32,
-            mesh_grid: GridParams<f32>,
-            mesh_cells: *const u32,
-            n_mesh_cells: u32,
-            mesh_items: *const u32,
-            n_mesh_items: u32,
-            drag: f32,
-            dt: f32,
-            sums: *mut ContactSum<f32>,
-        ) {
-            let i = index();
-            if i >= n as usize {
-                return;
-            }
-            let inp = WorldInputs {
-                state: StateView {
-                    pos: s(pos, n),
-                    vel: s(vel, n),
-                    acc: s(acc, n),
-                    angvel: s(angvel, n),
-                    ptype: s(ptype, n),
-                    quat: s(quat, n),
-                },
-                types: s(types, n_types),
-                planes: s(planes, n_planes),
-                wall_params: s(wall_params, n_walls * n_types),
-                shapes: s(shapes, n_shapes),
-                mesh: MeshView {
-                    triangles: s(triangles, n_triangles),
-                    grid: mesh_grid,
-                    cells: s(mesh_cells, n_mesh_cells),
-                    items: s(mesh_items, n_mesh_items),
-                },
-                n_types,
-                drag,
-                dt,
-            };
-            let out = sums.add(i);
-            *out = world_contacts::<f32, $friction, $drag, $poly>(i, *out, &inp);
-        }
-    };
-}
-world_entry!(blaze_world, false, false, false);
-world_entry!(blaze_world_friction, true, false, false);
-world_entry!(blaze_world_drag, false, true, false);
-world_entry!(blaze_world_friction_drag, true, true, false);
-world_entry!(blaze_world_poly, false, false, true);
-world_entry!(blaze_world_poly_friction, true, false, true);
-world_entry!(blaze_world_poly_drag, false, true, true);
-world_entry!(blaze_world_poly_friction_drag, true, true, true);
-
-macro_rules! kick_entry {
-    ($name:ident, $rotation:literal, $isotropic:literal) => {
-        #[no_mangle]
-        pub unsafe extern "ptx-kernel" fn $name(
-            n: u32,
-            vel: *mut Vec3,
-            acc: *mut Vec3,
-            angvel: *mut Vec3,
-            quat: *mut Quat,
-            ptype: *const u32,
-            types: *const ParticleType<f32>,
-            n_types: u32,
-            sums: *const ContactSum<f32>,
-            gravity: Vec3,
-            dt: f32,
-        ) {
-            let i = index();
-            if i >= n as usize {
-                return;
-            }
-            let Some(ty) = s(types, n_types).get(*ptype.add(i) as usize) else {
-                return;
-            };
-            let sum = *sums.add(i);
-            kick_particle::<f32, $rotation, $isotropic>(
-                &mut *vel.add(i),
-                &mut *acc.add(i),
-                &mut *angvel.add(i),
-                &mut *quat.add(i),
-                ty,
-                sum.force,
-                sum.torque,
-                gravity,
-                dt,
-            );
-        }
-    };
-}
-kick_entry!(blaze_kick, false, true);
-kick_entry!(blaze_kick_rotation, true, true);
-kick_entry!(blaze_kick_general, true, false);
-
-#[no_mangle]
-pub unsafe extern "ptx-kernel" fn blaze_stats_partials(
-    n: u32,
-    chunk: u32,
-    pos: *const Vec3,
-    vel: *const Vec3,
-    quat: *const Quat,
-    angvel: *const Vec3,
-    ptype: *const u32,
-    sums: *const ContactSum<f32>,
-    types: *const ParticleType<f32>,
-    n_types: u32,
-    gravity: Vec3,
-    discharge: Plane<f32>,
-    count_discharge: u32,
-    out: *mut StatsPartial,
-    n_chunks: u32,
-) {
-    let t = index();
-    if t >= n_chunks as usize {
-        return;
-    }
-    let inp = StatsInputs {
-        pos: s(pos, n),
-        vel: s(vel, n),
-        quat: s(quat, n),
-        angvel: s(angvel, n),
-        ptype: s(ptype, n),
-        sums: s(sums, n),
-        types: s(types, n_types),
-        gravity,
-        discharge,
-        count_discharge: count_discharge != 0,
-    };
-    let start = t * chunk as usize;
-    let end = (start + chunk as usize).min(n as usize);
-    *out.add(t) = chunk_partial(start, end, &inp);
-}
+entries!([] entry "blaze_stats_partials" (a: StatsArgs) {
+    let Some(t) = item(a.n_chunks) else { return };
+    let inp = a.inputs();
+    let start = t * a.chunk as usize;
+    let end = (start + a.chunk as usize).min(a.state.n as usize);
+    *a.out.at(t) = chunk_partial(start, end, &inp);
+});

@@ -104,7 +104,10 @@ pub fn normalize_quat<R: Scalar>(q: Q<R>) -> Q<R> {
 /// The end of a step for one particle: eq. 6 with the new acceleration from
 /// `force`, then (with `ROTATION`) eqs. 7-8. `acc` becomes `a_k`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one particle's state arrays, each passed by itself as the GPU entry reads them"
+)]
 pub fn kick_particle<R: Scalar, const ROTATION: bool, const ISOTROPIC: bool>(
     vel: &mut V3<R>,
     acc: &mut V3<R>,

@@ -7,23 +7,41 @@
 //! allocates, formats or indexes with a panicking `[]`.
 
 #![no_std]
+// Lint policy: clippy's defaults are errors in CI (`-D warnings`), over the
+// GPU entry files too (feature `gpu-lint`). The kernels never panic, so
+// nothing that can is allowed outside tests. Allowed, with their reasons:
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::todo)
+)]
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "`!(a < b)` is how the kernels reject NaN along with the out-of-range case"
+)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "index loops over 3x3 matrices and xyz components read as the formulas do"
+)]
 #![cfg_attr(
     target_arch = "nvptx64",
     feature(abi_ptx, stdarch_nvptx, core_intrinsics)
 )]
 #![cfg_attr(target_arch = "nvptx64", allow(internal_features))]
 
+pub mod args;
 #[cfg(feature = "std")]
 pub mod closed_form;
 pub mod discharge;
 pub mod dynamic;
 pub mod force_law;
 pub mod forces;
-#[cfg(target_arch = "nvptx64")]
+// The entry points: PTX kernels, or host functions under `gpu-lint`, so
+// that clippy reads them.
+#[cfg(any(target_arch = "nvptx64", feature = "gpu-lint"))]
 mod gpu;
-#[cfg(all(target_arch = "nvptx64", feature = "dynamic"))]
+#[cfg(all(any(target_arch = "nvptx64", feature = "gpu-lint"), feature = "dynamic"))]
 mod gpu_dynamic;
-#[cfg(target_arch = "nvptx64")]
+#[cfg(any(target_arch = "nvptx64", feature = "gpu-lint"))]
 mod gpu_split;
 pub mod grid;
 pub mod integrate;

@@ -1,11 +1,71 @@
-//! The one list of GPU entry points. `gpu.rs` defines each symbol, the CUDA
-//! backend loads them by [`Kernel`], and a test checks that every symbol is
-//! in every embedded PTX file: no kernel name is spelled anywhere else.
+//! The one list of GPU entry points. A kernel is a [`Family`] (one argument
+//! block, one body) compiled once per combination of the physics [`Flags`]
+//! the family varies over; its PTX symbol is the family's base name with
+//! `_flag` for each flag set, in [`Flags::NAMES`] order (`blaze_world_friction_poly`).
+//! `gpu.rs` defines the variants from the same flag list, the CUDA backend
+//! loads them by [`Kernel`], the CPU backend turns the same [`Flags`] into
+//! const generics with [`with_flags!`](crate::with_flags), and a test checks that every
+//! variant is in every embedded PTX file.
 
-/// A GPU entry point.
+use core::fmt;
+
+/// Physics switches that select a compiled variant: a scene compiles in no
+/// more than it uses.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Flags(pub u8);
+
+impl Flags {
+    pub const NONE: Flags = Flags(0);
+    /// Tangential forces (some contact has mu > 0).
+    pub const FRICTION: Flags = Flags(1);
+    /// Quadratic air drag.
+    pub const DRAG: Flags = Flags(1 << 1);
+    /// Some particle type is a polyhedron: orientations and shape tables.
+    pub const POLY: Flags = Flags(1 << 2);
+    /// Angular velocity and orientation evolve.
+    pub const ROTATION: Flags = Flags(1 << 3);
+
+    /// Each flag with its symbol suffix, in the order suffixes are written.
+    pub const NAMES: [(Flags, &'static str); 4] = [
+        (Flags::FRICTION, "friction"),
+        (Flags::DRAG, "drag"),
+        (Flags::POLY, "poly"),
+        (Flags::ROTATION, "rotation"),
+    ];
+
+    pub const fn contains(self, f: Flags) -> bool {
+        self.0 & f.0 == f.0
+    }
+
+    pub const fn union(self, f: Flags) -> Flags {
+        Flags(self.0 | f.0)
+    }
+
+    pub const fn intersect(self, f: Flags) -> Flags {
+        Flags(self.0 & f.0)
+    }
+
+    pub const fn without(self, f: Flags) -> Flags {
+        Flags(self.0 & !f.0)
+    }
+
+    /// Every subset of `self`, `self` itself first.
+    pub fn subsets(self) -> impl Iterator<Item = Flags> {
+        let all = self.0;
+        let mut next = Some(all);
+        core::iter::from_fn(move || {
+            let s = next?;
+            next = (s != 0).then(|| (s - 1) & all);
+            Some(Flags(s))
+        })
+    }
+}
+
+/// A kernel family: one entry body over one argument block.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Kernel {
+pub enum Family {
     Drift,
+    Discharge,
     HashCount,
     ScanReduce,
     ScanApply,
@@ -13,126 +73,154 @@ pub enum Kernel {
     Scatter,
     SortCells,
     Gather,
-    ContactsSoa,
-    ContactsSoaFriction,
+    /// The flat contact pass over the sorted state.
+    Contacts,
+    /// The paper's unsorted-state ablation (frictionless spheres).
     ContactsUnsorted,
+    /// The paper's array-of-structures ablation (frictionless spheres).
     ContactsAos,
-    World,
-    WorldFriction,
-    WorldDrag,
-    WorldFrictionDrag,
-    Kick,
-    KickRotation,
-    StatsPartials,
     PackAos,
-    ContactsPoly,
-    ContactsPolyFriction,
-    WorldPoly,
-    WorldPolyFriction,
-    WorldPolyDrag,
-    WorldPolyFrictionDrag,
-    KickGeneral,
-    Discharge,
-    ContactsDynParent,
-    ContactsDynParentFriction,
-    ContactsDynChild,
-    ContactsDynChildFriction,
-    ContactsDynGather,
-    ContactsDynGatherFriction,
-    ContactsSplitRows,
-    ContactsSplitRowsFriction,
-    ContactsSplitPairs,
-    ContactsSplitPairsFriction,
+    World,
+    Kick,
+    StatsPartials,
+    SplitRows,
+    SplitPairs,
+    DynGather,
+    /// Only in the dynamic-parallelism module.
+    DynParent,
+    /// Only in the dynamic-parallelism module.
+    DynChild,
+}
+
+impl Family {
+    pub const ALL: [Family; 21] = [
+        Family::Drift,
+        Family::Discharge,
+        Family::HashCount,
+        Family::ScanReduce,
+        Family::ScanApply,
+        Family::ScanSerial,
+        Family::Scatter,
+        Family::SortCells,
+        Family::Gather,
+        Family::Contacts,
+        Family::ContactsUnsorted,
+        Family::ContactsAos,
+        Family::PackAos,
+        Family::World,
+        Family::Kick,
+        Family::StatsPartials,
+        Family::SplitRows,
+        Family::SplitPairs,
+        Family::DynGather,
+        Family::DynParent,
+        Family::DynChild,
+    ];
+
+    /// The PTX symbol of the variant with no flag set.
+    pub const fn base(self) -> &'static str {
+        match self {
+            Family::Drift => "blaze_drift",
+            Family::Discharge => "blaze_discharge",
+            Family::HashCount => "blaze_hash_count",
+            Family::ScanReduce => "blaze_scan_reduce",
+            Family::ScanApply => "blaze_scan_apply",
+            Family::ScanSerial => "blaze_scan_serial",
+            Family::Scatter => "blaze_scatter",
+            Family::SortCells => "blaze_sort_cells",
+            Family::Gather => "blaze_gather",
+            Family::Contacts => "blaze_contacts",
+            Family::ContactsUnsorted => "blaze_contacts_unsorted",
+            Family::ContactsAos => "blaze_contacts_aos",
+            Family::PackAos => "blaze_pack_aos",
+            Family::World => "blaze_world",
+            Family::Kick => "blaze_kick",
+            Family::StatsPartials => "blaze_stats_partials",
+            Family::SplitRows => "blaze_contacts_split_rows",
+            Family::SplitPairs => "blaze_contacts_split_pairs",
+            Family::DynGather => "blaze_contacts_dyn_gather",
+            Family::DynParent => "blaze_contacts_dyn_parent",
+            Family::DynChild => "blaze_contacts_dyn_child",
+        }
+    }
+
+    /// The flags the family is compiled over.
+    pub const fn varies(self) -> Flags {
+        match self {
+            Family::Contacts => Flags::FRICTION.union(Flags::POLY),
+            Family::World => Flags::FRICTION.union(Flags::DRAG).union(Flags::POLY),
+            // Without polyhedra the inertia is isotropic and needs no frame.
+            Family::Kick => Flags::POLY.union(Flags::ROTATION),
+            Family::SplitRows
+            | Family::SplitPairs
+            | Family::DynGather
+            | Family::DynParent
+            | Family::DynChild => Flags::FRICTION,
+            _ => Flags::NONE,
+        }
+    }
+
+    /// In the dynamic-parallelism module only (which has the rest too).
+    pub const fn dynamic_only(self) -> bool {
+        matches!(self, Family::DynParent | Family::DynChild)
+    }
+}
+
+/// A GPU entry point: a family compiled for some flags.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Kernel {
+    pub family: Family,
+    /// Only flags the family varies over.
+    pub flags: Flags,
 }
 
 impl Kernel {
-    pub const ALL: [Kernel; 34] = [
-        Kernel::Drift,
-        Kernel::HashCount,
-        Kernel::ScanReduce,
-        Kernel::ScanApply,
-        Kernel::ScanSerial,
-        Kernel::Scatter,
-        Kernel::SortCells,
-        Kernel::Gather,
-        Kernel::ContactsSoa,
-        Kernel::ContactsSoaFriction,
-        Kernel::ContactsUnsorted,
-        Kernel::ContactsAos,
-        Kernel::World,
-        Kernel::WorldFriction,
-        Kernel::WorldDrag,
-        Kernel::WorldFrictionDrag,
-        Kernel::Kick,
-        Kernel::KickRotation,
-        Kernel::StatsPartials,
-        Kernel::PackAos,
-        Kernel::ContactsPoly,
-        Kernel::ContactsPolyFriction,
-        Kernel::WorldPoly,
-        Kernel::WorldPolyFriction,
-        Kernel::WorldPolyDrag,
-        Kernel::WorldPolyFrictionDrag,
-        Kernel::KickGeneral,
-        Kernel::Discharge,
-        Kernel::ContactsSplitRows,
-        Kernel::ContactsSplitRowsFriction,
-        Kernel::ContactsSplitPairs,
-        Kernel::ContactsSplitPairsFriction,
-        Kernel::ContactsDynGather,
-        Kernel::ContactsDynGatherFriction,
-    ];
-
-    /// The dynamic-parallelism narrow phase's entry points: only in the
-    /// dynamic module (which has [`Kernel::ALL`] too).
-    pub const DYNAMIC: [Kernel; 4] = [
-        Kernel::ContactsDynParent,
-        Kernel::ContactsDynParentFriction,
-        Kernel::ContactsDynChild,
-        Kernel::ContactsDynChildFriction,
-    ];
-
-    /// The PTX symbol.
-    pub const fn symbol(self) -> &'static str {
-        match self {
-            Kernel::Drift => "blaze_drift",
-            Kernel::HashCount => "blaze_hash_count",
-            Kernel::ScanReduce => "blaze_scan_reduce",
-            Kernel::ScanApply => "blaze_scan_apply",
-            Kernel::ScanSerial => "blaze_scan_serial",
-            Kernel::Scatter => "blaze_scatter",
-            Kernel::SortCells => "blaze_sort_cells",
-            Kernel::Gather => "blaze_gather",
-            Kernel::ContactsSoa => "blaze_contacts",
-            Kernel::ContactsSoaFriction => "blaze_contacts_friction",
-            Kernel::ContactsUnsorted => "blaze_contacts_unsorted",
-            Kernel::ContactsAos => "blaze_contacts_aos",
-            Kernel::World => "blaze_world",
-            Kernel::WorldFriction => "blaze_world_friction",
-            Kernel::WorldDrag => "blaze_world_drag",
-            Kernel::WorldFrictionDrag => "blaze_world_friction_drag",
-            Kernel::Kick => "blaze_kick",
-            Kernel::KickRotation => "blaze_kick_rotation",
-            Kernel::StatsPartials => "blaze_stats_partials",
-            Kernel::PackAos => "blaze_pack_aos",
-            Kernel::ContactsPoly => "blaze_contacts_poly",
-            Kernel::ContactsPolyFriction => "blaze_contacts_poly_friction",
-            Kernel::WorldPoly => "blaze_world_poly",
-            Kernel::WorldPolyFriction => "blaze_world_poly_friction",
-            Kernel::WorldPolyDrag => "blaze_world_poly_drag",
-            Kernel::WorldPolyFrictionDrag => "blaze_world_poly_friction_drag",
-            Kernel::KickGeneral => "blaze_kick_general",
-            Kernel::Discharge => "blaze_discharge",
-            Kernel::ContactsDynParent => "blaze_contacts_dyn_parent",
-            Kernel::ContactsDynParentFriction => "blaze_contacts_dyn_parent_friction",
-            Kernel::ContactsDynChild => "blaze_contacts_dyn_child",
-            Kernel::ContactsDynChildFriction => "blaze_contacts_dyn_child_friction",
-            Kernel::ContactsDynGather => "blaze_contacts_dyn_gather",
-            Kernel::ContactsDynGatherFriction => "blaze_contacts_dyn_gather_friction",
-            Kernel::ContactsSplitRows => "blaze_contacts_split_rows",
-            Kernel::ContactsSplitRowsFriction => "blaze_contacts_split_rows_friction",
-            Kernel::ContactsSplitPairs => "blaze_contacts_split_pairs",
-            Kernel::ContactsSplitPairsFriction => "blaze_contacts_split_pairs_friction",
+    /// The variant of `family` that a scene with `flags` runs.
+    pub const fn of(family: Family, flags: Flags) -> Kernel {
+        Kernel {
+            family,
+            flags: flags.intersect(family.varies()),
         }
     }
+
+    /// Every variant of every family, or of those in the plain module.
+    pub fn all(dynamic: bool) -> impl Iterator<Item = Kernel> {
+        Family::ALL
+            .into_iter()
+            .filter(move |f| dynamic || !f.dynamic_only())
+            .flat_map(|f| f.varies().subsets().map(move |s| Kernel::of(f, s)))
+    }
+}
+
+/// The PTX symbol.
+impl fmt::Display for Kernel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.family.base())?;
+        for (flag, name) in Flags::NAMES {
+            if self.flags.contains(flag) {
+                write!(f, "_{name}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Evaluates `$body` with each named flag of `$flags` bound to a `const`
+/// boolean of the same name, so a runtime [`Flags`] value picks the const
+/// generic instance: `with_flags!(flags; FRICTION, POLY => pass::<FRICTION, POLY>())`.
+/// The names are [`Flags`]' associated constants.
+#[macro_export]
+macro_rules! with_flags {
+    ($flags:expr; => $body:expr) => {
+        $body
+    };
+    ($flags:expr; $name:ident $(, $rest:ident)* => $body:expr) => {
+        if $flags.contains($crate::registry::Flags::$name) {
+            const $name: bool = true;
+            $crate::with_flags!($flags; $($rest),* => $body)
+        } else {
+            const $name: bool = false;
+            $crate::with_flags!($flags; $($rest),* => $body)
+        }
+    };
 }

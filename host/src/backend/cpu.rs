@@ -14,34 +14,24 @@ use blaze_kernels::forces::{
     WorldInputs, MAX_CANDIDATES,
 };
 use blaze_kernels::integrate::{acceleration, drift_compensated, kick_particle};
-use blaze_kernels::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
-use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
-use blaze_kernels::{Scalar, Vector3, V3};
+use blaze_kernels::{with_flags, Scalar, Vector3};
 use rayon::prelude::*;
 
+use super::tables::Tables;
 use super::{
     reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK,
 };
 use crate::error::{Error, Result};
 use crate::engine::grid::Grid;
-use crate::scene::mesh::MeshGrid;
-use crate::engine::model::{Model, ModelFlags, NarrowPhase};
+use crate::engine::model::{Model, NarrowPhase};
 use crate::engine::state::{compensated_position, State};
-use blaze_kernels::math::{to_f64x3, v3};
+use crate::scene::mesh::MeshGrid;
+use blaze_kernels::math::to_f64x3;
 
 pub struct CpuBackend<R: Scalar> {
-    types: Vec<ParticleType<R>>,
-    shapes: Vec<ConvexShape<R>>,
-    pairs: Vec<ContactParams<R>>,
-    planes: Vec<Plane<R>>,
-    wall_params: Vec<ContactParams<R>>,
-    n_types: u32,
-    gravity: V3<R>,
-    drag: R,
-    dt: R,
+    tables: Tables<R>,
     dt_f64: f64,
-    flags: ModelFlags,
     sort_interval: u32,
     state: State<R>,
     scratch: State<R>,
@@ -52,12 +42,8 @@ pub struct CpuBackend<R: Scalar> {
     split: Option<Split<R>>,
     steps: u64,
     times: PhaseTimes,
+    /// The mesh walls' gates, which open between steps.
     mesh: MeshGrid,
-    triangles: Vec<Triangle<R>>,
-    mesh_grid: GridParams<R>,
-    discharge: Plane<R>,
-    count_discharge: bool,
-    remove: bool,
 }
 
 /// Whether the CPU runs the dynamic narrow phase's split for `model`. With
@@ -86,26 +72,9 @@ impl<R: Scalar> CpuBackend<R> {
     /// that the first step has `a_0`.
     pub fn new(model: &Model) -> Result<Self> {
         let n = model.n_particles();
-        let conv = |p: &ContactParams<f64>| ContactParams {
-            kn: R::lit(p.kn),
-            eta: R::lit(p.eta),
-            mu: R::lit(p.mu),
-            gamma: R::lit(p.gamma),
-        };
-        let mesh = &model.mesh_grid;
-        let (discharge, count_discharge, remove) = model.discharge_plane::<R>();
         let mut b = CpuBackend {
-            types: model.types.iter().map(|t| t.to_kernel()).collect(),
-            shapes: model.shapes.iter().map(|s| s.to_kernel()).collect(),
-            pairs: model.pair_params.iter().map(conv).collect(),
-            planes: model.walls.iter().map(|w| w.to_kernel()).collect(),
-            wall_params: model.wall_params.iter().map(conv).collect(),
-            n_types: model.types.len() as u32,
-            gravity: v3::<R>(model.gravity),
-            drag: R::lit(model.drag),
-            dt: R::lit(model.dt),
+            tables: Tables::new(model),
             dt_f64: model.dt,
-            flags: model.flags,
             sort_interval: model.sort_interval,
             state: State::from_model(model),
             scratch: State::default(),
@@ -118,16 +87,11 @@ impl<R: Scalar> CpuBackend<R> {
             }),
             steps: model.start_step,
             times: PhaseTimes::default(),
-            mesh: mesh.clone(),
-            triangles: mesh.triangles_as::<R>(),
-            mesh_grid: mesh.grid_as::<R>(),
-            discharge,
-            count_discharge,
-            remove,
+            mesh: model.mesh_grid.clone(),
         };
         b.rebuild_grid();
         b.forces();
-        let (types, gravity) = (&b.types, b.gravity);
+        let (types, gravity) = (&b.tables.types, b.tables.gravity);
         (
             b.state.acc.par_iter_mut(),
             b.state.ptype.par_iter(),
@@ -168,112 +132,123 @@ impl<R: Scalar> CpuBackend<R> {
     }
 
     fn forces(&mut self) {
-        match (self.flags.friction, self.flags.drag, self.flags.polyhedra) {
-            (false, false, false) => self.forces_with::<false, false, false>(),
-            (false, true, false) => self.forces_with::<false, true, false>(),
-            (true, false, false) => self.forces_with::<true, false, false>(),
-            (true, true, false) => self.forces_with::<true, true, false>(),
-            (false, false, true) => self.forces_with::<false, false, true>(),
-            (false, true, true) => self.forces_with::<false, true, true>(),
-            (true, false, true) => self.forces_with::<true, false, true>(),
-            (true, true, true) => self.forces_with::<true, true, true>(),
-        }
+        with_flags!(self.tables.flags; FRICTION, DRAG, POLY => self.forces_with::<FRICTION, DRAG, POLY>())
     }
 
-    fn forces_with<const FRICTION: bool, const DRAG: bool, const POLY: bool>(&mut self) {
+    fn view(&self) -> StateView<'_, R> {
         let s = &self.state;
-        let view = StateView {
+        StateView {
             pos: &s.pos,
             vel: &s.vel,
             acc: &s.acc,
             angvel: &s.angvel,
             ptype: &s.ptype,
             quat: &s.quat,
-        };
-        let t = Instant::now();
-        let inp = PairInputs {
+        }
+    }
+
+    fn pair_inputs(&self) -> PairInputs<'_, R> {
+        let t = &self.tables;
+        PairInputs {
             cell_start: &self.grid.cell_start,
             cell_end: &self.grid.cell_end,
             grid: self.grid.params,
-            types: &self.types,
-            pairs: &self.pairs,
-            shapes: &self.shapes,
-            n_types: self.n_types,
-            dt: self.dt,
-        };
-        match (&mut self.split, POLY) {
-            (Some(sp), true) => {
-                // Parents: spheres in place, polyhedron candidates to rows.
-                (
-                    self.sums.par_iter_mut(),
-                    sp.cand.par_chunks_mut(MAX_CANDIDATES),
-                    sp.n_cand.par_iter_mut(),
-                )
-                    .into_par_iter()
-                    .enumerate()
-                    .for_each(|(i, (out, cand, n))| {
-                        (*out, *n) =
-                            particle_contacts_split::<R, _, FRICTION>(i, &view, &inp, cand);
-                    });
-                // Children: the candidate pairs each particle evaluates.
-                (
-                    sp.pair_out.par_chunks_mut(MAX_CANDIDATES),
-                    sp.cand.par_chunks(MAX_CANDIDATES),
-                    sp.n_cand.par_iter(),
-                )
-                    .into_par_iter()
-                    .enumerate()
-                    .for_each(|(i, (out, cand, &n))| {
-                        for (p, &j) in out.iter_mut().zip(cand).take(n as usize) {
-                            if evaluates(i, j) {
-                                *p =
-                                    candidate_contact::<R, _, FRICTION>(i, j as usize, &view, &inp);
-                            }
-                        }
-                    });
-                // Gather, in the flat pass's order.
-                let rows = CandidateRows {
-                    cand: &sp.cand,
-                    n_cand: &sp.n_cand,
-                    pair_out: &sp.pair_out,
-                };
-                self.sums.par_iter_mut().enumerate().for_each(|(i, out)| {
-                    *out = gather_contacts::<R, _, FRICTION>(i, *out, &rows, &view, &inp);
-                });
-            }
-            _ => self.sums.par_iter_mut().enumerate().for_each(|(i, out)| {
-                *out = particle_contacts::<R, _, FRICTION, POLY>(i, &view, &inp)
-            }),
+            types: &t.types,
+            pairs: &t.pairs,
+            shapes: &t.shapes,
+            n_types: t.n_types(),
+            dt: t.dt,
         }
-        let t2 = Instant::now();
-        self.times.contact += t2 - t;
-        let winp = WorldInputs {
-            state: view,
-            types: &self.types,
-            planes: &self.planes,
-            wall_params: &self.wall_params,
-            shapes: &self.shapes,
+    }
+
+    fn world_inputs(&self) -> WorldInputs<'_, R> {
+        let t = &self.tables;
+        WorldInputs {
+            state: self.view(),
+            types: &t.types,
+            planes: &t.planes,
+            wall_params: &t.wall_params,
+            shapes: &t.shapes,
             mesh: MeshView {
-                triangles: &self.triangles,
-                grid: self.mesh_grid,
+                triangles: &t.triangles,
+                grid: t.mesh_grid,
                 cells: &self.mesh.cells,
                 items: &self.mesh.items,
             },
-            n_types: self.n_types,
-            drag: self.drag,
-            dt: self.dt,
-        };
-        if !self.planes.is_empty() || !self.triangles.is_empty() || DRAG {
-            self.sums.par_iter_mut().enumerate().for_each(|(i, out)| {
+            n_types: t.n_types(),
+            drag: t.drag,
+            dt: t.dt,
+        }
+    }
+
+    fn forces_with<const FRICTION: bool, const DRAG: bool, const POLY: bool>(&mut self) {
+        let t = Instant::now();
+        let mut sums = std::mem::take(&mut self.sums);
+        let mut split = self.split.take();
+        match (&mut split, POLY) {
+            (Some(sp), true) => self.split_contacts::<FRICTION>(&mut sums, sp),
+            _ => {
+                let (view, inp) = (self.view(), self.pair_inputs());
+                sums.par_iter_mut().enumerate().for_each(|(i, out)| {
+                    *out = particle_contacts::<R, _, FRICTION, POLY>(i, &view, &inp)
+                });
+            }
+        }
+        let t2 = Instant::now();
+        self.times.contact += t2 - t;
+        if self.tables.has_world() {
+            let winp = self.world_inputs();
+            sums.par_iter_mut().enumerate().for_each(|(i, out)| {
                 *out = world_contacts::<R, FRICTION, DRAG, POLY>(i, *out, &winp)
             });
         }
+        (self.sums, self.split) = (sums, split);
         self.times.world += t2.elapsed();
+    }
+
+    /// The dynamic narrow phase's three stages with rayon.
+    fn split_contacts<const FRICTION: bool>(&self, sums: &mut [ContactSum<R>], sp: &mut Split<R>) {
+        let (view, inp) = (self.view(), self.pair_inputs());
+        // Parents: spheres in place, polyhedron candidates to rows.
+        (
+            sums.par_iter_mut(),
+            sp.cand.par_chunks_mut(MAX_CANDIDATES),
+            sp.n_cand.par_iter_mut(),
+        )
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(i, (out, cand, n))| {
+                (*out, *n) = particle_contacts_split::<R, _, FRICTION>(i, &view, &inp, cand);
+            });
+        // Children: the candidate pairs each particle evaluates.
+        (
+            sp.pair_out.par_chunks_mut(MAX_CANDIDATES),
+            sp.cand.par_chunks(MAX_CANDIDATES),
+            sp.n_cand.par_iter(),
+        )
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(i, (out, cand, &n))| {
+                for (p, &j) in out.iter_mut().zip(cand).take(n as usize) {
+                    if evaluates(i, j) {
+                        *p = candidate_contact::<R, _, FRICTION>(i, j as usize, &view, &inp);
+                    }
+                }
+            });
+        // Gather, in the flat pass's order.
+        let rows = CandidateRows {
+            cand: &sp.cand,
+            n_cand: &sp.n_cand,
+            pair_out: &sp.pair_out,
+        };
+        sums.par_iter_mut().enumerate().for_each(|(i, out)| {
+            *out = gather_contacts::<R, _, FRICTION>(i, *out, &rows, &view, &inp);
+        });
     }
 
     fn drift_all(&mut self) {
         let t = Instant::now();
-        let dt = self.dt;
+        let dt = self.tables.dt;
         let s = &mut self.state;
         (
             s.pos.par_iter_mut(),
@@ -288,17 +263,15 @@ impl<R: Scalar> CpuBackend<R> {
 
     fn kick_all(&mut self) {
         let t = Instant::now();
-        match (self.flags.rotation, self.flags.polyhedra) {
-            (false, _) => self.kick_with::<false, true>(),
-            (true, false) => self.kick_with::<true, true>(),
-            (true, true) => self.kick_with::<true, false>(),
-        }
+        // Without polyhedra, inertia is isotropic and needs no body frame.
+        with_flags!(self.tables.flags; ROTATION, POLY => self.kick_with::<ROTATION, { !POLY }>());
         self.times.integrate += t.elapsed();
     }
 
     /// `ISOTROPIC`: spheres only, whose inertia needs no frame.
     fn kick_with<const ROTATION: bool, const ISOTROPIC: bool>(&mut self) {
-        let (dt, gravity, types) = (self.dt, self.gravity, &self.types);
+        let t = &self.tables;
+        let (dt, gravity, types) = (t.dt, t.gravity, &t.types);
         let s = &mut self.state;
         (
             s.vel.par_iter_mut(),
@@ -363,8 +336,8 @@ impl<R: Scalar> Backend for CpuBackend<R> {
 
     fn step(&mut self) -> Result<()> {
         self.drift_all();
-        if self.remove {
-            let (plane, grid) = (self.discharge, self.grid.params);
+        if self.tables.remove {
+            let (plane, grid) = (self.tables.discharge, self.grid.params);
             let s = &mut self.state;
             (
                 s.pos.par_iter_mut(),
@@ -380,7 +353,7 @@ impl<R: Scalar> Backend for CpuBackend<R> {
                 });
         }
         if self.mesh.open_gates((self.steps + 1) as f64 * self.dt_f64) {
-            self.triangles = self.mesh.triangles_as::<R>();
+            self.tables.triangles = self.mesh.triangles_as::<R>();
         }
         if self.steps % self.sort_interval as u64 == 0 {
             self.rebuild_grid();
@@ -401,10 +374,10 @@ impl<R: Scalar> Backend for CpuBackend<R> {
             angvel: &s.angvel,
             ptype: &s.ptype,
             sums: &self.sums,
-            types: &self.types,
-            gravity: self.gravity,
-            discharge: self.discharge,
-            count_discharge: self.count_discharge,
+            types: &self.tables.types,
+            gravity: self.tables.gravity,
+            discharge: self.tables.discharge,
+            count_discharge: self.tables.count_discharge,
         };
         let partials: Vec<StatsPartial> = (0..n.div_ceil(STATS_CHUNK))
             .into_par_iter()

@@ -6,9 +6,12 @@ use std::ffi::{c_void, CString};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use blaze_kernels::args::{DevPtr, StatePtrs};
 use blaze_kernels::dynamic::{DynArgs, PARENT_BLOCK};
 use blaze_kernels::forces::{PairForce, MAX_CANDIDATES};
-use cudarc::driver::{sys, CudaSlice, CudaStream, DevicePtr, DriverError};
+use cudarc::driver::{sys, CudaStream, DriverError};
+
+use super::device_buf::DeviceBuf;
 
 /// Where `libcudadevrt.a` is: under `CUDA_PATH`, then `CUDA_HOME`, then the
 /// usual install locations.
@@ -157,39 +160,25 @@ pub fn link_with_devrt(
     }
 }
 
-/// The dynamic phase's buffers, and an argument block for each of the two
-/// state buffers the sort alternates between.
+/// The dynamic phase's buffers, and its argument block for each of the two
+/// state buffers the sort alternates between, on the device.
 pub struct DynamicPhase {
-    _cand: CudaSlice<u32>,
-    _n_cand: CudaSlice<u32>,
-    _pair_list: CudaSlice<u32>,
-    _block_count: CudaSlice<u32>,
-    _pair_out: CudaSlice<f32>,
-    pub failures: CudaSlice<u32>,
-    /// (device pointer of the state's positions, its argument block).
-    args: Vec<(u64, CudaSlice<u8>)>,
+    _cand: DeviceBuf<u32>,
+    _n_cand: DeviceBuf<u32>,
+    _pair_list: DeviceBuf<u32>,
+    _block_count: DeviceBuf<u32>,
+    _pair_out: DeviceBuf<PairForce<f32>>,
+    pub failures: DeviceBuf<u32>,
+    /// The blocks, by state parity.
+    args: [DeviceBuf<DynArgs>; 2],
     /// Child grids per step at most: one per parent block.
     pub parent_blocks: usize,
 }
 
-/// The pointers of one state buffer set, as the argument block wants them.
-pub struct StatePtrs {
-    pub pos: u64,
-    pub vel: u64,
-    pub acc: u64,
-    pub angvel: u64,
-    pub ptype: u64,
-    pub quat: u64,
-}
-
-pub fn ptr<T>(s: &CudaSlice<T>, stream: &Arc<CudaStream>) -> u64 {
-    let (p, _sync) = s.device_ptr(stream);
-    p
-}
-
 impl DynamicPhase {
-    /// `base` holds every field but the state's pointers and the phase's own
-    /// buffers, which this fills in for each of `states`.
+    /// `base` holds the state, tables and sums of parity 0; `states` the
+    /// state pointers of both parities. The phase's own buffers are filled
+    /// in here.
     pub fn new(
         stream: &Arc<CudaStream>,
         n: usize,
@@ -198,32 +187,27 @@ impl DynamicPhase {
     ) -> Result<Self, DriverError> {
         let k = MAX_CANDIDATES;
         let parent_blocks = n.div_ceil(PARENT_BLOCK as usize).max(1);
-        let cand = stream.alloc_zeros::<u32>(n.max(1) * k)?;
-        let n_cand = stream.alloc_zeros::<u32>(n.max(1))?;
-        let pair_list = stream.alloc_zeros::<u32>(parent_blocks * PARENT_BLOCK as usize * k)?;
-        let block_count = stream.alloc_zeros::<u32>(parent_blocks)?;
-        let words = std::mem::size_of::<PairForce<f32>>() / 4;
-        let pair_out = stream.alloc_zeros::<f32>(n.max(1) * k * words)?;
-        let failures = stream.alloc_zeros::<u32>(1)?;
-        let mut args = Vec::new();
-        for s in states {
-            let a = DynArgs {
-                pos: s.pos,
-                vel: s.vel,
-                acc: s.acc,
-                angvel: s.angvel,
-                ptype: s.ptype,
-                quat: s.quat,
-                cand: ptr(&cand, stream),
-                n_cand: ptr(&n_cand, stream),
-                pair_list: ptr(&pair_list, stream),
-                block_count: ptr(&block_count, stream),
-                pair_out: ptr(&pair_out, stream),
-                failures: ptr(&failures, stream),
-                ..base
-            };
-            args.push((s.pos, stream.clone_htod(bytemuck::bytes_of(&a))?));
-        }
+        let cand = DeviceBuf::zeros(stream, n * k)?;
+        let n_cand = DeviceBuf::zeros(stream, n)?;
+        let pair_list = DeviceBuf::zeros(stream, parent_blocks * PARENT_BLOCK as usize * k)?;
+        let block_count = DeviceBuf::zeros(stream, parent_blocks)?;
+        let pair_out = DeviceBuf::zeros(stream, n * k)?;
+        let failures = DeviceBuf::zeros(stream, 1)?;
+        let block = |state: StatePtrs| DynArgs {
+            state,
+            cand: cand.ptr(stream),
+            n_cand: n_cand.ptr(stream),
+            pair_list: pair_list.ptr(stream),
+            block_count: block_count.ptr(stream),
+            pair_out: pair_out.ptr(stream),
+            failures: failures.ptr(stream),
+            ..base
+        };
+        let [s0, s1] = states;
+        let args = [
+            DeviceBuf::upload(stream, &[block(s0)])?,
+            DeviceBuf::upload(stream, &[block(s1)])?,
+        ];
         Ok(DynamicPhase {
             _cand: cand,
             _n_cand: n_cand,
@@ -236,9 +220,9 @@ impl DynamicPhase {
         })
     }
 
-    /// The argument block of the state whose positions are at `pos`.
-    pub fn args_for(&self, pos: u64) -> Option<&CudaSlice<u8>> {
-        self.args.iter().find(|(p, _)| *p == pos).map(|(_, a)| a)
+    /// The device address of the block for state parity `parity`.
+    pub fn args(&self, parity: usize, stream: &Arc<CudaStream>) -> DevPtr<DynArgs> {
+        self.args[parity & 1].ptr(stream)
     }
 }
 

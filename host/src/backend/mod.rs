@@ -5,6 +5,9 @@
 pub mod cpu;
 pub mod cuda;
 mod cuda_dynamic;
+mod cuda_module;
+mod device_buf;
+pub mod tables;
 
 use std::time::Duration;
 
