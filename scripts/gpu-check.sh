@@ -2,7 +2,7 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|packcaps|profile|ab|regs]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|packcaps|profile|ab|abrows|regs]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
 # final: the narrow phases' GPU tests, and flat against dynamic across N,
@@ -139,6 +139,31 @@ if [ "$mode" = profile ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
   for shape in ${SHAPES:-polyhedron pebble16}; do profile $shape ${PHASE:-split}; done
+  exit 0
+fi
+if [ "$mode" = abrows ]; then
+  # Another build's binary ($G/blaze-old.xz) against this one, interleaved
+  # REPS times, on AB_ROWS (shape:packing:N:steps:warmup each); first the
+  # GPU tests named in TESTS (test binaries of scripts/stage-gpu.sh).
+  LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
+  exec > >(tee "$OUT/summary.log") 2>&1
+  xz -dc "$G/blaze-old.xz" > /tmp/blaze-old && chmod +x /tmp/blaze-old
+  run info $G/blaze info
+  for t in ${TESTS:-}; do
+    run test-$t timeout 240 $G/test-$t --ignored --test-threads=1
+  done
+  for rep in $(seq "${REPS:-2}"); do
+    for row in ${AB_ROWS:-sphere:loose:100000:400:20 sphere:loose:1000000:60:10 polyhedron:dense:1000000:20:3}; do
+      IFS=: read -r shape packing n steps warm <<< "$row"
+      for b in old new; do
+        exe=$G/blaze; [ $b = old ] && exe=/tmp/blaze-old
+        run ab-$b-$shape-$packing-$n-$rep timeout 150 $exe bench --device gpu --shape "$shape" \
+          --packing "$packing" --n "$n" --steps "$steps" --warmup "$warm"
+      done
+    done
+  done
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  for f in "$LOGS"/ab-*.log; do echo "$(basename "$f" .log): $(grep -h "gravity packing" "$f")"; done
   exit 0
 fi
 if [ "$mode" = ab ]; then
