@@ -66,3 +66,15 @@ pub fn critical_time_step(kn: f64, m_eff: f64, zeta: f64) -> f64 {
     let w0 = (kn / m_eff).sqrt();
     2.0 / w0 * ((1.0 + zeta * zeta).sqrt() - zeta)
 }
+
+/// Free fall from rest against quadratic drag, `m dv/dt = m g - alpha v^2`:
+/// the distance fallen and the speed after time `t`,
+/// `x = (m/alpha) ln cosh(t/tau)` and `v = sqrt(mg/alpha) tanh(t/tau)`, with
+/// `tau = sqrt(m/(g alpha))`; the speed tends to the terminal
+/// `sqrt(mg/alpha)`.
+pub fn free_fall_drag(m: f64, g: f64, alpha: f64, t: f64) -> (f64, f64) {
+    let tau = (m / (g * alpha)).sqrt();
+    let x = m / alpha * (t / tau).cosh().ln();
+    let v = (m * g / alpha).sqrt() * (t / tau).tanh();
+    (x, v)
+}

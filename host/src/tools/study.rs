@@ -159,8 +159,7 @@ fn analytic_final_positions(model: &Model, duration: f64) -> Option<Vec<[f64; 3]
         return None;
     }
     let m = model.types.get(p.ptype as usize)?.mass;
-    let tau = (m / (gn * model.drag)).sqrt();
-    let fall = m / model.drag * (t / tau).cosh().ln();
+    let (fall, _) = blaze_kernels::closed_form::free_fall_drag(m, gn, model.drag, t);
     Some(vec![[0, 1, 2].map(|k| p.pos[k] + g[k] / gn * fall)])
 }
 

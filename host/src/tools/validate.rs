@@ -104,9 +104,7 @@ pub fn free_fall_drag(device: Device) -> Result<Vec<Check>> {
     const CASE: &str = "free-fall-drag";
     let (m, g, alpha, t_end, r) = (1.0_f64, 9.81_f64, 0.5_f64, 2.0_f64, 0.1_f64);
     let density = m / (4.0 / 3.0 * PI * r * r * r);
-    let tau = (m / (g * alpha)).sqrt();
-    let v_exact = (m * g / alpha).sqrt() * (t_end / tau).tanh();
-    let x_exact = m / alpha * (t_end / tau).cosh().ln();
+    let (x_exact, v_exact) = closed_form::free_fall_drag(m, g, alpha, t_end);
     let dts: [f64; 7] = [1e-2, 5e-3, 2e-3, 1e-3, 5e-4, 2e-4, 1e-4];
     let mut checks = Vec::new();
     for precision in precisions(device) {
