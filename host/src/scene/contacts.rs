@@ -1,0 +1,252 @@
+//! The `[[material]]` and `[[contact]]` sections: material names, the
+//! contact law of each material pair, and the law resolved into the
+//! kernels' parameters for every type pair and every wall-type pair (the
+//! damping from the restitution or ratio at the pair's effective mass).
+
+use std::collections::HashMap;
+
+use blaze_kernels::closed_form;
+use blaze_kernels::params::ContactParams;
+use serde::Deserialize;
+
+use super::Resolver;
+use crate::engine::model::{TypeDef, WallPlane};
+use crate::error::Result;
+use crate::scene::mesh::MeshWall;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct MaterialSpec {
+    name: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct ContactSpec {
+    materials: [String; 2],
+    stiffness: f64,
+    restitution: Option<f64>,
+    damping_ratio: Option<f64>,
+    damping: Option<f64>,
+    #[serde(default)]
+    friction: f64,
+    #[serde(default)]
+    tangential_damping: Option<f64>,
+}
+
+/// The materials and the law of each pair of them; a law keeps the index
+/// of the `[[contact]]` entry it came from, for messages.
+pub(super) struct Laws<'s> {
+    pub(super) materials: Vec<String>,
+    by_pair: HashMap<(usize, usize), (usize, &'s ContactSpec)>,
+}
+
+impl Resolver<'_> {
+    /// The material names, each once and none empty.
+    pub(super) fn materials(&self, specs: &[MaterialSpec]) -> Result<Vec<String>> {
+        let mut materials: Vec<String> = Vec::new();
+        for (i, m) in specs.iter().enumerate() {
+            if m.name.is_empty() {
+                return Err(self.bad(format!("material[{i}].name"), "\"\"", "must not be empty"));
+            }
+            if materials.contains(&m.name) {
+                return Err(self.bad(format!("material[{i}].name"), &m.name, "is defined twice"));
+            }
+            materials.push(m.name.clone());
+        }
+        Ok(materials)
+    }
+
+    /// The index of material `name`, which `field` gives.
+    pub(super) fn material_id(
+        &self,
+        materials: &[String],
+        field: String,
+        name: &str,
+    ) -> Result<usize> {
+        materials.iter().position(|m| m == name).ok_or_else(|| {
+            self.bad(
+                field,
+                format!("\"{name}\""),
+                format!("no [[material]] has this name (known: {materials:?})"),
+            )
+        })
+    }
+
+    /// Every `[[contact]]` checked, at most one per material pair.
+    pub(super) fn laws<'s>(
+        &self,
+        materials: Vec<String>,
+        specs: &'s [ContactSpec],
+    ) -> Result<Laws<'s>> {
+        let mut by_pair = HashMap::new();
+        for (i, c) in specs.iter().enumerate() {
+            let a = self.material_id(
+                &materials,
+                format!("contact[{i}].materials[0]"),
+                &c.materials[0],
+            )?;
+            let b = self.material_id(
+                &materials,
+                format!("contact[{i}].materials[1]"),
+                &c.materials[1],
+            )?;
+            self.check_contact(i, c)?;
+            let key = (a.min(b), a.max(b));
+            if let Some((j, _)) = by_pair.insert(key, (i, c)) {
+                return Err(self.bad(
+                    format!("contact[{i}].materials"),
+                    format!("{:?}", c.materials),
+                    format!("this pair is already given by contact[{j}]"),
+                ));
+            }
+        }
+        Ok(Laws { materials, by_pair })
+    }
+
+    /// One law's own values: stiffness, friction, and exactly one way of
+    /// giving the normal damping, in its range.
+    fn check_contact(&self, i: usize, c: &ContactSpec) -> Result<()> {
+        self.positive(&format!("contact[{i}].stiffness"), c.stiffness)?;
+        self.non_negative(&format!("contact[{i}].friction"), c.friction)?;
+        if let Some(g) = c.tangential_damping {
+            self.non_negative(&format!("contact[{i}].tangential_damping"), g)?;
+        }
+        let given = [
+            c.restitution.is_some(),
+            c.damping_ratio.is_some(),
+            c.damping.is_some(),
+        ]
+        .iter()
+        .filter(|x| **x)
+        .count();
+        if given != 1 {
+            return Err(self.bad(
+                format!("contact[{i}]"),
+                format!("{:?}", c.materials),
+                "give exactly one of restitution, damping_ratio or damping",
+            ));
+        }
+        if let Some(e) = c.restitution {
+            if !(e > 0.0 && e <= 1.0) {
+                return Err(self.bad(format!("contact[{i}].restitution"), e, "must lie in (0, 1]"));
+            }
+        }
+        if let Some(z) = c.damping_ratio {
+            if !(z >= 0.0 && z < 1.0) {
+                return Err(self.bad(
+                    format!("contact[{i}].damping_ratio"),
+                    z,
+                    "must lie in [0, 1): an overdamped contact never rebounds",
+                ));
+            }
+        }
+        if let Some(eta) = c.damping {
+            self.non_negative(&format!("contact[{i}].damping"), eta)?;
+        }
+        Ok(())
+    }
+
+    /// The law between materials `a` and `b`, which `field` needs.
+    fn law_for<'s>(
+        &self,
+        laws: &Laws<'s>,
+        field: String,
+        a: usize,
+        b: usize,
+    ) -> Result<(usize, &'s ContactSpec)> {
+        laws.by_pair
+            .get(&(a.min(b), a.max(b)))
+            .copied()
+            .ok_or_else(|| {
+                self.bad(
+                    field,
+                    format!("[\"{}\", \"{}\"]", laws.materials[a], laws.materials[b]),
+                    "no [[contact]] gives the law for this material pair",
+                )
+            })
+    }
+
+    /// Law `c` (entry `ci`) at effective mass `m_eff`.
+    fn contact_params(&self, ci: usize, c: &ContactSpec, m_eff: f64) -> Result<ContactParams<f64>> {
+        let zeta = match (c.restitution, c.damping_ratio, c.damping) {
+            (Some(e), _, _) => closed_form::damping_ratio_from_restitution(e),
+            (_, Some(z), _) => z,
+            (_, _, Some(eta)) => closed_form::damping_ratio(eta, c.stiffness, m_eff),
+            _ => 0.0,
+        };
+        if zeta >= 1.0 {
+            return Err(self.bad(
+                format!("contact[{ci}].damping"),
+                c.damping.unwrap_or(f64::NAN),
+                format!("gives damping ratio {zeta:.3} >= 1 for effective mass {m_eff:.3e} kg: overdamped"),
+            ));
+        }
+        Ok(ContactParams {
+            kn: c.stiffness,
+            eta: closed_form::damping_coefficient(zeta, c.stiffness, m_eff),
+            mu: c.friction,
+            // Default: critical damping of the pair, so the regularised
+            // Coulomb law of eq. 3 reaches mu F_N at slip speeds of order
+            // mu delta w0, far below those of flow.
+            gamma: c
+                .tangential_damping
+                .unwrap_or(2.0 * (c.stiffness * m_eff).sqrt()),
+        })
+    }
+
+    /// Type-type parameters, `n_types^2`, row-major.
+    pub(super) fn pair_params(
+        &self,
+        laws: &Laws,
+        types: &[TypeDef],
+    ) -> Result<Vec<ContactParams<f64>>> {
+        let n_types = types.len();
+        let mut pair_params = vec![ContactParams::<f64>::default(); n_types * n_types];
+        for a in 0..n_types {
+            for b in 0..n_types {
+                let (ci, c) = self.law_for(
+                    laws,
+                    format!("particle_type[{a}] x particle_type[{b}]"),
+                    types[a].material,
+                    types[b].material,
+                )?;
+                let m_eff = closed_form::effective_mass(types[a].mass, types[b].mass);
+                pair_params[a * n_types + b] = self.contact_params(ci, c, m_eff)?;
+            }
+        }
+        Ok(pair_params)
+    }
+
+    /// Wall-type parameters, a row of `n_types` per plane, then per mesh.
+    pub(super) fn wall_params(
+        &self,
+        laws: &Laws,
+        types: &[TypeDef],
+        walls: &[WallPlane],
+        meshes: &[MeshWall],
+    ) -> Result<Vec<ContactParams<f64>>> {
+        let mut wall_params = Vec::with_capacity((walls.len() + meshes.len()) * types.len());
+        let wall_rows: Vec<(String, usize)> = walls
+            .iter()
+            .map(|w| (format!("wall[{}]", w.wall_index), w.material))
+            .chain(
+                meshes
+                    .iter()
+                    .map(|m| (format!("wall `{}`", m.name), m.material)),
+            )
+            .collect();
+        for (what, material) in &wall_rows {
+            for (t, ty) in types.iter().enumerate() {
+                let (ci, c) = self.law_for(
+                    laws,
+                    format!("{what} x particle_type[{t}]"),
+                    *material,
+                    ty.material,
+                )?;
+                wall_params.push(self.contact_params(ci, c, ty.mass)?);
+            }
+        }
+        Ok(wall_params)
+    }
+}

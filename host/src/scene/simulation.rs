@@ -1,0 +1,227 @@
+//! The `[simulation]` section: gravity, drag, the narrow phase, the sort
+//! interval, and time: the step (given, or `"auto"` at a safety fraction
+//! of the critical step of the stiffest contact on the lightest pair) and
+//! the step count (from the duration or given).
+
+use blaze_kernels::closed_form;
+use blaze_kernels::params::ContactParams;
+use serde::Deserialize;
+
+use super::{LoadOptions, Resolver};
+use crate::engine::model::{NarrowPhase, TypeDef};
+use crate::error::Result;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct SimulationSpec {
+    #[serde(default)]
+    pub(super) name: Option<String>,
+    dt: DtSpec,
+    #[serde(default)]
+    duration: Option<f64>,
+    #[serde(default)]
+    steps: Option<u64>,
+    #[serde(default = "default_gravity")]
+    gravity: [f64; 3],
+    #[serde(default)]
+    drag: f64,
+    #[serde(default = "default_sort_interval")]
+    pub(super) sort_interval: u32,
+    #[serde(default = "default_dt_safety")]
+    dt_safety: f64,
+    #[serde(default)]
+    narrow_phase: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum DtSpec {
+    Seconds(f64),
+    Word(String),
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+fn default_sort_interval() -> u32 {
+    1
+}
+/// Fraction of the critical step used by `dt = "auto"`: about 16 steps per
+/// undamped binary contact (`pi / (0.1 * 2)`), the usual accuracy floor.
+pub const DEFAULT_DT_SAFETY: f64 = 0.1;
+fn default_dt_safety() -> f64 {
+    DEFAULT_DT_SAFETY
+}
+
+/// The section resolved.
+pub(super) struct Time {
+    pub(super) gravity: [f64; 3],
+    pub(super) drag: f64,
+    pub(super) narrow_phase: NarrowPhase,
+    pub(super) dt: f64,
+    pub(super) dt_critical: f64,
+    pub(super) steps: u64,
+}
+
+/// The contact tables the critical step is taken over.
+pub(super) struct Contacts<'a> {
+    pub(super) types: &'a [TypeDef],
+    pub(super) pair_params: &'a [ContactParams<f64>],
+    pub(super) wall_names: Vec<String>,
+    pub(super) wall_params: &'a [ContactParams<f64>],
+}
+
+impl Resolver<'_> {
+    pub(super) fn time(
+        &self,
+        sim: &SimulationSpec,
+        contacts: &Contacts,
+        opts: &LoadOptions,
+    ) -> Result<Time> {
+        let gravity = self.finite3("simulation.gravity", sim.gravity)?;
+        let drag = self.non_negative("simulation.drag", sim.drag)?;
+        let narrow_phase = self.narrow_phase(sim)?;
+        if sim.sort_interval == 0 {
+            return Err(self.bad("simulation.sort_interval", 0, "must be at least 1"));
+        }
+        let dt_safety = sim.dt_safety;
+        if !(dt_safety > 0.0 && dt_safety <= 1.0) {
+            return Err(self.bad("simulation.dt_safety", dt_safety, "must lie in (0, 1]"));
+        }
+        let (dt_critical, crit_pair) = critical_step(
+            contacts.types,
+            contacts.pair_params,
+            &contacts.wall_names,
+            contacts.wall_params,
+        );
+        let dt = self.time_step(&sim.dt, dt_safety, dt_critical, &crit_pair, opts)?;
+        let steps = self.step_count(sim, dt)?;
+        Ok(Time {
+            gravity,
+            drag,
+            narrow_phase,
+            dt,
+            dt_critical,
+            steps,
+        })
+    }
+
+    fn narrow_phase(&self, sim: &SimulationSpec) -> Result<NarrowPhase> {
+        match &sim.narrow_phase {
+            None => Ok(NarrowPhase::Auto),
+            Some(v) => NarrowPhase::parse(v).ok_or_else(|| {
+                self.bad(
+                    "simulation.narrow_phase",
+                    format!("{v:?}"),
+                    "must be \"flat\", \"dynamic\", \"split\" or \"auto\"",
+                )
+            }),
+        }
+    }
+
+    /// The step: one given in seconds must not exceed the critical step
+    /// unless forced; `"auto"` is the safety fraction of it.
+    fn time_step(
+        &self,
+        spec: &DtSpec,
+        dt_safety: f64,
+        dt_crit: f64,
+        crit_pair: &str,
+        opts: &LoadOptions,
+    ) -> Result<f64> {
+        match spec {
+            DtSpec::Seconds(dt) => {
+                let dt = self.positive("simulation.dt", *dt)?;
+                if dt > dt_crit && !opts.force_dt {
+                    return Err(self.bad(
+                        "simulation.dt",
+                        dt,
+                        format!(
+                            "exceeds the critical time step {dt_crit:.4e} s of {crit_pair}; the explicit scheme would \
+                             blow up. Use dt = \"auto\" ({:.4e} s at dt_safety = {dt_safety}) or pass --force-dt",
+                            dt_safety * dt_crit
+                        ),
+                    ));
+                }
+                Ok(dt)
+            }
+            DtSpec::Word(w) if w == "auto" => Ok(dt_safety * dt_crit),
+            DtSpec::Word(w) => Err(self.bad(
+                "simulation.dt",
+                format!("\"{w}\""),
+                "must be a number of seconds or \"auto\"",
+            )),
+        }
+    }
+
+    /// Steps from the duration (rounded, at least one) or as given.
+    fn step_count(&self, sim: &SimulationSpec, dt: f64) -> Result<u64> {
+        match (sim.duration, sim.steps) {
+            (Some(d), None) => {
+                let d = self.positive("simulation.duration", d)?;
+                Ok((d / dt).round().max(1.0) as u64)
+            }
+            (None, Some(n)) if n > 0 => Ok(n),
+            (None, Some(n)) => Err(self.bad("simulation.steps", n, "must be at least 1")),
+            _ => Err(self.bad(
+                "simulation",
+                "duration/steps",
+                "give exactly one of duration or steps",
+            )),
+        }
+    }
+}
+
+/// Smallest critical step over every type-type and wall-type contact, and a
+/// description of the pair that sets it.
+pub fn critical_step(
+    types: &[TypeDef],
+    pairs: &[ContactParams<f64>],
+    wall_names: &[String],
+    wall_params: &[ContactParams<f64>],
+) -> (f64, String) {
+    let n = types.len();
+    let mut best = (f64::INFINITY, String::from("no contact"));
+    // A polyhedron's contacts lie off its centre, up to its bounding radius:
+    // a normal spring k there turns it with stiffness up to k R^2 about its
+    // weakest axis, a mode of mass I_min / R^2 that can be lighter than m.
+    let modal = |t: &TypeDef| {
+        if t.shape == 0 {
+            t.mass
+        } else {
+            let i_min = t.inertia.iter().cloned().fold(f64::INFINITY, f64::min);
+            t.mass.min(i_min / (t.radius * t.radius))
+        }
+    };
+    for a in 0..n {
+        for b in a..n {
+            let p = &pairs[a * n + b];
+            let m = closed_form::effective_mass(modal(&types[a]), modal(&types[b]));
+            let dt = closed_form::critical_time_step(
+                p.kn,
+                m,
+                closed_form::damping_ratio(p.eta, p.kn, m),
+            );
+            if dt < best.0 {
+                best = (dt, format!("contact {} x {}", types[a].name, types[b].name));
+            }
+        }
+    }
+    for (w, wall) in wall_names.iter().enumerate() {
+        for (t, ty) in types.iter().enumerate() {
+            let Some(p) = wall_params.get(w * n + t) else {
+                continue;
+            };
+            let m = modal(ty);
+            let dt = closed_form::critical_time_step(
+                p.kn,
+                m,
+                closed_form::damping_ratio(p.eta, p.kn, m),
+            );
+            if dt < best.0 {
+                best = (dt, format!("contact {} x wall {}", ty.name, wall));
+            }
+        }
+    }
+    best
+}
