@@ -3,14 +3,18 @@
 //! in [`crate::engine::sim`].
 
 use blaze_kernels::forces::MeshView;
-use blaze_kernels::query::{contact_polyhedron_triangle, contact_sphere_triangle, Pose};
+use blaze_kernels::params::Plane;
+use blaze_kernels::query::{
+    contact_polyhedron_plane, contact_polyhedron_triangle, contact_sphere_plane,
+    contact_sphere_triangle, Pose,
+};
 use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::Rotation;
 
 use super::particles::Placed;
 use super::{fmt3, Resolver};
-use crate::engine::model::{TypeDef, WallPlane};
-use crate::error::Result;
+use crate::engine::model::{ParticleInit, TypeDef, WallPlane};
+use crate::error::{Error, Result};
 use crate::scene::mesh::{MeshGrid, MeshWall};
 use crate::scene::shapes::ConvexHull;
 
@@ -21,7 +25,8 @@ impl Resolver<'_> {
         format!("particles[{block}] (particle {k} of the block, id {idx})")
     }
 
-    /// None may start behind or inside a plane.
+    /// None may start behind or inside a plane, by the kernels' own
+    /// contact tests, so the check and the physics cannot disagree.
     pub(super) fn clear_of_planes(
         &self,
         placed: &Placed,
@@ -29,42 +34,48 @@ impl Resolver<'_> {
         shapes: &[ConvexHull],
         walls: &[WallPlane],
     ) -> Result<()> {
+        let kshapes: Vec<ConvexShape<f64>> = shapes.iter().map(|h| h.to_kernel()).collect();
+        let planes: Vec<Plane<f64>> = walls.iter().map(|w| w.to_kernel()).collect();
         for (idx, p) in placed.particles.iter().enumerate() {
             let ty = &types[p.ptype as usize];
-            let r = ty.radius;
-            for w in walls {
-                let d: f64 = (0..3).map(|k| (p.pos[k] - w.point[k]) * w.normal[k]).sum();
-                // A polyhedron's reach towards the wall is its lowest vertex.
-                let reach = if ty.shape == 0 {
-                    r
+            let pose = pose_of(p);
+            for (w, plane) in walls.iter().zip(&planes) {
+                let touches = if ty.shape == 0 {
+                    contact_sphere_plane(pose.pos, ty.radius, plane).is_some()
                 } else {
-                    let q = p.orientation;
-                    let rot = glam::DQuat::from_xyzw(q[1], q[2], q[3], q[0]);
-                    let n = glam::DVec3::from_array(w.normal);
-                    shapes[ty.shape as usize - 1]
-                        .vertices
-                        .iter()
-                        .map(|v| -n.dot(rot * glam::DVec3::from_array(*v)))
-                        .fold(f64::NEG_INFINITY, f64::max)
+                    let mut hit = false;
+                    if let Some(sh) = kshapes.get(ty.shape as usize - 1) {
+                        contact_polyhedron_plane(sh, &pose, plane, |_| hit = true);
+                    }
+                    hit
                 };
-                if d < reach {
-                    let what = if d < 0.0 {
-                        "lies outside the world, behind"
-                    } else {
-                        "overlaps"
-                    };
-                    return Err(self.bad(
-                        self.particle_field(placed, idx),
-                        format!("position {}", fmt3(p.pos)),
-                        format!(
-                            "{what} wall `{}` (distance {d:.4e} m, radius {r:.4e} m)",
-                            w.name
-                        ),
-                    ));
+                if touches {
+                    return Err(self.behind_plane(placed, idx, ty, w));
                 }
             }
         }
         Ok(())
+    }
+
+    /// Particle `idx` starts behind or inside plane `w`: the message gives
+    /// its centre's distance to the plane.
+    fn behind_plane(&self, placed: &Placed, idx: usize, ty: &TypeDef, w: &WallPlane) -> Error {
+        let p = &placed.particles[idx];
+        let r = ty.radius;
+        let d: f64 = (0..3).map(|k| (p.pos[k] - w.point[k]) * w.normal[k]).sum();
+        let what = if d < 0.0 {
+            "lies outside the world, behind"
+        } else {
+            "overlaps"
+        };
+        self.bad(
+            self.particle_field(placed, idx),
+            format!("position {}", fmt3(p.pos)),
+            format!(
+                "{what} wall `{}` (distance {d:.4e} m, radius {r:.4e} m)",
+                w.name
+            ),
+        )
     }
 
     /// None may start touching a mesh wall, by the kernels' own contact
@@ -89,12 +100,8 @@ impl Resolver<'_> {
         let kshapes: Vec<ConvexShape<f64>> = shapes.iter().map(|h| h.to_kernel()).collect();
         for (idx, p) in placed.particles.iter().enumerate() {
             let ty = &types[p.ptype as usize];
-            let pos = glam::DVec3::from_array(p.pos);
-            let [w, x, y, z] = p.orientation;
-            let pose = Pose {
-                pos,
-                rot: glam::DQuat::from_wxyz(w, x, y, z),
-            };
+            let pose = pose_of(p);
+            let pos = pose.pos;
             for &t in view.near(pos) {
                 let tri = &mesh.triangles[t as usize];
                 let mut hit = false;
@@ -118,5 +125,14 @@ impl Resolver<'_> {
             }
         }
         Ok(())
+    }
+}
+
+/// A particle's initial pose, as the kernels take it.
+fn pose_of(p: &ParticleInit) -> Pose<f64> {
+    let [w, x, y, z] = p.orientation;
+    Pose {
+        pos: glam::DVec3::from_array(p.pos),
+        rot: glam::DQuat::from_wxyz(w, x, y, z),
     }
 }
