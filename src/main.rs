@@ -8,13 +8,13 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use blaze_host::backend::PhaseTimes;
+use blaze_host::engine::model::NarrowPhase;
+use blaze_host::engine::run::{run_model, RunOptions};
+use blaze_host::engine::sim::{Device, Precision};
+use blaze_host::scene::{load_scene, LoadOptions, Scene};
 use blaze_host::tools::bench::{
     default_steps, run_ablations, run_bench, BenchResult, BenchShape, BenchSpec, Packing,
 };
-use blaze_host::engine::model::NarrowPhase;
-use blaze_host::engine::run::{run_model, RunOptions};
-use blaze_host::scene::{load_scene, LoadOptions};
-use blaze_host::engine::sim::{Device, Precision};
 use blaze_host::tools::validate::{run_case, CASES};
 use clap::{Parser, Subcommand};
 
@@ -251,11 +251,12 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                     }),
                 })
                 .transpose()?;
-            let mut model = load_scene(&scene, &LoadOptions { force_dt, trace })?;
-            if let Some(p) = narrow {
-                model.narrow_phase = p;
-            }
-            let resume = match &resume {
+            let Scene { model, output } = Scene::load(&scene, &LoadOptions { force_dt, trace })?;
+            let model = match narrow {
+                Some(p) => model.with_narrow_phase(p),
+                None => model,
+            };
+            let (model, resume) = match &resume {
                 Some(dir) => {
                     // Only when both exist: two missing paths are not one.
                     let same = matches!(
@@ -271,13 +272,15 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                         }
                         .into());
                     }
-                    Some(blaze_host::engine::restart::resume(&mut model, dir)?)
+                    let (model, r) = blaze_host::engine::restart::resume(model, &output, dir)?;
+                    (model, Some(r))
                 }
-                None => None,
+                None => (model, None),
             };
-            if let Some(t) = until {
-                blaze_host::engine::restart::stop_at(&mut model, t)?;
-            }
+            let model = match until {
+                Some(t) => blaze_host::engine::restart::stop_at(model, t)?,
+                None => model,
+            };
             if model.start_step > 0 {
                 eprintln!(
                     "resuming at step {} (t = {:.6} s)",
@@ -325,7 +328,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             let plain = !quiet && !std::io::stderr().is_terminal();
             let mut last_line = (std::time::Instant::now(), model.start_step);
             let n = model.n_particles() as f64;
-            let summary = run_model(&model, &opts, &mut |p| {
+            let summary = run_model(&model, &output, &opts, &mut |p| {
                 bar.set_position(p.steps_done);
                 bar.set_message(format!("{:.3e} particle-steps/s", p.particle_steps_per_s));
                 let since = last_line.0.elapsed().as_secs_f64();
@@ -380,7 +383,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             height,
         } => {
             let scene = scene.unwrap_or_else(|| snapshot.with_file_name("scene.toml"));
-            let model = load_scene(
+            let Scene { model, output } = Scene::load(
                 &scene,
                 &LoadOptions {
                     force_dt: true,
@@ -389,7 +392,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             )
             .with_context(|| format!("the scene for {} (pass --scene)", snapshot.display()))?;
             let rows = blaze_host::io::output::read_particles(&snapshot)?;
-            let mut spec = model.render.clone();
+            let mut spec = output.render;
             if let Some(c) = color {
                 spec.color = c.parse().map_err(|reason| blaze_host::Error::BadOption {
                     option: "--color".into(),

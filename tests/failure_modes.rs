@@ -8,14 +8,14 @@ mod common;
 use blaze_host::error::Error;
 use blaze_host::engine::guard::GUARD_INTERVAL;
 use blaze_host::engine::run::{run_model, RunOptions};
-use blaze_host::scene::{parse_scene, LoadOptions};
+use blaze_host::scene::{parse_scene, LoadOptions, Scene};
 use blaze_host::engine::sim::{Device, Precision};
 
 /// Runs a scene and returns the failure's step and message. Every stopped
 /// run leaves its statistics up to the stop (the last row at or before the
 /// step it stopped at) and the state it stopped in, and no `final.csv`.
 fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
-    let model = parse_scene(
+    let Scene { model, output } = Scene::parse(
         text,
         name,
         &LoadOptions {
@@ -32,7 +32,7 @@ fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
         resume: None,
         wall_limit: None,
     };
-    let (step, reason) = match run_model(&model, &opts, &mut |_| {}) {
+    let (step, reason) = match run_model(&model, &output, &opts, &mut |_| {}) {
         Err(Error::Simulation { step, reason }) => (step, reason),
         other => panic!("{name}: expected a detected failure, got {other:?}"),
     };
@@ -184,7 +184,8 @@ list = [{{ position = [0.0, 0.0, 0.0], orientation = {} }}, {{ position = [0.0, 
         q(upper)
     );
     let name = format!("edges-{angle_deg}");
-    let model = parse_scene(&text, &name, &LoadOptions::default()).expect("scene loads");
+    let Scene { model, output } =
+        Scene::parse(&text, &name, &LoadOptions::default()).expect("scene loads");
     let opts = RunOptions {
         out_dir: common::scratch_dir(&name).join("o"),
         device: Device::Cpu,
@@ -193,7 +194,7 @@ list = [{{ position = [0.0, 0.0, 0.0], orientation = {} }}, {{ position = [0.0, 
         wall_limit: None,
     };
     let touch = (gap / speed / model.dt).ceil() as u64;
-    let warnings = run_model(&model, &opts, &mut |_| {})
+    let warnings = run_model(&model, &output, &opts, &mut |_| {})
         .expect("runs")
         .warnings;
     let fin = std::fs::read_to_string(opts.out_dir.join("final.csv")).unwrap();

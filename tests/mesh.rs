@@ -10,7 +10,7 @@ mod common;
 use std::path::Path;
 
 use blaze_host::engine::run::{run_model, FlowMeter, RunOptions};
-use blaze_host::scene::{load_scene, LoadOptions};
+use blaze_host::scene::{load_scene, LoadOptions, Scene};
 use blaze_host::engine::sim::{Device, Precision};
 
 /// A square floor of half-width 0.1 m at z = 0: four triangles fanning from
@@ -48,10 +48,11 @@ list = [{{ position = [{x:e}, {y:e}, 0.02] }}]
 fn run_in(dir: &Path, name: &str, text: &str, device: Device, precision: Precision) -> String {
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, text).unwrap();
-    let model = load_scene(&path, &LoadOptions::default()).expect("scene loads");
+    let Scene { model, output } = Scene::load(&path, &LoadOptions::default()).expect("scene loads");
     let out = dir.join(name);
     run_model(
         &model,
+        &output,
         &RunOptions {
             out_dir: out.clone(),
             device,
@@ -217,10 +218,11 @@ fn hopper_gate_and_discharge(device: Device) {
     let gate = 0.3;
     let path = dir.join("hopper.toml");
     std::fs::write(&path, hopper_scene(gate)).unwrap();
-    let model = load_scene(&path, &LoadOptions::default()).unwrap();
+    let Scene { model, output } = Scene::load(&path, &LoadOptions::default()).unwrap();
     let out = dir.join("out");
     run_model(
         &model,
+        &output,
         &RunOptions {
             out_dir: out.clone(),
             device,

@@ -141,7 +141,9 @@ fn slow_fall_in_f32(device: Device) {
         [0.0; 3],
         false,
     );
-    let model = parse_scene(&text, "slow-fall", &LoadOptions::default()).expect("scene");
+    let blaze_host::scene::Scene { model, output } =
+        blaze_host::scene::Scene::parse(&text, "slow-fall", &LoadOptions::default())
+            .expect("scene");
     let dir = common::scratch_dir(&format!("slow-fall-{device:?}"));
     let opts = blaze_host::engine::run::RunOptions {
         out_dir: dir.join("o"),
@@ -150,7 +152,8 @@ fn slow_fall_in_f32(device: Device) {
         resume: None,
         wall_limit: None,
     };
-    blaze_host::engine::run::run_model(&model, &opts, &mut |_| {}).expect("a slow fall is no blow-up");
+    blaze_host::engine::run::run_model(&model, &output, &opts, &mut |_| {})
+        .expect("a slow fall is no blow-up");
     let p = blaze_host::io::output::read_particles(&dir.join("o/final.csv")).expect("final.csv")[0];
     let t = model.steps as f64 * model.dt;
     let (g, v) = (9.81, 9.81 * t);

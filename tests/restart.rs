@@ -11,11 +11,10 @@ use std::path::Path;
 use std::time::Duration;
 
 use blaze_host::error::Error;
-use blaze_host::engine::model::Model;
 use blaze_host::io::output::{read_particles, StatsTable};
 use blaze_host::engine::restart::{resume, stop_at, Resume};
 use blaze_host::engine::run::{run_model, RunOptions, RunSummary};
-use blaze_host::scene::{load_scene, parse_scene, LoadOptions};
+use blaze_host::scene::{LoadOptions, Scene};
 use blaze_host::engine::sim::{Device, Precision};
 use blaze_kernels::discharge::REMOVED;
 
@@ -130,8 +129,8 @@ fn columns(dir: &Path, names: &[&str]) -> Vec<Vec<f64>> {
         .collect()
 }
 
-fn load(text: &str, name: &str) -> Model {
-    parse_scene(
+fn load(text: &str, name: &str) -> Scene {
+    Scene::parse(
         text,
         name,
         &LoadOptions {
@@ -143,7 +142,7 @@ fn load(text: &str, name: &str) -> Model {
 }
 
 /// [`drop_through`] written into `dir` beside its gate's mesh, and loaded.
-fn load_drop(dir: &Path, text: &str) -> Model {
+fn load_drop(dir: &Path, text: &str) -> Scene {
     std::fs::create_dir_all(dir).expect("dir");
     std::fs::write(
         dir.join("gate.obj"),
@@ -152,16 +151,16 @@ fn load_drop(dir: &Path, text: &str) -> Model {
     .expect("mesh");
     let path = dir.join("drop.toml");
     std::fs::write(&path, text).expect("scene");
-    load_scene(&path, &LoadOptions::default()).expect("scene loads")
+    Scene::load(&path, &LoadOptions::default()).expect("scene loads")
 }
 
-fn run(device: Device, model: &Model, out: &Path, resume: Option<Resume>) {
-    run_limited(device, model, out, resume, None);
+fn run(device: Device, scene: &Scene, out: &Path, resume: Option<Resume>) {
+    run_limited(device, scene, out, resume, None);
 }
 
 fn run_limited(
     device: Device,
-    model: &Model,
+    scene: &Scene,
     out: &Path,
     resume: Option<Resume>,
     wall_limit: Option<Duration>,
@@ -173,7 +172,19 @@ fn run_limited(
         resume,
         wall_limit,
     };
-    run_model(model, &opts, &mut |_| {}).expect("run completes")
+    run_model(&scene.model, &scene.output, &opts, &mut |_| {}).expect("run completes")
+}
+
+/// `scene` stopped at `t` (`--until`).
+fn until(scene: Scene, t: f64) -> Result<Scene, Error> {
+    let model = stop_at(scene.model, t)?;
+    Ok(Scene { model, ..scene })
+}
+
+/// `scene` resumed from the run in `dir` (`--resume`).
+fn resumed(scene: Scene, dir: &Path) -> Result<(Scene, Resume), Error> {
+    let (model, r) = resume(scene.model, &scene.output, dir)?;
+    Ok((Scene { model, ..scene }, r))
 }
 
 test_device!(pieces_equal_the_unbroken_flight, pieces_flight);
@@ -183,13 +194,11 @@ fn pieces_flight(device: Device) {
     let whole = load(&text, "flight");
     run(device, &whole, &dir.join("whole"), None);
 
-    let mut first = load(&text, "flight");
-    stop_at(&mut first, 0.0737).expect("a time inside the run");
-    assert_eq!(first.steps, 737);
+    let first = until(load(&text, "flight"), 0.0737).expect("a time inside the run");
+    assert_eq!(first.model.steps, 737);
     run(device, &first, &dir.join("a"), None);
-    let mut second = load(&text, "flight");
-    let r = resume(&mut second, &dir.join("a")).expect("resumes");
-    assert_eq!(second.start_step, 737);
+    let (second, r) = resumed(load(&text, "flight"), &dir.join("a")).expect("resumes");
+    assert_eq!(second.model.start_step, 737);
     run(device, &second, &dir.join("b"), Some(r));
 
     let a = read_particles(&dir.join("whole/final.csv")).expect("whole");
@@ -239,9 +248,9 @@ fn wall_limit_cut(device: Device) {
     let first = load(&text, "flight");
     let cut = run_limited(device, &first, &dir.join("a"), None, Some(Duration::ZERO));
     assert_eq!((cut.last_step, cut.steps), (1, 1));
-    let mut second = load(&text, "flight");
-    let r = resume(&mut second, &dir.join("a")).expect("a cut run is a checkpoint");
-    assert_eq!(second.start_step, 1);
+    let (second, r) =
+        resumed(load(&text, "flight"), &dir.join("a")).expect("a cut run is a checkpoint");
+    assert_eq!(second.model.start_step, 1);
     let rest = run_limited(device, &second, &dir.join("b"), Some(r), None);
     assert_eq!((rest.last_step, rest.steps), (2000, 1999));
     assert_eq!(
@@ -259,8 +268,7 @@ fn discharge_pieces(device: Device) {
     run(device, &whole, &dir.join("whole"), None);
 
     // At 0.3 s two beads are through (they cross at 0.143 and 0.247 s).
-    let mut first = load_drop(&dir, &text);
-    stop_at(&mut first, 0.3).expect("inside");
+    let first = until(load_drop(&dir, &text), 0.3).expect("inside");
     run(device, &first, &dir.join("a"), None);
     let removed = |rows: &[blaze_host::backend::ParticleRow]| -> Vec<bool> {
         rows.iter().map(|r| r.ptype & REMOVED != 0).collect()
@@ -268,8 +276,7 @@ fn discharge_pieces(device: Device) {
     let a = read_particles(&dir.join("a/final.csv")).expect("a");
     assert_eq!(removed(&a), [true, true, false, false, false]);
 
-    let mut second = load_drop(&dir, &text);
-    let r = resume(&mut second, &dir.join("a")).expect("a discharge resumes");
+    let (second, r) = resumed(load_drop(&dir, &text), &dir.join("a")).expect("a discharge resumes");
     run(device, &second, &dir.join("b"), Some(r));
     let w = read_particles(&dir.join("whole/final.csv")).expect("whole");
     let b = read_particles(&dir.join("b/final.csv")).expect("b");
@@ -306,19 +313,17 @@ fn discharge_pieces(device: Device) {
 #[test]
 fn resume_names_what_it_cannot_carry() {
     let dir = common::scratch_dir("restart-refusals");
-    let mut first = load(&flight(0.2), "flight");
-    stop_at(&mut first, 0.05).expect("inside");
+    let first = until(load(&flight(0.2), "flight"), 0.05).expect("inside");
     run(Device::Cpu, &first, &dir.join("a"), None);
 
     // A snapshot with removed particles, for a scene that removes none.
-    let mut d = load_drop(&dir.join("drop"), &drop_through(0.5));
-    stop_at(&mut d, 0.3).expect("inside");
+    let d = until(load_drop(&dir.join("drop"), &drop_through(0.5)), 0.3).expect("inside");
     run(Device::Cpu, &d, &dir.join("d"), None);
-    let mut keeps = load_drop(
+    let keeps = load_drop(
         &dir.join("keeps"),
         &drop_through(0.5).replace("remove = true", "remove = false"),
     );
-    match resume(&mut keeps, &dir.join("d")) {
+    match resumed(keeps, &dir.join("d")) {
         Err(Error::SceneValue {
             field,
             value,
@@ -340,8 +345,8 @@ fn resume_names_what_it_cannot_carry() {
         1,
     );
     assert_ne!(fewer, text);
-    let mut other = load(&fewer, "fewer");
-    match resume(&mut other, &dir.join("a")) {
+    let other = load(&fewer, "fewer");
+    match resumed(other, &dir.join("a")) {
         Err(Error::SceneValue {
             file, field, value, ..
         }) => {
@@ -354,15 +359,14 @@ fn resume_names_what_it_cannot_carry() {
 
     // A checkpoint put together from two runs: a later final.csv beside
     // the earlier run's stats.csv, whose last row would name the step.
-    let mut later = load(&flight(0.2), "flight");
-    stop_at(&mut later, 0.08).expect("inside");
+    let later = until(load(&flight(0.2), "flight"), 0.08).expect("inside");
     run(Device::Cpu, &later, &dir.join("b"), None);
     let mixed = dir.join("mixed");
     std::fs::create_dir_all(&mixed).expect("mkdir");
     std::fs::copy(dir.join("b/final.csv"), mixed.join("final.csv")).expect("copy");
     std::fs::copy(dir.join("a/stats.csv"), mixed.join("stats.csv")).expect("copy");
-    let mut mixed_model = load(&flight(0.2), "flight");
-    match resume(&mut mixed_model, &mixed) {
+    let mixed_model = load(&flight(0.2), "flight");
+    match resumed(mixed_model, &mixed) {
         Err(Error::SceneValue {
             file,
             field,
@@ -376,26 +380,22 @@ fn resume_names_what_it_cannot_carry() {
         other => panic!("expected a refusal, got {other:?}"),
     }
     // Each run's own pair resumes.
-    let mut own = load(&flight(0.2), "flight");
-    resume(&mut own, &dir.join("b")).expect("its own files agree");
-    assert_eq!(own.start_step, 800);
+    let (own, _) =
+        resumed(load(&flight(0.2), "flight"), &dir.join("b")).expect("its own files agree");
+    assert_eq!(own.model.start_step, 800);
 
     // Stopping before the resumed start, or past nothing.
-    let mut second = load(&flight(0.2), "flight");
-    resume(&mut second, &dir.join("a")).expect("resumes");
+    let (second, _) = resumed(load(&flight(0.2), "flight"), &dir.join("a")).expect("resumes");
+    assert!(matches!(until(second, 0.01), Err(Error::BadOption { .. })));
+    let done = load(&flight(0.05), "short");
     assert!(matches!(
-        stop_at(&mut second, 0.01),
-        Err(Error::BadOption { .. })
-    ));
-    let mut done = load(&flight(0.05), "short");
-    assert!(matches!(
-        resume(&mut done, &dir.join("a")),
+        resumed(done, &dir.join("a")),
         Err(Error::BadOption { .. })
     ));
     // No final.csv (a missing or stopped run).
-    let mut none = load(&flight(0.2), "flight");
+    let none = load(&flight(0.2), "flight");
     assert!(matches!(
-        resume(&mut none, &dir.join("missing")),
+        resumed(none, &dir.join("missing")),
         Err(Error::BadOption { .. })
     ));
 }
@@ -416,8 +416,7 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
             .output()
             .expect("python3 runs")
     };
-    let mut d = load_drop(&dir.join("drop"), &drop_through(0.5));
-    stop_at(&mut d, 0.3).expect("inside");
+    let d = until(load_drop(&dir.join("drop"), &drop_through(0.5)), 0.3).expect("inside");
     run(Device::Cpu, &d, &dir.join("a"), None);
     let (a, p, u) = (dir.join("a"), dir.join("packed"), dir.join("u"));
     let packed = tool(&[Path::new("pack"), &a, &p]);
@@ -430,9 +429,9 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
     }
     let rows = read_particles(&u.join("final.csv")).expect("unpacked rows");
     assert_eq!(rows.iter().filter(|r| r.ptype & REMOVED != 0).count(), 2);
-    let mut second = load_drop(&dir.join("drop"), &drop_through(0.5));
-    resume(&mut second, &u).expect("the unpacked checkpoint resumes");
-    assert_eq!(second.start_step, 3000);
+    let (second, _) = resumed(load_drop(&dir.join("drop"), &drop_through(0.5)), &u)
+        .expect("the unpacked checkpoint resumes");
+    assert_eq!(second.model.start_step, 3000);
 
     let opts = RunOptions {
         out_dir: dir.join("f64"),
@@ -441,7 +440,7 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
         resume: None,
         wall_limit: None,
     };
-    run_model(&d, &opts, &mut |_| {}).expect("f64 run");
+    run_model(&d.model, &d.output, &opts, &mut |_| {}).expect("f64 run");
     let q = dir.join("refused");
     let refused = tool(&[Path::new("pack"), &dir.join("f64"), &q]);
     let err = String::from_utf8_lossy(&refused.stderr);

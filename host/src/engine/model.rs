@@ -1,9 +1,18 @@
-//! [`Model`]: a checked scene, in f64 and independent of the backend and of
-//! the precision it runs in.
+//! [`Model`]: a checked scene's physics, in f64 and independent of the
+//! backend and of the precision it runs in. What a run writes is apart, in
+//! [`crate::engine::plan::OutputPlan`].
+//!
+//! A model is read-only once the scene resolver has returned it: its fields
+//! are public for reading (the backends read them directly), and nothing
+//! assigns to them. A model that differs (another step, a later start, a
+//! narrow phase from the command line) is built anew by a constructor that
+//! checks what it changes: the `with_*` methods here, and
+//! [`crate::engine::restart`]'s `stop_at` and `resume`.
 
 use blaze_kernels::params::{ContactParams, ParticleType, Plane};
 use blaze_kernels::{Scalar, Vector3, V3};
 
+use crate::error::{Error, Result};
 use crate::scene::shapes::ConvexHull;
 
 /// A particle type with its mass properties in the principal body frame.
@@ -173,77 +182,7 @@ pub struct Discharge {
     pub window: f64,
 }
 
-/// A column of `stats.csv`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum StatKind {
-    KeTrans,
-    KeRot,
-    PeGrav,
-    Contacts,
-    WallContacts,
-    Coordination,
-    MaxOverlap,
-    MaxOverlapRatio,
-    MaxSpeed,
-    CentreOfMass,
-    /// Needs a `[discharge]` section.
-    Discharge,
-}
-
-impl StatKind {
-    pub const ALL: [StatKind; 11] = [
-        StatKind::KeTrans,
-        StatKind::KeRot,
-        StatKind::PeGrav,
-        StatKind::Contacts,
-        StatKind::WallContacts,
-        StatKind::Coordination,
-        StatKind::MaxOverlap,
-        StatKind::MaxOverlapRatio,
-        StatKind::MaxSpeed,
-        StatKind::CentreOfMass,
-        StatKind::Discharge,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            StatKind::KeTrans => "ke_trans",
-            StatKind::KeRot => "ke_rot",
-            StatKind::PeGrav => "pe_grav",
-            StatKind::Contacts => "contacts",
-            StatKind::WallContacts => "wall_contacts",
-            StatKind::Coordination => "coordination",
-            StatKind::MaxOverlap => "max_overlap",
-            StatKind::MaxOverlapRatio => "max_overlap_ratio",
-            StatKind::MaxSpeed => "max_speed",
-            StatKind::CentreOfMass => "centre_of_mass",
-            StatKind::Discharge => "discharge",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Self> {
-        StatKind::ALL.iter().copied().find(|k| k.name() == name)
-    }
-
-    /// Header columns, with units.
-    pub fn columns(self) -> &'static [&'static str] {
-        match self {
-            StatKind::KeTrans => &["ke_trans_J"],
-            StatKind::KeRot => &["ke_rot_J"],
-            StatKind::PeGrav => &["pe_grav_J"],
-            StatKind::Contacts => &["contacts"],
-            StatKind::WallContacts => &["wall_contacts"],
-            StatKind::Coordination => &["coordination"],
-            StatKind::MaxOverlap => &["max_overlap_m"],
-            StatKind::MaxOverlapRatio => &["max_overlap_per_radius"],
-            StatKind::MaxSpeed => &["max_speed_m_per_s"],
-            StatKind::CentreOfMass => &["com_x_m", "com_y_m", "com_z_m"],
-            StatKind::Discharge => &["discharged", "discharged_mass_kg", "flow_rate_kg_per_s"],
-        }
-    }
-}
-
-/// A checked scene.
+/// A checked scene's physics; read-only by convention (see the module).
 #[derive(Clone, Debug)]
 pub struct Model {
     pub name: String,
@@ -278,16 +217,7 @@ pub struct Model {
     pub cell_size: f64,
     pub domain: ([f64; 3], [f64; 3]),
     pub particles: Vec<ParticleInit>,
-    pub stats_interval: u64,
-    /// Steps between rendered frames and between VTK snapshots.
-    pub frame_interval: Option<u64>,
-    pub vtk_interval: Option<u64>,
-    pub render: crate::io::render::RenderSpec,
-    pub stats: Vec<StatKind>,
-    pub trace: Vec<u32>,
     pub flags: ModelFlags,
-    /// The scene file's text, copied into the output directory.
-    pub scene_text: String,
     /// The scene file's name, for messages.
     pub source: String,
 }
@@ -295,6 +225,60 @@ pub struct Model {
 impl Model {
     pub fn n_particles(&self) -> usize {
         self.particles.len()
+    }
+
+    /// The same model stepped `steps` times by `dt` (a study's point).
+    /// Checked as a scene's step and count are, except against the
+    /// critical step: a sweep may cross it on purpose, and the guards
+    /// report what follows.
+    pub fn with_stepping(self, dt: f64, steps: u64) -> Result<Model> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(self.bad(
+                "simulation.dt",
+                dt,
+                "must be a finite number greater than zero",
+            ));
+        }
+        if steps == 0 {
+            return Err(self.bad("simulation.steps", 0, "must be at least 1"));
+        }
+        if steps <= self.start_step {
+            return Err(self.bad(
+                "simulation.steps",
+                steps,
+                format!("must exceed the start step {}", self.start_step),
+            ));
+        }
+        Ok(Model { dt, steps, ..self })
+    }
+
+    /// The same model with the grid rebuilt every `k` steps.
+    pub fn with_sort_interval(self, k: u32) -> Result<Model> {
+        if k == 0 {
+            return Err(self.bad("simulation.sort_interval", 0, "must be at least 1"));
+        }
+        Ok(Model {
+            sort_interval: k,
+            ..self
+        })
+    }
+
+    /// The same model with another narrow phase (`--narrow-phase`); every
+    /// value is valid for every model.
+    pub fn with_narrow_phase(self, narrow_phase: NarrowPhase) -> Model {
+        Model {
+            narrow_phase,
+            ..self
+        }
+    }
+
+    fn bad(&self, field: &str, value: impl ToString, reason: impl Into<String>) -> Error {
+        Error::SceneValue {
+            file: self.source.clone(),
+            field: field.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
     }
 }
 

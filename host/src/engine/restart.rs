@@ -6,6 +6,10 @@
 //! its statistics rows the head of the new `stats.csv`, so the pieces plot
 //! as one run. A long scene (the million-prism packing) can so be run one
 //! batch job at a time.
+//!
+//! Both build a new model from the scene's, checking what they change
+//! (the end step, the start step and state); a model is never altered in
+//! place once resolved.
 
 use std::path::Path;
 
@@ -14,10 +18,11 @@ use blaze_kernels::stats::particle_energy;
 use blaze_kernels::{Rotation, Q};
 
 use crate::backend::ParticleRow;
-use crate::engine::model::Model;
+use crate::engine::model::{Model, ParticleInit};
+use crate::engine::plan::OutputPlan;
 use crate::io::output::{read_particles, stats_header, StatsTable};
-use blaze_kernels::math::v3;
 use crate::{Error, Result};
+use blaze_kernels::math::v3;
 
 /// What a resumed run takes from the run it continues.
 #[derive(Clone, Debug, Default)]
@@ -30,8 +35,8 @@ pub struct Resume {
     pub discharge_history: Vec<(f64, f64)>,
 }
 
-/// Stops `model` at simulated time `until` (seconds), rounded to a step.
-pub fn stop_at(model: &mut Model, until: f64) -> Result<()> {
+/// `model` stopped at simulated time `until` (seconds), rounded to a step.
+pub fn stop_at(model: Model, until: f64) -> Result<Model> {
     let bad = |reason: String| Error::BadOption {
         option: "--until".into(),
         value: until.to_string(),
@@ -48,12 +53,15 @@ pub fn stop_at(model: &mut Model, until: f64) -> Result<()> {
             model.start_step
         )));
     }
-    model.steps = model.steps.min(step);
-    Ok(())
+    Ok(Model {
+        steps: model.steps.min(step),
+        ..model
+    })
 }
 
-/// Makes `model` start where the run in `dir` (of the same scene) ended.
-pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
+/// `model` started where the run in `dir` (of the same scene, written as
+/// `output` plans) ended, and what the new run takes over from it.
+pub fn resume(model: Model, output: &OutputPlan, dir: &Path) -> Result<(Model, Resume)> {
     let final_csv = dir.join("final.csv");
     let stats_csv = dir.join("stats.csv");
     let option = |reason: String| Error::BadOption {
@@ -117,7 +125,7 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
     let text = std::fs::read_to_string(&stats_csv)
         .map_err(|e| option(format!("cannot read {}: {e}", stats_csv.display())))?;
     let mut lines = text.lines();
-    let header = stats_header(&model.stats);
+    let header = stats_header(&output.stats);
     let syntax = |message: String| Error::SceneSyntax {
         file: stats_csv.display().to_string(),
         message,
@@ -150,7 +158,7 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
         )));
     }
 
-    check_same_step(model, &rows, &table.header, &last, step).map_err(
+    check_same_step(&model, &rows, &table.header, &last, step).map_err(
         |(field, value, reason)| Error::SceneValue {
             file: stats_csv.display().to_string(),
             field,
@@ -164,21 +172,35 @@ pub fn resume(model: &mut Model, dir: &Path) -> Result<Resume> {
         _ => Vec::new(),
     };
 
-    for (p, row) in model.particles.iter_mut().zip(&rows) {
-        p.ptype = row.ptype;
-        p.pos = row.pos;
-        p.vel = row.vel;
-        p.orientation = row.quat;
-        p.angvel = row.angvel;
-    }
-    model.start_step = step;
-    // Gates open inside `step()`, which the initial forces come before: a
-    // gate due by now must be open already, or the resumed bed meets it.
-    model.mesh_grid.open_gates(step as f64 * model.dt);
-    Ok(Resume {
+    let resume = Resume {
         stats_rows,
         discharge_history,
-    })
+    };
+    Ok((resumed(model, &rows, step), resume))
+}
+
+/// `model` from `step` on, in the state of `rows` (checked against it).
+fn resumed(model: Model, rows: &[ParticleRow], step: u64) -> Model {
+    let particles = rows
+        .iter()
+        .map(|row| ParticleInit {
+            ptype: row.ptype,
+            pos: row.pos,
+            vel: row.vel,
+            orientation: row.quat,
+            angvel: row.angvel,
+        })
+        .collect();
+    // Gates open inside `step()`, which the initial forces come before: a
+    // gate due by now must be open already, or the resumed bed meets it.
+    let mut mesh_grid = model.mesh_grid;
+    mesh_grid.open_gates(step as f64 * model.dt);
+    Model {
+        particles,
+        start_step: step,
+        mesh_grid,
+        ..model
+    }
 }
 
 /// How far the last statistics row may lie from the same figures

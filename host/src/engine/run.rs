@@ -1,16 +1,18 @@
-//! `blaze run`: steps a model to its end and writes the outputs.
+//! `blaze run`: steps a model to its end and writes what its output plan
+//! asks for.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use crate::backend::{Backend, StepStats};
-use crate::error::{Error, Result};
 use crate::engine::guard::{Guard, GUARD_INTERVAL};
 use crate::engine::model::Model;
+use crate::engine::plan::OutputPlan;
+use crate::engine::sim::{build_backend, Device, Precision};
+use crate::error::{Error, Result};
 use crate::io::output::{
     particle_line, stats_header, stats_line, write_atomic, AtomicFile, PARTICLE_HEADER,
 };
-use crate::engine::sim::{build_backend, Device, Precision};
 
 #[derive(Clone, Debug)]
 pub struct RunOptions {
@@ -51,13 +53,14 @@ pub struct RunSummary {
 }
 
 /// Runs `model` and writes `stats.csv`, `final.csv`, `scene.toml` and, when
-/// particles are traced, `trace.csv` into `opts.out_dir`. A run the guard
+/// `output` traces particles, `trace.csv` into `opts.out_dir`. A run the guard
 /// stops keeps its statistics and traces up to there and writes the state
 /// it stopped in as `failed.csv` instead of `final.csv`. The backend (and
 /// with it every check of the initial state) is built before the directory
 /// is created, so bad input leaves nothing behind.
 pub fn run_model(
     model: &Model,
+    output: &OutputPlan,
     opts: &RunOptions,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<RunSummary> {
@@ -67,14 +70,14 @@ pub fn run_model(
         path: dir.clone(),
         source,
     })?;
-    write_atomic(&dir.join("scene.toml"), model.scene_text.as_bytes())?;
+    write_atomic(&dir.join("scene.toml"), output.scene_text.as_bytes())?;
 
     let mut stats = AtomicFile::create(&dir.join("stats.csv"))?;
-    stats.write_line(&stats_header(&model.stats))?;
+    stats.write_line(&stats_header(&output.stats))?;
     for row in opts.resume.iter().flat_map(|r| &r.stats_rows) {
         stats.write_line(row)?;
     }
-    let mut trace = if model.trace.is_empty() {
+    let mut trace = if output.trace.is_empty() {
         None
     } else {
         let mut t = AtomicFile::create(&dir.join("trace.csv"))?;
@@ -95,9 +98,9 @@ pub fn run_model(
      -> Result<StepStats> {
         let mut s = b.stats()?;
         s.flow_rate = meter.rate(s.time, s.discharged_mass, window);
-        stats.write_line(&stats_line(&s, &model.stats))?;
+        stats.write_line(&stats_line(&s, &output.stats))?;
         if let Some(t) = trace.as_mut() {
-            for row in b.trace(&model.trace)? {
+            for row in b.trace(&output.trace)? {
                 t.write_line(&format!(
                     "{},{:.9e},{}",
                     s.step,
@@ -108,7 +111,7 @@ pub fn run_model(
         }
         Ok(s)
     };
-    let mut visuals = Visuals::new(model, dir)?;
+    let mut visuals = Visuals::new(output, dir)?;
     visuals.maybe(model, model.start_step, backend.as_mut())?;
     let initial = record(backend.as_mut(), &mut stats, &mut trace)?;
     let mut guard = Guard::new(model, &initial);
@@ -125,7 +128,7 @@ pub fn run_model(
         let checked = (|| -> Result<bool> {
             backend.step()?;
             visuals.maybe(model, step, backend.as_mut())?;
-            let recorded = if step % model.stats_interval == 0 || step == model.steps {
+            let recorded = if step % output.stats_interval == 0 || step == model.steps {
                 Some(record(backend.as_mut(), &mut stats, &mut trace)?)
             } else {
                 None
@@ -204,12 +207,13 @@ pub fn run_model(
 
 /// Frames and VTK snapshots every so many steps.
 struct Visuals {
+    render: crate::io::render::RenderSpec,
     frames: Option<(u64, PathBuf)>,
     vtk: Option<(u64, PathBuf, Vec<(f64, String)>)>,
 }
 
 impl Visuals {
-    fn new(model: &Model, dir: &Path) -> Result<Self> {
+    fn new(output: &OutputPlan, dir: &Path) -> Result<Self> {
         let mk = |sub: &str| -> Result<PathBuf> {
             let d = dir.join(sub);
             std::fs::create_dir_all(&d).map_err(|source| Error::Write {
@@ -219,11 +223,12 @@ impl Visuals {
             Ok(d)
         };
         Ok(Visuals {
-            frames: match model.frame_interval {
+            render: output.render.clone(),
+            frames: match output.frame_interval {
                 Some(k) => Some((k, mk("frames")?)),
                 None => None,
             },
-            vtk: match model.vtk_interval {
+            vtk: match output.vtk_interval {
                 Some(k) => Some((k, mk("vtk")?, Vec::new())),
                 None => None,
             },
@@ -253,8 +258,12 @@ impl Visuals {
         }
         let rows = b.snapshot()?;
         if let (true, Some((_, d))) = (want_frame, &self.frames) {
-            let img =
-                crate::io::render::render(model, &rows, &model.render, Some(step as f64 * model.dt))?;
+            let img = crate::io::render::render(
+                model,
+                &rows,
+                &self.render,
+                Some(step as f64 * model.dt),
+            )?;
             crate::io::render::write_png(&img, &d.join(format!("frame_{step:08}.png")))?;
         }
         if let (true, Some((_, d, entries))) = (want_vtk, &mut self.vtk) {

@@ -7,8 +7,8 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use crate::backend::{ParticleRow, StepStats};
+use crate::engine::plan::StatKind;
 use crate::error::{Error, Result};
-use crate::engine::model::StatKind;
 
 /// A file being written; it appears under its name on [`AtomicFile::commit`].
 pub struct AtomicFile {

@@ -1,6 +1,7 @@
 //! Scene files: the TOML schema (`docs/scene-format.md` documents it field by
-//! field) and its resolution into a [`Model`], the checked, precision-free
-//! description a backend is built from.
+//! field) and its resolution into a [`Scene`]: the [`Model`], the checked,
+//! precision-free physics a backend is built from, and the
+//! [`OutputPlan`] of what a run writes.
 //!
 //! This module holds the file's top level and the order sections are
 //! resolved in (a section may be checked against those before it: contacts
@@ -28,6 +29,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use crate::engine::model::{Model, ModelFlags};
+use crate::engine::plan::OutputPlan;
 use crate::error::{Error, Result};
 
 pub use particles::SplitMix64;
@@ -66,29 +68,54 @@ pub struct LoadOptions {
     pub trace: Vec<u64>,
 }
 
-/// Reads and resolves a scene file.
-pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Model> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::ReadScene {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    parse_scene(&text, &path.display().to_string(), opts)
+/// A resolved scene: the physics a backend runs and what a run of it
+/// writes.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub model: Model,
+    pub output: OutputPlan,
 }
 
-/// Resolves scene text; `file` names it in errors.
+impl Scene {
+    /// Reads and resolves a scene file.
+    pub fn load(path: &Path, opts: &LoadOptions) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::ReadScene {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Scene::parse(&text, &path.display().to_string(), opts)
+    }
+
+    /// Resolves scene text; `file` names it in errors.
+    pub fn parse(text: &str, file: &str, opts: &LoadOptions) -> Result<Scene> {
+        let spec: SceneFile = toml::from_str(text).map_err(|e| Error::SceneSyntax {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        let base_dir = Path::new(file)
+            .parent()
+            .map(|p| p.to_path_buf())
+            .unwrap_or_default();
+        let (model, output) = Resolver { file, base_dir }.resolve(spec, opts)?;
+        Ok(Scene {
+            model,
+            output: OutputPlan {
+                scene_text: text.to_string(),
+                ..output
+            },
+        })
+    }
+}
+
+/// Reads and resolves a scene file, for its physics alone (every section
+/// is checked all the same).
+pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Model> {
+    Scene::load(path, opts).map(|s| s.model)
+}
+
+/// Resolves scene text for its physics alone; `file` names it in errors.
 pub fn parse_scene(text: &str, file: &str, opts: &LoadOptions) -> Result<Model> {
-    let spec: SceneFile = toml::from_str(text).map_err(|e| Error::SceneSyntax {
-        file: file.to_string(),
-        message: e.to_string(),
-    })?;
-    let base_dir = Path::new(file)
-        .parent()
-        .map(|p| p.to_path_buf())
-        .unwrap_or_default();
-    let mut model = Resolver { file, base_dir }.resolve(spec, opts)?;
-    model.scene_text = text.to_string();
-    model.source = file.to_string();
-    Ok(model)
+    Scene::parse(text, file, opts).map(|s| s.model)
 }
 
 struct Resolver<'a> {
@@ -154,7 +181,7 @@ impl Resolver<'_> {
 
     /// The sections in the order they are checked, so that a scene with
     /// several faults is refused for the same one every time.
-    fn resolve(&self, s: SceneFile, opts: &LoadOptions) -> Result<Model> {
+    fn resolve(&self, s: SceneFile, opts: &LoadOptions) -> Result<(Model, OutputPlan)> {
         let materials = self.materials(&s.material)?;
         let laws = self.laws(materials, &s.contact)?;
         let types = self.particle_types(&s.particle_type, &laws.materials)?;
@@ -204,10 +231,10 @@ impl Resolver<'_> {
             domain,
             n_particles: placed.particles.len(),
         };
-        let out = self.outputs(&s.output, &s.render, &cx)?;
+        let output = self.output_plan(&s.output, &s.render, &cx)?;
 
         let flags = flags(&pair_params, &wall_params, &placed, &types, time.drag);
-        Ok(Model {
+        let model = Model {
             name: s
                 .simulation
                 .name
@@ -233,16 +260,10 @@ impl Resolver<'_> {
             cell_size,
             domain,
             particles: placed.particles,
-            stats_interval: out.stats_interval,
-            frame_interval: out.frame_interval,
-            vtk_interval: out.vtk_interval,
-            render: out.render,
-            stats: out.stats,
-            trace: out.trace,
             flags,
-            scene_text: String::new(),
-            source: String::new(),
-        })
+            source: self.file.to_string(),
+        };
+        Ok((model, output))
     }
 }
 

@@ -5,7 +5,8 @@
 use serde::Deserialize;
 
 use super::{LoadOptions, Resolver};
-use crate::engine::model::{Discharge, StatKind};
+use crate::engine::model::Discharge;
+use crate::engine::plan::{OutputPlan, StatKind};
 use crate::error::Result;
 use crate::io::render::RenderSpec;
 
@@ -56,16 +57,6 @@ pub(super) struct RenderSection {
     speed_max: Option<f64>,
 }
 
-/// The two sections resolved.
-pub(super) struct Outputs {
-    pub(super) stats_interval: u64,
-    pub(super) stats: Vec<StatKind>,
-    pub(super) frame_interval: Option<u64>,
-    pub(super) vtk_interval: Option<u64>,
-    pub(super) render: RenderSpec,
-    pub(super) trace: Vec<u32>,
-}
-
 /// What the output sections are checked against.
 pub(super) struct Context<'a> {
     pub(super) opts: &'a LoadOptions,
@@ -75,12 +66,13 @@ pub(super) struct Context<'a> {
 }
 
 impl Resolver<'_> {
-    pub(super) fn outputs(
+    /// The plan, without the scene text (the caller has it).
+    pub(super) fn output_plan(
         &self,
         out: &OutputSpec,
         render: &RenderSection,
         cx: &Context,
-    ) -> Result<Outputs> {
+    ) -> Result<OutputPlan> {
         if out.stats_interval == 0 {
             return Err(self.bad("output.stats_interval", 0, "must be at least 1"));
         }
@@ -95,13 +87,14 @@ impl Resolver<'_> {
         }
         let render = self.render(render, cx.domain)?;
         let trace = self.trace(out, cx.opts, cx.n_particles)?;
-        Ok(Outputs {
+        Ok(OutputPlan {
             stats_interval: out.stats_interval,
             stats,
             frame_interval: out.frame_interval,
             vtk_interval: out.vtk_interval,
             render,
             trace,
+            scene_text: String::new(),
         })
     }
 

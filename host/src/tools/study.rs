@@ -16,11 +16,11 @@
 use std::path::Path;
 use std::time::Instant;
 
-use crate::error::{Error, Result};
 use crate::engine::model::Model;
+use crate::engine::sim::{build_backend, count_overlaps, Device, Precision};
+use crate::error::{Error, Result};
 use crate::io::output::write_atomic;
 use crate::scene::{parse_scene, LoadOptions};
-use crate::engine::sim::{build_backend, count_overlaps, Device, Precision};
 
 /// Samples of the kinetic energy curve.
 const SAMPLES: usize = 20;
@@ -168,11 +168,9 @@ pub fn run_study(model: &Model, axes: &[Vec<Setting>], device: Device) -> Result
     let duration = model.steps as f64 * model.dt;
     // The step is adjusted (by under half a step over the duration) so that
     // a whole number of steps ends every run at the same time.
-    let with_dt = |m: &Model, dt: f64| {
-        let mut m = m.clone();
-        m.steps = (duration / dt).round().max(1.0) as u64;
-        m.dt = duration / m.steps as f64;
-        m
+    let with_dt = |m: Model, dt: f64| {
+        let steps = (duration / dt).round().max(1.0) as u64;
+        m.with_stepping(duration / steps as f64, steps)
     };
     let smallest = axes
         .iter()
@@ -198,7 +196,7 @@ pub fn run_study(model: &Model, axes: &[Vec<Setting>], device: Device) -> Result
         ),
         None => {
             let r = run_one(
-                &with_dt(model, smallest / 10.0),
+                &with_dt(model.clone(), smallest / 10.0)?,
                 Device::Cpu,
                 Precision::F64,
                 duration,
@@ -220,13 +218,14 @@ pub fn run_study(model: &Model, axes: &[Vec<Setting>], device: Device) -> Result
     }
     let mut points = Vec::new();
     for settings in combos {
+        // Each point is a model of its own, built from the scene's.
         let mut m = model.clone();
         let mut precision = Precision::F32;
         for s in &settings {
             match s {
-                Setting::Dt(d) => m = with_dt(&m, *d),
+                Setting::Dt(d) => m = with_dt(m, *d)?,
                 Setting::Precision(p) => precision = *p,
-                Setting::SortInterval(k) => m.sort_interval = *k,
+                Setting::SortInterval(k) => m = m.with_sort_interval(*k)?,
             }
         }
         // Report the step actually taken.
@@ -304,8 +303,8 @@ pub fn builtin(name: &str) -> Result<(Model, Vec<Vec<Setting>>)> {
     // 10,000 beads falling into a box and colliding, 0.15 s: the first
     // layer lands at 0.047 s.
     let packing = || {
-        let text =
-            crate::tools::bench::packing_scene(10_000).replace("steps = 1000000", "duration = 0.15");
+        let text = crate::tools::bench::packing_scene(10_000)
+            .replace("steps = 1000000", "duration = 0.15");
         load(&text, "packing-10000")
     };
     match name {
