@@ -5,6 +5,7 @@
 //! Every check names the file, the field and the value. Checks that need the
 //! grid (initial overlaps) run in [`crate::engine::sim`] once the state exists.
 
+pub mod builder;
 pub mod mesh;
 pub mod meshio;
 pub mod shapes;
