@@ -6,11 +6,12 @@ use std::time::Instant;
 
 use crate::backend::cuda::{CudaBackend, Layout};
 use crate::backend::{Backend, PhaseTimes};
-use crate::error::Result;
 use crate::engine::model::{Model, NarrowPhase};
+use crate::engine::sim::{build_backend_unchecked, gpu_available, Device, Precision};
+use crate::error::Result;
+use crate::scene::builder::{Contact, ParticleType, Particles, SceneBuilder, Shape, Wall};
 use crate::scene::SplitMix64;
 use crate::scene::{parse_scene, LoadOptions};
-use crate::engine::sim::{build_backend_unchecked, gpu_available, Device, Precision};
 
 /// The benchmark scene: glass beads of 1 cm diameter on a jittered grid
 /// with spacing 1.2 d and random velocities up to 0.5 m/s per axis, in a
@@ -96,6 +97,16 @@ impl Packing {
 
 /// The benchmark packing of `n` particles of `shape`.
 pub fn packing_scene_of(n: usize, shape: BenchShape, packing: Packing) -> String {
+    packing_builder(n, shape, packing).to_toml()
+}
+
+/// [`packing_scene_of`] as a builder, for variants of it.
+pub fn packing_builder(n: usize, shape: BenchShape, packing: Packing) -> SceneBuilder {
+    packing_with_friction(n, shape, packing, 0.4)
+}
+
+/// The benchmark packing with Coulomb coefficient `mu` on every contact.
+fn packing_with_friction(n: usize, shape: BenchShape, packing: Packing, mu: f64) -> SceneBuilder {
     let nx = ((n as f64 / 2.0).cbrt().ceil() as usize).max(1);
     let nz = n.div_ceil(nx * nx);
     let r = 0.005;
@@ -106,55 +117,37 @@ pub fn packing_scene_of(n: usize, shape: BenchShape, packing: Packing) -> String
     let margin = 0.01;
     let w = [0, 1].map(|k| nx as f64 * spacing[k] + 2.0 * margin);
     let h = nz as f64 * spacing[2] + 2.0 * margin + 0.03;
-    let o = spacing.map(|s| margin + s / 2.0);
-    format!(
-        r#"[simulation]
-name = "bench-packing-{n}"
-dt = "auto"
-steps = 1000000
-[output]
-stats_interval = 1000000
-[[material]]
-name = "glass"
-[[material]]
-name = "steel"
-[[contact]]
-materials = ["glass", "glass"]
-stiffness = 1.0e4
-restitution = 0.5
-friction = 0.4
-[[contact]]
-materials = ["glass", "steel"]
-stiffness = 1.0e4
-restitution = 0.5
-friction = 0.4
-[[particle_type]]
-name = "bead"
-shape = "{shape_name}"
-radius = {r}
-density = 2500.0
-material = "glass"
-[[wall]]
-name = "bin"
-kind = "box"
-min = [0.0, 0.0, 0.0]
-max = [{wx}, {wy}, {h}]
-material = "steel"
-[[particles]]
-type = "bead"
-count = {n}
-grid = {{ origin = [{ox}, {oy}, {oz}], spacing = [{sx}, {sy}, {sz}], counts = [{nx}, {nx}, {nz}], jitter = {jitter}, seed = 7, velocity_jitter = {velocity}, random_orientation = {random} }}
-"#,
-        wx = w[0],
-        wy = w[1],
-        ox = o[0],
-        oy = o[1],
-        oz = o[2],
-        sx = spacing[0],
-        sy = spacing[1],
-        sz = spacing[2],
-        shape_name = shape.builtin(),
+    let (nx, nz) = (nx as u64, nz as u64);
+    let law = Contact::linear(1.0e4).restitution(0.5).friction(mu);
+    let bead = ParticleType::new(
+        "bead",
+        Shape::Builtin(shape.builtin().into(), r),
+        2500.0,
+        "glass",
+    );
+    let grid = Particles::grid_xyz(
+        "bead",
+        spacing.map(|s| margin + s / 2.0),
+        spacing,
+        [nx, nx, nz],
     )
+    .jitter(jitter)
+    .seed(7)
+    .velocity_jitter(velocity)
+    .random_orientation(random)
+    .count(n as u64);
+    SceneBuilder::new()
+        .name(&format!("bench-packing-{n}"))
+        .dt_auto()
+        .steps(1000000)
+        .stats_interval(1000000)
+        .material("glass")
+        .material("steel")
+        .contact("glass", "glass", law.clone())
+        .contact("glass", "steel", law)
+        .particle_type(bead)
+        .wall(Wall::boxed([0.0; 3], [w[0], w[1], h], "steel").named("bin"))
+        .particles(grid)
 }
 
 #[derive(Clone, Debug)]
@@ -316,7 +309,7 @@ impl Ablation {
 /// unsorted and AoS kernels are built frictionless), with the particle
 /// order shuffled so that scene order carries no spatial locality.
 pub fn ablation_model(n: usize) -> Result<Model> {
-    let text = packing_scene(n).replace("friction = 0.4", "friction = 0.0");
+    let text = packing_with_friction(n, BenchShape::Sphere, Packing::Loose, 0.0).to_toml();
     let mut m = parse_scene(
         &text,
         &format!("<bench:ablation-{n}>"),

@@ -13,10 +13,11 @@ use std::path::Path;
 
 use blaze_kernels::closed_form;
 
+use crate::engine::sim::{build_backend, Device, Precision};
 use crate::error::{Error, Result};
 use crate::io::output::write_atomic;
+use crate::scene::builder::{Contact, Particles, SceneBuilder, Wall};
 use crate::scene::{parse_scene, LoadOptions};
-use crate::engine::sim::{build_backend, Device, Precision};
 
 const R: f64 = 0.01;
 const DENSITY: f64 = 2500.0;
@@ -27,38 +28,23 @@ fn bead_mass() -> f64 {
     DENSITY * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3)
 }
 
+/// The bead 10 um above its plane, under damping ratio `zeta`, at `dt`.
+fn bead_scene(zeta: f64, dt: f64) -> String {
+    SceneBuilder::new()
+        .dt(dt)
+        .steps(STEPS)
+        .material("m")
+        .contact("m", "m", Contact::linear(KN).damping_ratio(zeta))
+        .sphere_type("bead", R, DENSITY, "m")
+        .wall(Wall::floor("m"))
+        .particles(Particles::list("bead").at([0.0, 0.0, R + 1e-5]))
+        .to_toml()
+}
+
 /// Whether `dt` is stable for damping ratio `zeta`.
 pub fn is_stable(zeta: f64, dt: f64) -> Result<bool> {
-    let text = format!(
-        r#"
-[simulation]
-dt = {dt:e}
-steps = {STEPS}
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = {KN:e}
-damping_ratio = {zeta}
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = {R:e}
-density = {DENSITY:e}
-material = "m"
-[[wall]]
-kind = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = "m"
-[[particles]]
-type = "bead"
-list = [{{ position = [0.0, 0.0, {z:e}] }}]
-"#,
-        z = R + 1e-5
-    );
     let model = parse_scene(
-        &text,
+        &bead_scene(zeta, dt),
         "<stability>",
         &LoadOptions {
             force_dt: true,

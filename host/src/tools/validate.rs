@@ -15,6 +15,9 @@ use blaze_kernels::query::contact_sphere_sphere;
 use crate::backend::cpu::CpuBackend;
 use crate::error::{Error, Result};
 use crate::engine::model::Model;
+use crate::scene::builder::{
+    Contact, Discharge, Particle, ParticleType, Particles, SceneBuilder, Shape, Wall,
+};
 use crate::scene::{parse_scene, LoadOptions, SplitMix64};
 use crate::engine::sim::{build_backend, Device, Precision};
 
@@ -114,33 +117,17 @@ pub fn free_fall_drag(device: Device) -> Result<Vec<Check>> {
         let mut log_ex = Vec::new();
         let mut log_ev = Vec::new();
         for &dt in &dts {
-            let text = format!(
-                r#"
-[simulation]
-dt = {dt:e}
-duration = {t_end:e}
-gravity = [0.0, 0.0, {gz:e}]
-drag = {alpha:e}
-[output]
-stats_interval = 1000000
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e3
-restitution = 0.5
-[[particle_type]]
-name = "ball"
-shape = "sphere"
-radius = {r:e}
-density = {density:e}
-material = "m"
-[[particles]]
-type = "ball"
-list = [{{ position = [0.0, 0.0, 0.0] }}]
-"#,
-                gz = -g
-            );
+            let text = SceneBuilder::new()
+                .dt(dt)
+                .duration(t_end)
+                .gravity([0.0, 0.0, -g])
+                .drag(alpha)
+                .stats_interval(1000000)
+                .material("m")
+                .contact("m", "m", Contact::linear(1.0e3).restitution(0.5))
+                .sphere_type("ball", r, density, "m")
+                .particles(Particles::list("ball").at([0.0; 3]))
+                .to_toml();
             let model = scene(&text, CASE)?;
             let mut b = build_backend(&model, device, precision)?;
             for _ in 0..model.steps {
@@ -271,59 +258,28 @@ pub fn impact(
         let dt = t_c / steps_per_contact;
         let gap = 0.05 * r;
         let t_end = gap / v0 + 1.5 * t_c;
-        let common = format!(
-            r#"
-[simulation]
-dt = {dt:e}
-duration = {t_end:e}
-gravity = [0.0, 0.0, 0.0]
-[output]
-stats_interval = 1
-[[material]]
-name = "glass"
-[[contact]]
-materials = ["glass", "glass"]
-stiffness = {kn:e}
-restitution = {e:e}
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = {r:e}
-density = {density:e}
-material = "glass"
-"#
-        );
-        let placement = if wall {
-            format!(
-                r#"
-[[wall]]
-kind = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = "glass"
-[[particles]]
-type = "bead"
-list = [{{ position = [0.0, 0.0, {z:e}], velocity = [0.0, 0.0, {vz:e}] }}]
-"#,
-                z = r + gap,
-                vz = -v0
-            )
+        let bead = |x: f64, z: f64, v: [f64; 3]| Particle::at([x, 0.0, z]).velocity(v);
+        let built = SceneBuilder::new()
+            .dt(dt)
+            .duration(t_end)
+            .gravity([0.0; 3])
+            .stats_interval(1)
+            .material("glass")
+            .contact("glass", "glass", Contact::linear(kn).restitution(e))
+            .sphere_type("bead", r, density, "glass");
+        let built = if wall {
+            built
+                .wall(Wall::floor("glass"))
+                .particles(Particles::list("bead").with(bead(0.0, r + gap, [0.0, 0.0, -v0])))
         } else {
-            format!(
-                r#"
-[[particles]]
-type = "bead"
-list = [
-  {{ position = [{xa:e}, 0.0, 0.0], velocity = [{v0:e}, 0.0, 0.0] }},
-  {{ position = [{xb:e}, 0.0, 0.0], velocity = [{vm:e}, 0.0, 0.0] }},
-]
-"#,
-                xa = -(r + gap),
-                xb = r + gap,
-                vm = -v0
+            built.particles(
+                Particles::list("bead")
+                    .with(bead(-(r + gap), 0.0, [v0, 0.0, 0.0]))
+                    .with(bead(r + gap, 0.0, [-v0, 0.0, 0.0])),
             )
         };
-        let model = scene(&(common + &placement), case)?;
+        let text = built.to_toml();
+        let model = scene(&text, case)?;
         let mut b = build_backend(&model, device, precision)?;
         let ke0 = b.stats()?.ke_trans;
         let mut in_contact = 0u64;
@@ -436,53 +392,25 @@ pub fn random_cloud(seed: u64, n: usize) -> Result<(Model, BTreeSet<(u32, u32)>)
     // the cloud lies outside the declared domain, to exercise clamping.
     let vol = n as f64 * 4.0 / 3.0 * PI * 0.0075f64.powi(3);
     let side = (vol / 0.3).cbrt();
-    let mut list = String::new();
+    let mut cloud = SceneBuilder::new()
+        .dt(1e-6)
+        .steps(1)
+        .gravity([0.0; 3])
+        .domain([0.1 * side; 3], [0.9 * side; 3])
+        .material("m")
+        .contact("m", "m", Contact::linear(1.0e3).restitution(0.5))
+        .sphere_type("small", r_small, 1000.0, "m")
+        .sphere_type("big", r_big, 1000.0, "m");
     let mut radii = Vec::new();
     for i in 0..n {
         let big = rng.next_f64() < 0.5;
         let p: Vec<f64> = (0..3).map(|_| rng.next_f64() * side).collect();
         radii.push(if big { r_big } else { r_small });
-        list.push_str(&format!(
-            "[[particles]]\ntype = \"{}\"\nlist = [{{ position = [{:e}, {:e}, {:e}] }}]\n",
-            if big { "big" } else { "small" },
-            p[0],
-            p[1],
-            p[2]
-        ));
+        cloud = cloud
+            .particles(Particles::list(if big { "big" } else { "small" }).at([p[0], p[1], p[2]]));
         let _ = i;
     }
-    let text = format!(
-        r#"
-[simulation]
-dt = 1e-6
-steps = 1
-gravity = [0.0, 0.0, 0.0]
-[grid]
-domain_min = [{lo:e}, {lo:e}, {lo:e}]
-domain_max = [{hi:e}, {hi:e}, {hi:e}]
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e3
-restitution = 0.5
-[[particle_type]]
-name = "small"
-shape = "sphere"
-radius = {r_small:e}
-density = 1000.0
-material = "m"
-[[particle_type]]
-name = "big"
-shape = "sphere"
-radius = {r_big:e}
-density = 1000.0
-material = "m"
-{list}"#,
-        lo = 0.1 * side,
-        hi = 0.9 * side
-    );
-    let model = scene(&text, "grid-brute-force")?;
+    let model = scene(&cloud.to_toml(), "grid-brute-force")?;
     let pos: Vec<[f64; 3]> = model.particles.iter().map(|p| p.pos).collect();
     let mut brute = BTreeSet::new();
     for i in 0..n {
@@ -535,46 +463,25 @@ fn cube_scene(
     mu: f64,
     steps: u64,
 ) -> String {
-    format!(
-        r#"
-[simulation]
-dt = "auto"
-steps = {steps}
-[output]
-stats_interval = 1000
-[[material]]
-name = "glass"
-[[contact]]
-materials = ["glass", "glass"]
-stiffness = {CUBE_K:e}
-restitution = {CUBE_E}
-friction = {mu}
-[[particle_type]]
-name = "cube"
-shape = "box"
-half_extents = [{CUBE_HALF}, {CUBE_HALF}, {CUBE_HALF}]
-density = 2500.0
-material = "glass"
-[[wall]]
-kind = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [{:e}, {:e}, {:e}]
-material = "glass"
-[[particles]]
-type = "cube"
-list = [{{ position = [{:e}, {:e}, {:e}], orientation = [{:e}, {:e}, {:e}, {:e}] }}]
-"#,
-        plane_normal[0],
-        plane_normal[1],
-        plane_normal[2],
-        centre[0],
-        centre[1],
-        centre[2],
-        q[0],
-        q[1],
-        q[2],
-        q[3]
-    )
+    SceneBuilder::new()
+        .dt_auto()
+        .steps(steps)
+        .stats_interval(1000)
+        .material("glass")
+        .contact(
+            "glass",
+            "glass",
+            Contact::linear(CUBE_K).restitution(CUBE_E).friction(mu),
+        )
+        .particle_type(ParticleType::new(
+            "cube",
+            Shape::Box([CUBE_HALF; 3]),
+            2500.0,
+            "glass",
+        ))
+        .wall(Wall::plane([0.0; 3], plane_normal, "glass"))
+        .particles(Particles::list("cube").with(Particle::at(centre).orientation(q)))
+        .to_toml()
 }
 
 /// A cube released flat just above a plane settles on its four lower
@@ -780,42 +687,27 @@ fn beverloo_scene(outlet: f64) -> String {
     let bin = 24.0 * d;
     let s = 1.1 * d;
     let n = 21usize;
-    format!(
-        r#"
-[simulation]
-dt = "auto"
-duration = 1.0
-[discharge]
-z = -0.02
-remove = true
-[[material]]
-name = "glass"
-[[contact]]
-materials = ["glass", "glass"]
-stiffness = 2.0e3
-restitution = 0.5
-friction = 0.5
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = {r}
-density = {BEV_RHO}
-material = "glass"
-[[wall]]
-kind = "hopper"
-material = "glass"
-outlet_centre = [0.0, 0.0, 0.0]
-bin = [{bin}, {bin}]
-outlet = [{outlet}, {outlet}]
-height = 0.25
-gate_open = {BEV_GATE}
-[[particles]]
-type = "bead"
-grid = {{ origin = [{o}, {o}, {z0}], spacing = {s}, counts = [{n}, {n}, 14], jitter = 0.5, seed = 11 }}
-"#,
-        o = -(n as f64 - 1.0) / 2.0 * s,
-        z0 = r + 0.001,
-    )
+    let o = -(n as f64 - 1.0) / 2.0 * s;
+    SceneBuilder::new()
+        .dt_auto()
+        .duration(1.0)
+        .discharge(Discharge::below(-0.02).remove(true))
+        .material("glass")
+        .contact(
+            "glass",
+            "glass",
+            Contact::linear(2.0e3).restitution(0.5).friction(0.5),
+        )
+        .sphere_type("bead", r, BEV_RHO, "glass")
+        .wall(
+            Wall::hopper([0.0; 3], [bin, bin], [outlet, outlet], 0.25, "glass").gate_open(BEV_GATE),
+        )
+        .particles(
+            Particles::grid("bead", [o, o, r + 0.001], s, [n as u64, n as u64, 14])
+                .jitter(0.5)
+                .seed(11),
+        )
+        .to_toml()
 }
 
 /// Hopper discharge of monodisperse beads through three square outlets
