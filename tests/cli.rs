@@ -6,34 +6,48 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const BASE: &str = r#"
-[simulation]
-dt = 1.0e-5
-steps = 50
-[output]
-stats_interval = 10
-[[material]]
-name = "glass"
-[[contact]]
-materials = ["glass", "glass"]
-stiffness = 1.0e4
-restitution = 0.5
-friction = 0.3
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = 0.005
-density = 2500.0
-material = "glass"
-[[wall]]
-kind = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.1, 0.1, 0.1]
-material = "glass"
-[[particles]]
-type = "bead"
-grid = { origin = [0.01, 0.01, 0.01], spacing = 0.012, counts = [4, 4, 4] }
-"#;
+use blaze_host::scene::builder::{Contact, Particles, SceneBuilder, Wall};
+
+/// The parts of the good scene that the bad ones change.
+struct Parts {
+    radius: f64,
+    density: f64,
+    law: Contact,
+    wall_material: &'static str,
+    origin: [f64; 3],
+    spacing: f64,
+}
+
+impl Default for Parts {
+    fn default() -> Self {
+        Parts {
+            radius: 0.005,
+            density: 2500.0,
+            law: Contact::linear(1.0e4).restitution(0.5).friction(0.3),
+            wall_material: "glass",
+            origin: [0.01; 3],
+            spacing: 0.012,
+        }
+    }
+}
+
+/// 64 glass beads on a grid in a closed 10 cm box, 50 steps.
+fn scene(p: Parts) -> SceneBuilder {
+    SceneBuilder::new()
+        .dt(1.0e-5)
+        .steps(50)
+        .stats_interval(10)
+        .material("glass")
+        .contact("glass", "glass", p.law)
+        .sphere_type("bead", p.radius, p.density, "glass")
+        .wall(Wall::boxed([0.0; 3], [0.1; 3], p.wall_material))
+        .particles(Particles::grid("bead", p.origin, p.spacing, [4, 4, 4]))
+}
+
+/// The good scene.
+fn base() -> String {
+    scene(Parts::default()).to_toml()
+}
 
 fn blaze(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_blaze"))
@@ -86,7 +100,8 @@ fn rejects(test: &str, text: &str, needles: &[&str]) {
 #[test]
 fn good_run_writes_every_output() {
     let dir = common::scratch_dir("good");
-    let scene = write_scene(&dir, "ok.toml", BASE);
+    let text = base();
+    let scene = write_scene(&dir, "ok.toml", &text);
     let out = dir.join("out");
     let (code, _, err) = blaze(&[
         "run",
@@ -113,7 +128,7 @@ fn good_run_writes_every_output() {
     assert_eq!(trace.lines().count(), 1 + 6 * 2);
     assert_eq!(
         std::fs::read_to_string(out.join("scene.toml")).unwrap(),
-        BASE
+        text
     );
     let leftovers: Vec<_> = std::fs::read_dir(&out)
         .unwrap()
@@ -127,7 +142,11 @@ fn good_run_writes_every_output() {
 fn unknown_field_is_rejected_with_its_line() {
     rejects(
         "unknown",
-        &BASE.replace("stiffness = 1.0e4", "stiffness = 1.0e4\nstifness = 3.0"),
+        &scene(Parts {
+            law: Parts::default().law.raw("stifness = 3.0"),
+            ..Parts::default()
+        })
+        .to_toml(),
         &["stifness", "line"],
     );
 }
@@ -136,7 +155,7 @@ fn unknown_field_is_rejected_with_its_line() {
 fn wrong_type_is_rejected() {
     rejects(
         "wrongtype",
-        &BASE.replace("radius = 0.005", "radius = \"small\""),
+        &base().replace("radius = 0.005", "radius = \"small\""),
         &["radius", "line"],
     );
 }
@@ -145,7 +164,11 @@ fn wrong_type_is_rejected() {
 fn negative_radius_is_rejected() {
     rejects(
         "negradius",
-        &BASE.replace("radius = 0.005", "radius = -0.005"),
+        &scene(Parts {
+            radius: -0.005,
+            ..Parts::default()
+        })
+        .to_toml(),
         &["particle_type[0].radius", "-0.005"],
     );
 }
@@ -154,7 +177,11 @@ fn negative_radius_is_rejected() {
 fn zero_density_is_rejected() {
     rejects(
         "zerodensity",
-        &BASE.replace("density = 2500.0", "density = 0.0"),
+        &scene(Parts {
+            density: 0.0,
+            ..Parts::default()
+        })
+        .to_toml(),
         &["particle_type[0].density", "= 0"],
     );
 }
@@ -163,7 +190,11 @@ fn zero_density_is_rejected() {
 fn particle_outside_the_world_is_rejected() {
     rejects(
         "outside",
-        &BASE.replace("origin = [0.01, 0.01, 0.01]", "origin = [0.01, 0.01, 0.2]"),
+        &scene(Parts {
+            origin: [0.01, 0.01, 0.2],
+            ..Parts::default()
+        })
+        .to_toml(),
         &["particles[0]", "outside the world", "z+"],
     );
 }
@@ -172,14 +203,18 @@ fn particle_outside_the_world_is_rejected() {
 fn overlapping_grid_is_rejected() {
     rejects(
         "overlap",
-        &BASE.replace("spacing = 0.012", "spacing = 0.009"),
+        &scene(Parts {
+            spacing: 0.009,
+            ..Parts::default()
+        })
+        .to_toml(),
         &["particles", "overlap"],
     );
 }
 
 #[test]
 fn time_step_above_critical_is_refused_unless_forced() {
-    let text = BASE.replace("dt = 1.0e-5", "dt = 1.0e-3");
+    let text = scene(Parts::default()).dt(1.0e-3).to_toml();
     rejects("bigdt", &text, &["simulation.dt", "0.001", "critical"]);
     let dir = common::scratch_dir("bigdt-forced");
     let scene = write_scene(&dir, "forced.toml", &text);
@@ -189,22 +224,19 @@ fn time_step_above_critical_is_refused_unless_forced() {
 
 #[test]
 fn missing_contact_law_is_rejected() {
-    let text = BASE
-        .replace(
-            "name = \"glass\"\n[[contact]]",
-            "name = \"glass\"\n[[material]]\nname = \"steel\"\n[[contact]]",
-        )
-        .replace(
-            "max = [0.1, 0.1, 0.1]\nmaterial = \"glass\"",
-            "max = [0.1, 0.1, 0.1]\nmaterial = \"steel\"",
-        );
+    let text = scene(Parts {
+        wall_material: "steel",
+        ..Parts::default()
+    })
+    .material("steel")
+    .to_toml();
     rejects("nolaw", &text, &["wall[0]", "steel", "no [[contact]]"]);
 }
 
 #[test]
 fn bad_flag_exits_2() {
     let dir = common::scratch_dir("badflag");
-    let scene = write_scene(&dir, "ok.toml", BASE);
+    let scene = write_scene(&dir, "ok.toml", &base());
     let (code, _, err) = blaze(&[
         "run",
         scene.to_str().unwrap(),
@@ -220,7 +252,7 @@ fn bad_flag_exits_2() {
 #[test]
 fn bad_wall_limit_is_refused_before_any_output() {
     let dir = common::scratch_dir("wall-limit");
-    let scene = write_scene(&dir, "ok.toml", BASE);
+    let scene = write_scene(&dir, "ok.toml", &base());
     let out = dir.join("out");
     for bad in ["-5", "0", "inf"] {
         let (code, _, err) = blaze(&[
@@ -247,7 +279,7 @@ fn missing_scene_file_exits_2() {
 #[test]
 fn gpu_request_without_backend_fails_clearly() {
     let dir = common::scratch_dir("gpu");
-    let scene = write_scene(&dir, "ok.toml", BASE);
+    let scene = write_scene(&dir, "ok.toml", &base());
     let out = dir.join("out");
     let (code, _, err) = blaze(&[
         "run",
@@ -265,10 +297,9 @@ fn gpu_request_without_backend_fails_clearly() {
 #[test]
 fn size_ratio_beyond_two_is_reported() {
     let dir = common::scratch_dir("ratio");
-    let text = BASE.replace(
-        "[[wall]]",
-        "[[particle_type]]\nname = \"boulder\"\nshape = \"sphere\"\nradius = 0.02\ndensity = 2500.0\nmaterial = \"glass\"\n[[wall]]",
-    );
+    let text = scene(Parts::default())
+        .sphere_type("boulder", 0.02, 2500.0, "glass")
+        .to_toml();
     let scene = write_scene(&dir, "ratio.toml", &text);
     let (code, out, err) = blaze(&["check", scene.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");

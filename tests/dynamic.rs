@@ -13,64 +13,41 @@ mod common;
 
 use blaze_host::backend::Backend;
 use blaze_host::engine::model::{Model, NarrowPhase, ParticleInit};
-use blaze_host::scene::{parse_scene, LoadOptions, SplitMix64};
 use blaze_host::engine::sim::Device;
+use blaze_host::scene::builder::{Contact, ParticleType, Particles, SceneBuilder, Shape, Wall};
+use blaze_host::scene::{parse_scene, LoadOptions, SplitMix64};
 use blaze_kernels::forces::{ContactSum, MAX_CANDIDATES};
 
-const SCENE: &str = r#"
-[simulation]
-dt = 1.0e-6
-steps = 1
-[grid]
-domain_min = [-0.01, -0.01, -0.01]
-domain_max = [0.11, 0.11, 0.11]
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e4
-restitution = 0.5
-friction = 0.4
-[[particle_type]]
-name = "prism"
-shape = "hexagonal_prism"
-radius = 0.005
-density = 2500.0
-material = "m"
-[[particle_type]]
-name = "pebble"
-shape = "pebble32"
-radius = 0.005
-density = 2500.0
-material = "m"
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = 0.004
-density = 2500.0
-material = "m"
-[[particle_type]]
-name = "boulder"
-shape = "cube"
-radius = 0.03
-density = 2500.0
-material = "m"
-[[wall]]
-name = "floor"
-kind = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = "m"
-[[particles]]
-type = "bead"
-list = [{ position = [0.1, 0.1, 0.1] }]
-"#;
+/// Four types (a prism, a pebble, a bead and a large cube) of one material
+/// over a floor, with one placeholder bead that [`cloud`] replaces.
+fn scene() -> String {
+    let poly = |name: &str, shape: &str, r: f64| {
+        ParticleType::new(name, Shape::Builtin(shape.into(), r), 2500.0, "m")
+    };
+    SceneBuilder::new()
+        .dt(1.0e-6)
+        .steps(1)
+        .domain([-0.01; 3], [0.11; 3])
+        .material("m")
+        .contact(
+            "m",
+            "m",
+            Contact::linear(1.0e4).restitution(0.5).friction(0.4),
+        )
+        .particle_type(poly("prism", "hexagonal_prism", 0.005))
+        .particle_type(poly("pebble", "pebble32", 0.005))
+        .sphere_type("bead", 0.004, 2500.0, "m")
+        .particle_type(poly("boulder", "cube", 0.03))
+        .wall(Wall::floor("m").named("floor"))
+        .particles(Particles::list("bead").at([0.1; 3]))
+        .to_toml()
+}
 
 /// A random cloud of 1,500 small particles in a 10 cm box at 60 % of the
 /// spacing that would keep their bounding spheres apart, with the boulder
 /// in the middle.
 fn cloud() -> Model {
-    let mut m = parse_scene(SCENE, "<dynamic test>", &LoadOptions::default()).unwrap();
+    let mut m = parse_scene(&scene(), "<dynamic test>", &LoadOptions::default()).unwrap();
     let mut rng = SplitMix64(5);
     let mut u = || rng.next_f64();
     let mut ps = vec![ParticleInit {

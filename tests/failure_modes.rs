@@ -5,11 +5,13 @@
 
 mod common;
 
-use blaze_host::error::Error;
 use blaze_host::engine::guard::GUARD_INTERVAL;
 use blaze_host::engine::run::{run_model, RunOptions};
-use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::engine::sim::{Device, Precision};
+use blaze_host::error::Error;
+use blaze_host::scene::builder::{Contact, Particle, ParticleType, Particles, SceneBuilder, Shape};
+use blaze_host::scene::{parse_scene, LoadOptions};
+use blaze_host::tools::bench::{packing_builder, BenchShape, Packing};
 
 /// Runs a scene and returns the failure's step and message. Every stopped
 /// run leaves its statistics up to the stop (the last row at or before the
@@ -58,7 +60,9 @@ fn failure(name: &str, text: &str, force_dt: bool) -> (u64, String) {
 fn time_step_beyond_critical_blows_up_and_is_caught() {
     // The benchmark packing (beads colliding from the first step) at 3x
     // the critical step, forced past the load-time refusal.
-    let text = blaze_host::tools::bench::packing_scene(500).replace("dt = \"auto\"", "dt = 1.25e-3");
+    let text = packing_builder(500, BenchShape::Sphere, Packing::Loose)
+        .dt(1.25e-3)
+        .to_toml();
     let model = parse_scene(
         &text,
         "unstable",
@@ -87,13 +91,11 @@ fn tunnelling_is_caught() {
     // Under 500 m/s^2 from 10 cm up at dt = 4e-4 s, the bead passes the
     // limit speed 0.5 r / dt = 6.25 m/s at step 31, before it reaches the
     // floor (step 49).
-    let text = common::one_bead(
-        "dt = 4e-4\nsteps = 100\ngravity = [0.0, 0.0, -500.0]",
-        1e4,
-        [0.0, 0.0, 0.1],
-        [0.0; 3],
-        true,
-    );
+    let text = common::one_bead(1e4, [0.0, 0.0, 0.1], [0.0; 3], true)
+        .dt(4e-4)
+        .steps(100)
+        .gravity([0.0, 0.0, -500.0])
+        .to_toml();
     let (step, msg) = failure("tunnel", &text, false);
     assert!(
         msg.contains("tunnelling") && msg.contains("particle 0"),
@@ -109,13 +111,10 @@ fn tunnelling_is_caught() {
 fn overlap_too_deep_is_caught() {
     // A spring of 1 N/m cannot hold a 1.3 g bead: it sinks past a quarter
     // of its radius into the floor.
-    let text = common::one_bead(
-        "dt = \"auto\"\nduration = 1.0",
-        1.0,
-        [0.0, 0.0, 0.00501],
-        [0.0; 3],
-        true,
-    );
+    let text = common::one_bead(1.0, [0.0, 0.0, 0.00501], [0.0; 3], true)
+        .dt_auto()
+        .duration(1.0)
+        .to_toml();
     let (step, msg) = failure("deep", &text, false);
     assert!(
         msg.contains("overlap too deep") && msg.contains("particle 0"),
@@ -130,13 +129,12 @@ fn overlap_too_deep_is_caught() {
 fn non_finite_state_is_caught() {
     // Drag of 100 kg/m on a 1.3 g bead at dt = 1e-4 overshoots by a factor
     // of 8 a step and overflows f32 within six steps.
-    let text = common::one_bead(
-        "dt = 1e-4\nsteps = 1000\ndrag = 100.0\ngravity = [0.0, 0.0, 0.0]",
-        1e4,
-        [0.0, 0.0, 0.02],
-        [1.0, 0.0, 0.0],
-        false,
-    );
+    let text = common::one_bead(1e4, [0.0, 0.0, 0.02], [1.0, 0.0, 0.0], false)
+        .dt(1e-4)
+        .steps(1000)
+        .drag(100.0)
+        .gravity([0.0; 3])
+        .to_toml();
     let (step, msg) = failure("nan", &text, false);
     assert!(
         msg.contains("non-finite") && msg.contains("particle 0"),
@@ -156,33 +154,29 @@ fn edge_on_edge(angle_deg: f64) -> (Vec<String>, u64) {
     let upper = DQuat::from_rotation_z(angle_deg.to_radians()) * tilt;
     let (gap, speed) = (1e-4, 0.05);
     let z = 2.0 * 0.01 * std::f64::consts::SQRT_2 + gap;
-    let q = |q: DQuat| format!("[{:e}, {:e}, {:e}, {:e}]", q.w, q.x, q.y, q.z);
-    let text = format!(
-        r#"
-[simulation]
-dt = "auto"
-duration = 0.004
-gravity = [0.0, 0.0, 0.0]
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e4
-restitution = 0.5
-[[particle_type]]
-name = "cube"
-shape = "box"
-half_extents = [0.01, 0.01, 0.01]
-density = 2500.0
-material = "m"
-[[particles]]
-type = "cube"
-list = [{{ position = [0.0, 0.0, 0.0], orientation = {} }}, {{ position = [0.0, 0.0, {z:e}], velocity = [0.0, 0.0, {:e}], orientation = {} }}]
-"#,
-        q(tilt),
-        -speed,
-        q(upper)
-    );
+    let q = |q: DQuat| [q.w, q.x, q.y, q.z];
+    let text = SceneBuilder::new()
+        .dt_auto()
+        .duration(0.004)
+        .gravity([0.0; 3])
+        .material("m")
+        .contact("m", "m", Contact::linear(1.0e4).restitution(0.5))
+        .particle_type(ParticleType::new(
+            "cube",
+            Shape::Box([0.01; 3]),
+            2500.0,
+            "m",
+        ))
+        .particles(
+            Particles::list("cube")
+                .with(Particle::at([0.0; 3]).orientation(q(tilt)))
+                .with(
+                    Particle::at([0.0, 0.0, z])
+                        .velocity([0.0, 0.0, -speed])
+                        .orientation(q(upper)),
+                ),
+        )
+        .to_toml();
     let name = format!("edges-{angle_deg}");
     let model = parse_scene(&text, &name, &LoadOptions::default()).expect("scene loads");
     let opts = RunOptions {

@@ -10,39 +10,28 @@ mod common;
 use std::path::Path;
 
 use blaze_host::engine::run::{run_model, FlowMeter, RunOptions};
-use blaze_host::scene::{load_scene, LoadOptions};
 use blaze_host::engine::sim::{Device, Precision};
+use blaze_host::scene::builder::{
+    Contact, Discharge, ParticleType, Particles, SceneBuilder, Shape, Wall,
+};
+use blaze_host::scene::{load_scene, LoadOptions};
 
 /// A square floor of half-width 0.1 m at z = 0: four triangles fanning from
 /// a centre vertex, so the centre is shared by four and each diagonal by two.
 const FAN_FLOOR: &str = "v 0 0 0\nv -0.1 -0.1 0\nv 0.1 -0.1 0\nv 0.1 0.1 0\nv -0.1 0.1 0\nf 1 2 3\nf 1 3 4\nf 1 4 5\nf 1 5 2\n";
 
-fn bead_scene(wall: &str, x: f64, y: f64) -> String {
-    format!(
-        r#"
-[simulation]
-dt = 1e-5
-duration = 0.07
-[output]
-stats_interval = 100
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e4
-restitution = 0.5
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = 0.005
-density = 2500.0
-material = "m"
-{wall}
-[[particles]]
-type = "bead"
-list = [{{ position = [{x:e}, {y:e}, 0.02] }}]
-"#
-    )
+/// A bead dropped from 2 cm at (`x`, `y`) onto `wall`.
+fn bead_scene(wall: Wall, x: f64, y: f64) -> String {
+    SceneBuilder::new()
+        .dt(1e-5)
+        .duration(0.07)
+        .stats_interval(100)
+        .material("m")
+        .contact("m", "m", Contact::linear(1.0e4).restitution(0.5))
+        .sphere_type("bead", 0.005, 2500.0, "m")
+        .wall(wall)
+        .particles(Particles::list("bead").at([x, y, 0.02]))
+        .to_toml()
 }
 
 fn run_in(dir: &Path, name: &str, text: &str, device: Device, precision: Precision) -> String {
@@ -80,14 +69,12 @@ fn sphere_meets_mesh_as_plane(device: Device) {
     let dir = common::scratch_dir(&format!("mesh-floor-{device:?}"));
     std::fs::write(dir.join("floor.obj"), FAN_FLOOR).unwrap();
     let precision = common::best_precision(device);
-    let plane = "[[wall]]\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = \"m\"\n";
-    let mesh = "[[wall]]\nkind = \"mesh\"\nfile = \"floor.obj\"\nmaterial = \"m\"\n";
     // After 0.07 s the bead has hit the floor (at 0.055 s) and is on its
     // way up again: its height and speed carry the whole bounce.
     let (z0, v0) = z_and_vz(&run_in(
         &dir,
         "plane",
-        &bead_scene(plane, 0.0, 0.0),
+        &bead_scene(Wall::floor("m"), 0.0, 0.0),
         device,
         precision,
     ));
@@ -110,7 +97,7 @@ fn sphere_meets_mesh_as_plane(device: Device) {
         let (z, v) = z_and_vz(&run_in(
             &dir,
             name,
-            &bead_scene(mesh, x, y),
+            &bead_scene(Wall::mesh("floor.obj", "m"), x, y),
             device,
             precision,
         ));
@@ -126,33 +113,15 @@ fn cube_rests_on_mesh(device: Device) {
     let dir = common::scratch_dir(&format!("mesh-cube-{device:?}"));
     std::fs::write(dir.join("floor.obj"), FAN_FLOOR).unwrap();
     let (k, a, rho) = (1.0e4, 0.01, 2500.0);
-    let text = format!(
-        r#"
-[simulation]
-dt = "auto"
-duration = 0.5
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = {k:e}
-restitution = 0.1
-[[particle_type]]
-name = "cube"
-shape = "box"
-half_extents = [{a}, {a}, {a}]
-density = {rho}
-material = "m"
-[[wall]]
-kind = "mesh"
-file = "floor.obj"
-material = "m"
-[[particles]]
-type = "cube"
-list = [{{ position = [0.013, 0.021, {z:e}] }}]
-"#,
-        z = a + 1e-5
-    );
+    let text = SceneBuilder::new()
+        .dt_auto()
+        .duration(0.5)
+        .material("m")
+        .contact("m", "m", Contact::linear(k).restitution(0.1))
+        .particle_type(ParticleType::new("cube", Shape::Box([a; 3]), rho, "m"))
+        .wall(Wall::mesh("floor.obj", "m"))
+        .particles(Particles::list("cube").at([0.013, 0.021, a + 1e-5]))
+        .to_toml();
     let (z, v) = z_and_vz(&run_in(
         &dir,
         "cube",
@@ -171,45 +140,31 @@ list = [{{ position = [0.013, 0.021, {z:e}] }}]
 }
 test_device!(cube_rests_on_mesh_test, cube_rests_on_mesh);
 
+/// Beads on a jittered grid in a hopper whose gate opens at `gate`,
+/// removed below the outlet.
 fn hopper_scene(gate: f64) -> String {
-    format!(
-        r#"
-[simulation]
-dt = "auto"
-duration = 0.8
-[output]
-stats_interval = 200
-[discharge]
-z = -0.03
-remove = true
-window = 0.1
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e4
-restitution = 0.3
-friction = 0.3
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = 0.005
-density = 2500.0
-material = "m"
-[[wall]]
-kind = "hopper"
-material = "m"
-outlet_centre = [0.0, 0.0, 0.0]
-bin = [0.08, 0.08]
-outlet = [0.04, 0.04]
-converging_height = 0.03
-height = 0.1
-gate_open = {gate}
-[[particles]]
-type = "bead"
-grid = {{ origin = [-0.03, -0.03, 0.04], spacing = 0.012, counts = [6, 6, 3], jitter = 0.3, seed = 3 }}
-"#
-    )
+    let hopper = Wall::hopper([0.0; 3], [0.08, 0.08], [0.04, 0.04], 0.1, "m")
+        .converging_height(0.03)
+        .gate_open(gate);
+    SceneBuilder::new()
+        .dt_auto()
+        .duration(0.8)
+        .stats_interval(200)
+        .discharge(Discharge::below(-0.03).remove(true).window(0.1))
+        .material("m")
+        .contact(
+            "m",
+            "m",
+            Contact::linear(1.0e4).restitution(0.3).friction(0.3),
+        )
+        .sphere_type("bead", 0.005, 2500.0, "m")
+        .wall(hopper)
+        .particles(
+            Particles::grid("bead", [-0.03, -0.03, 0.04], 0.012, [6, 6, 3])
+                .jitter(0.3)
+                .seed(3),
+        )
+        .to_toml()
 }
 
 fn hopper_gate_and_discharge(device: Device) {
@@ -289,11 +244,7 @@ fn flow_meter_is_exact_for_a_steady_flow() {
 
 fn scene_error(dir: &Path, obj: &str) -> String {
     std::fs::write(dir.join("bad.obj"), obj).unwrap();
-    let text = bead_scene(
-        "[[wall]]\nkind = \"mesh\"\nfile = \"bad.obj\"\nmaterial = \"m\"\n",
-        0.0,
-        0.0,
-    );
+    let text = bead_scene(Wall::mesh("bad.obj", "m"), 0.0, 0.0);
     let path = dir.join("bad.toml");
     std::fs::write(&path, text).unwrap();
     let e = load_scene(&path, &LoadOptions::default()).unwrap_err();

@@ -3,38 +3,27 @@
 
 mod common;
 
-use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::engine::sim::{build_backend, Device, Precision};
+use blaze_host::scene::builder::{Contact, Particle, Particles, SceneBuilder, Wall};
+use blaze_host::scene::{parse_scene, LoadOptions};
 
 fn slide_scene(friction: f64) -> String {
-    format!(
-        r#"
-[simulation]
-dt = 2.0e-5
-duration = 0.6
-[[material]]
-name = "rubber"
-[[contact]]
-materials = ["rubber", "rubber"]
-stiffness = 2.0e4
-restitution = 0.2
-friction = {friction}
-[[particle_type]]
-name = "ball"
-shape = "sphere"
-radius = 0.02
-density = 1000.0
-material = "rubber"
-[[wall]]
-kind = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = "rubber"
-[[particles]]
-type = "ball"
-list = [{{ position = [0.0, 0.0, 0.0201], velocity = [1.0, 0.0, 0.0] }}]
-"#
-    )
+    SceneBuilder::new()
+        .dt(2.0e-5)
+        .duration(0.6)
+        .material("rubber")
+        .contact(
+            "rubber",
+            "rubber",
+            Contact::linear(2.0e4).restitution(0.2).friction(friction),
+        )
+        .sphere_type("ball", 0.02, 1000.0, "rubber")
+        .wall(Wall::floor("rubber"))
+        .particles(
+            Particles::list("ball")
+                .with(Particle::at([0.0, 0.0, 0.0201]).velocity([1.0, 0.0, 0.0])),
+        )
+        .to_toml()
 }
 
 /// A solid sphere thrown without spin along a floor slides, then rolls at
@@ -134,13 +123,11 @@ test_device!(packing, packing_settles);
 /// z0 - g t^2 / 2, up to the velocity's own rounding: 1,000 f32 additions
 /// of half an ulp of |v| at most, integrated over t.
 fn slow_fall_in_f32(device: Device) {
-    let text = common::one_bead(
-        "dt = 2.0e-6\nduration = 2.0e-3\ngravity = [0.0, 0.0, -9.81]",
-        1.0e4,
-        [0.25, -0.5, 0.75],
-        [0.0; 3],
-        false,
-    );
+    let text = common::one_bead(1.0e4, [0.25, -0.5, 0.75], [0.0; 3], false)
+        .dt(2.0e-6)
+        .duration(2.0e-3)
+        .gravity([0.0, 0.0, -9.81])
+        .to_toml();
     let model = parse_scene(&text, "slow-fall", &LoadOptions::default()).expect("scene");
     let dir = common::scratch_dir(&format!("slow-fall-{device:?}"));
     let opts = blaze_host::engine::run::RunOptions {
@@ -150,7 +137,8 @@ fn slow_fall_in_f32(device: Device) {
         resume: None,
         wall_limit: None,
     };
-    blaze_host::engine::run::run_model(&model, &opts, &mut |_| {}).expect("a slow fall is no blow-up");
+    blaze_host::engine::run::run_model(&model, &opts, &mut |_| {})
+        .expect("a slow fall is no blow-up");
     let p = blaze_host::io::output::read_particles(&dir.join("o/final.csv")).expect("final.csv")[0];
     let t = model.steps as f64 * model.dt;
     let (g, v) = (9.81, 9.81 * t);

@@ -3,8 +3,11 @@
 
 mod common;
 
-use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::engine::sim::{build_backend, Device, Precision};
+use blaze_host::scene::builder::{
+    Contact, Particle, ParticleType, Particles, SceneBuilder, Shape, Wall,
+};
+use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::tools::validate::{run_case, Check};
 
 fn assert_case(name: &str, device: Device) {
@@ -51,7 +54,9 @@ fn cube_on_incline_in_f32() {
 
 #[test]
 fn cube_at_rest_in_f32() {
-    assert_checks(&blaze_host::tools::validate::cube_at_rest_with(Device::Cpu, Precision::F32).unwrap());
+    assert_checks(
+        &blaze_host::tools::validate::cube_at_rest_with(Device::Cpu, Precision::F32).unwrap(),
+    );
 }
 
 /// A cube dropped onto one corner, its centre of mass a little to +x of
@@ -60,35 +65,27 @@ fn cube_at_rest_in_f32() {
 fn cube_dropped_on_its_corner_rotates_the_right_way(device: Device) {
     let q = glam::DQuat::from_rotation_y(0.15)
         * glam::DQuat::from_rotation_arc(glam::DVec3::ONE.normalize(), -glam::DVec3::Z);
-    let text = format!(
-        r#"
-[simulation]
-dt = "auto"
-duration = 0.03
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e4
-restitution = 0.3
-friction = 0.6
-[[particle_type]]
-name = "cube"
-shape = "box"
-half_extents = [0.01, 0.01, 0.01]
-density = 2500.0
-material = "m"
-[[wall]]
-kind = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = "m"
-[[particles]]
-type = "cube"
-list = [{{ position = [0.0, 0.0, 0.0175], orientation = [{}, {}, {}, {}] }}]
-"#,
-        q.w, q.x, q.y, q.z
-    );
+    let text = SceneBuilder::new()
+        .dt_auto()
+        .duration(0.03)
+        .material("m")
+        .contact(
+            "m",
+            "m",
+            Contact::linear(1.0e4).restitution(0.3).friction(0.6),
+        )
+        .particle_type(ParticleType::new(
+            "cube",
+            Shape::Box([0.01; 3]),
+            2500.0,
+            "m",
+        ))
+        .wall(Wall::floor("m"))
+        .particles(
+            Particles::list("cube")
+                .with(Particle::at([0.0, 0.0, 0.0175]).orientation([q.w, q.x, q.y, q.z])),
+        )
+        .to_toml();
     let model = parse_scene(&text, "corner", &LoadOptions::default()).unwrap();
     // The lowest corner lies to -x of the centre.
     let lowest = model.shapes[0]

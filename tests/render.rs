@@ -7,30 +7,18 @@ mod common;
 
 use blaze_host::backend::ParticleRow;
 use blaze_host::io::render::{render, ColorBy, RenderSpec};
+use blaze_host::scene::builder::{Contact, ParticleType, Particles, SceneBuilder, Shape};
 use blaze_host::scene::{parse_scene, LoadOptions};
 
-fn model(shape: &str) -> blaze_host::engine::model::Model {
-    let text = format!(
-        r#"
-[simulation]
-dt = 1e-5
-steps = 1
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e4
-restitution = 0.5
-[[particle_type]]
-name = "p"
-{shape}
-density = 1000.0
-material = "m"
-[[particles]]
-type = "p"
-list = [{{ position = [0.0, 0.0, 0.0] }}]
-"#
-    );
+fn model(shape: Shape) -> blaze_host::engine::model::Model {
+    let text = SceneBuilder::new()
+        .dt(1e-5)
+        .steps(1)
+        .material("m")
+        .contact("m", "m", Contact::linear(1.0e4).restitution(0.5))
+        .particle_type(ParticleType::new("p", shape, 1000.0, "m"))
+        .particles(Particles::list("p").at([0.0; 3]))
+        .to_toml();
     parse_scene(&text, "render", &LoadOptions::default()).unwrap()
 }
 
@@ -67,7 +55,7 @@ fn spec(d: f64) -> RenderSpec {
 
 #[test]
 fn sphere_silhouette_is_the_exact_disc() {
-    let m = model("shape = \"sphere\"\nradius = 0.1");
+    let m = model(Shape::Sphere(0.1));
     let d = 1.0;
     let s = spec(d);
     let focal = 0.5 * 400.0 / (15f64.to_radians()).tan();
@@ -83,7 +71,7 @@ fn sphere_silhouette_is_the_exact_disc() {
 #[test]
 fn cube_face_on_is_its_projected_square() {
     let a = 0.1;
-    let m = model(&format!("shape = \"box\"\nhalf_extents = [{a}, {a}, {a}]"));
+    let m = model(Shape::Box([a; 3]));
     assert_eq!(
         m.particles[0].orientation,
         [1.0, 0.0, 0.0, 0.0],
@@ -102,7 +90,7 @@ fn cube_face_on_is_its_projected_square() {
 
 #[test]
 fn vtk_holds_real_polyhedra_and_spheres() {
-    let m = model("shape = \"box\"\nhalf_extents = [0.1, 0.2, 0.3]");
+    let m = model(Shape::Box([0.1, 0.2, 0.3]));
     // The scene's identity orientation, as the engine carries it (the
     // principal frame turned back to the box's own).
     let quat = m.particles[0].orientation;
@@ -139,7 +127,8 @@ fn vtk_holds_real_polyhedra_and_spheres() {
             "{p:?}"
         );
     }
-    let pvd = blaze_host::io::vtk::pvd_text(&[(0.0, "snap_0.vtu".into()), (0.5, "snap_1.vtu".into())]);
+    let pvd =
+        blaze_host::io::vtk::pvd_text(&[(0.0, "snap_0.vtu".into()), (0.5, "snap_1.vtu".into())]);
     assert_eq!(pvd.matches("<DataSet").count(), 2);
 }
 
@@ -148,7 +137,8 @@ fn stats_plots_are_written() {
     let dir = common::scratch_dir("plots");
     let csv = "step,time_s,ke_trans_J,ke_rot_J,discharged,discharged_mass_kg,flow_rate_kg_per_s\n0,0,1,0,0,0,0\n1,0.1,0.5,0.1,3,0.3,3\n2,0.2,0.25,0.05,6,0.6,3\n";
     std::fs::write(dir.join("stats.csv"), csv).unwrap();
-    let files = blaze_host::io::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots")).unwrap();
+    let files =
+        blaze_host::io::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots")).unwrap();
     assert_eq!(files.len(), 6, "{files:?}");
     for f in files {
         assert!(

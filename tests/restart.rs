@@ -10,112 +10,98 @@ mod common;
 use std::path::Path;
 use std::time::Duration;
 
-use blaze_host::error::Error;
 use blaze_host::engine::model::Model;
-use blaze_host::io::output::{read_particles, StatsTable};
 use blaze_host::engine::restart::{resume, stop_at, Resume};
 use blaze_host::engine::run::{run_model, RunOptions, RunSummary};
-use blaze_host::scene::{load_scene, parse_scene, LoadOptions};
 use blaze_host::engine::sim::{Device, Precision};
+use blaze_host::error::Error;
+use blaze_host::io::output::{read_particles, StatsTable};
+use blaze_host::scene::builder::{
+    Contact, Discharge, Particle, ParticleType, Particles, SceneBuilder, Shape, Wall,
+};
+use blaze_host::scene::{load_scene, parse_scene, LoadOptions};
 use blaze_kernels::discharge::REMOVED;
+
+/// What [`flight`] and [`drop_through`] share: `duration` seconds under
+/// gravity, a bead type, and stats every 50 steps.
+fn falling_beads(duration: f64) -> SceneBuilder {
+    SceneBuilder::new()
+        .dt(1.0e-4)
+        .duration(duration)
+        .gravity([0.0, 0.0, -9.81])
+        .stats_interval(50)
+        .material("m")
+        .contact(
+            "m",
+            "m",
+            Contact::linear(1.0e3).restitution(0.5).friction(0.3),
+        )
+        .sphere_type("bead", 0.005, 2500.0, "m")
+}
 
 /// Beads and spinning prisms thrown apart, far from each other and from
 /// any wall: only gravity acts, for `duration` seconds.
 fn flight(duration: f64) -> String {
-    format!(
-        r#"
-[simulation]
-dt = 1.0e-4
-duration = {duration}
-gravity = [0.0, 0.0, -9.81]
-[output]
-stats_interval = 50
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e3
-restitution = 0.5
-friction = 0.3
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = 0.005
-density = 2500.0
-material = "m"
-[[particle_type]]
-name = "prism"
-shape = "hexagonal_prism"
-radius = 0.01
-density = 2500.0
-material = "m"
-[[particles]]
-type = "bead"
-list = [
-  {{ position = [0.0, 0.0, 1.0], velocity = [0.3, -0.2, 1.5] }},
-  {{ position = [0.5, 0.0, 1.0], velocity = [-0.1, 0.4, 0.0] }},
-]
-[[particles]]
-type = "prism"
-list = [
-  {{ position = [0.0, 0.5, 1.0], velocity = [0.2, 0.0, 2.0], angular_velocity = [3.0, -7.0, 11.0] }},
-  {{ position = [0.5, 0.5, 1.0], velocity = [0.0, 0.0, 0.0], angular_velocity = [0.0, 20.0, 1.0] }},
-]
-"#
-    )
+    flight_with(duration, &flight_beads())
+}
+
+/// The beads of [`flight`].
+fn flight_beads() -> [Particle; 2] {
+    [
+        Particle::at([0.0, 0.0, 1.0]).velocity([0.3, -0.2, 1.5]),
+        Particle::at([0.5, 0.0, 1.0]).velocity([-0.1, 0.4, 0.0]),
+    ]
+}
+
+/// [`flight`] with these beads.
+fn flight_with(duration: f64, beads: &[Particle]) -> String {
+    let beads = beads
+        .iter()
+        .cloned()
+        .fold(Particles::list("bead"), Particles::with);
+    let prisms = Particles::list("prism")
+        .with(
+            Particle::at([0.0, 0.5, 1.0])
+                .velocity([0.2, 0.0, 2.0])
+                .angular_velocity([3.0, -7.0, 11.0]),
+        )
+        .with(
+            Particle::at([0.5, 0.5, 1.0])
+                .velocity([0.0; 3])
+                .angular_velocity([0.0, 20.0, 1.0]),
+        );
+    falling_beads(duration)
+        .particle_type(ParticleType::new(
+            "prism",
+            Shape::Builtin("hexagonal_prism".into(), 0.01),
+            2500.0,
+            "m",
+        ))
+        .particles(beads)
+        .particles(prisms)
+        .to_toml()
 }
 
 /// Beads dropped from rest at heights apart through a discharge plane at
-/// z = 0.2 that removes them, beside one thrown up that stays above; a
-/// mesh gate at z = 0.46 under them opens at 0.05 s, before any reaches
-/// it. At 0.3 s the bead from 0.9 m has just passed it: resumed with the
-/// gate closed, it would be cut by the gate.
-fn drop_through(duration: f64) -> String {
-    let beads: String = [0.3, 0.5, 0.7, 0.9]
+/// z = 0.2 that removes them (or only counts them, unless `remove`),
+/// beside one thrown up that stays above; a mesh gate at z = 0.46 under
+/// them opens at 0.05 s, before any reaches it. At 0.3 s the bead from
+/// 0.9 m has just passed it: resumed with the gate closed, it would be cut
+/// by the gate.
+fn drop_through(duration: f64, remove: bool) -> String {
+    let beads = [0.3, 0.5, 0.7, 0.9]
         .iter()
         .enumerate()
-        .map(|(k, z)| format!("  {{ position = [{}, 0.0, {z}] }},\n", 0.1 * k as f64))
-        .collect();
-    format!(
-        r#"
-[simulation]
-dt = 1.0e-4
-duration = {duration}
-gravity = [0.0, 0.0, -9.81]
-[grid]
-domain_min = [-0.5, -0.5, -0.2]
-domain_max = [1.0, 0.5, 2.5]
-[discharge]
-z = 0.2
-remove = true
-window = 0.05
-[output]
-stats_interval = 50
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e3
-restitution = 0.5
-friction = 0.3
-[[wall]]
-kind = "mesh"
-file = "gate.obj"
-material = "m"
-gate_open = 0.05
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = 0.005
-density = 2500.0
-material = "m"
-[[particles]]
-type = "bead"
-list = [
-{beads}  {{ position = [0.5, 0.0, 1.4], velocity = [0.0, 0.0, 2.0] }},
-]
-"#
-    )
+        .fold(Particles::list("bead"), |p, (k, &z)| {
+            p.at([0.1 * k as f64, 0.0, z])
+        })
+        .with(Particle::at([0.5, 0.0, 1.4]).velocity([0.0, 0.0, 2.0]));
+    falling_beads(duration)
+        .domain([-0.5, -0.5, -0.2], [1.0, 0.5, 2.5])
+        .discharge(Discharge::below(0.2).remove(remove).window(0.05))
+        .wall(Wall::mesh("gate.obj", "m").gate_open(0.05))
+        .particles(beads)
+        .to_toml()
 }
 
 /// The columns of `stats.csv` in `dir` named `names`, row by row.
@@ -254,7 +240,7 @@ fn wall_limit_cut(device: Device) {
 test_device!(a_discharge_carries_over, discharge_pieces);
 fn discharge_pieces(device: Device) {
     let dir = common::scratch_dir(&format!("restart-discharge-{device:?}"));
-    let text = drop_through(0.5);
+    let text = drop_through(0.5, true);
     let whole = load_drop(&dir, &text);
     run(device, &whole, &dir.join("whole"), None);
 
@@ -311,13 +297,10 @@ fn resume_names_what_it_cannot_carry() {
     run(Device::Cpu, &first, &dir.join("a"), None);
 
     // A snapshot with removed particles, for a scene that removes none.
-    let mut d = load_drop(&dir.join("drop"), &drop_through(0.5));
+    let mut d = load_drop(&dir.join("drop"), &drop_through(0.5, true));
     stop_at(&mut d, 0.3).expect("inside");
     run(Device::Cpu, &d, &dir.join("d"), None);
-    let mut keeps = load_drop(
-        &dir.join("keeps"),
-        &drop_through(0.5).replace("remove = true", "remove = false"),
-    );
+    let mut keeps = load_drop(&dir.join("keeps"), &drop_through(0.5, false));
     match resume(&mut keeps, &dir.join("d")) {
         Err(Error::SceneValue {
             field,
@@ -334,11 +317,7 @@ fn resume_names_what_it_cannot_carry() {
 
     // Another scene's snapshot: the particle count differs.
     let text = flight(0.2);
-    let fewer = text.replacen(
-        "  { position = [0.5, 0.0, 1.0], velocity = [-0.1, 0.4, 0.0] },\n",
-        "",
-        1,
-    );
+    let fewer = flight_with(0.2, &flight_beads()[..1]);
     assert_ne!(fewer, text);
     let mut other = load(&fewer, "fewer");
     match resume(&mut other, &dir.join("a")) {
@@ -416,7 +395,7 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
             .output()
             .expect("python3 runs")
     };
-    let mut d = load_drop(&dir.join("drop"), &drop_through(0.5));
+    let mut d = load_drop(&dir.join("drop"), &drop_through(0.5, true));
     stop_at(&mut d, 0.3).expect("inside");
     run(Device::Cpu, &d, &dir.join("a"), None);
     let (a, p, u) = (dir.join("a"), dir.join("packed"), dir.join("u"));
@@ -430,7 +409,7 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
     }
     let rows = read_particles(&u.join("final.csv")).expect("unpacked rows");
     assert_eq!(rows.iter().filter(|r| r.ptype & REMOVED != 0).count(), 2);
-    let mut second = load_drop(&dir.join("drop"), &drop_through(0.5));
+    let mut second = load_drop(&dir.join("drop"), &drop_through(0.5, true));
     resume(&mut second, &u).expect("the unpacked checkpoint resumes");
     assert_eq!(second.start_step, 3000);
 

@@ -8,6 +8,7 @@
 use std::path::PathBuf;
 
 use blaze_host::engine::sim::{Device, Precision};
+use blaze_host::scene::builder::{Contact, Particle, Particles, SceneBuilder, Wall};
 
 #[allow(dead_code)]
 mod ptx {
@@ -60,43 +61,17 @@ pub fn scratch_dir(name: &str) -> PathBuf {
 
 /// A scene of one bead (radius 5 mm, 2,500 kg/m^3, contact stiffness
 /// `kn`) at `position` with `velocity`, over a floor plane at z = 0 where
-/// `wall`; `extra_sim` is the rest of the `[simulation]` table.
-pub fn one_bead(
-    extra_sim: &str,
-    kn: f64,
-    position: [f64; 3],
-    velocity: [f64; 3],
-    wall: bool,
-) -> String {
-    let wall = if wall {
-        "[[wall]]\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = \"m\"\n"
+/// `wall`; the caller adds the rest of `[simulation]` (at least `dt`).
+pub fn one_bead(kn: f64, position: [f64; 3], velocity: [f64; 3], wall: bool) -> SceneBuilder {
+    let scene = SceneBuilder::new()
+        .stats_interval(1000)
+        .material("m")
+        .contact("m", "m", Contact::linear(kn).restitution(0.5))
+        .sphere_type("bead", 0.005, 2500.0, "m")
+        .particles(Particles::list("bead").with(Particle::at(position).velocity(velocity)));
+    if wall {
+        scene.wall(Wall::floor("m"))
     } else {
-        ""
-    };
-    let [x, y, z] = position;
-    let [vx, vy, vz] = velocity;
-    format!(
-        r#"
-[simulation]
-{extra_sim}
-[output]
-stats_interval = 1000
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = {kn:e}
-restitution = 0.5
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = 0.005
-density = 2500.0
-material = "m"
-{wall}
-[[particles]]
-type = "bead"
-list = [{{ position = [{x:e}, {y:e}, {z:e}], velocity = [{vx:e}, {vy:e}, {vz:e}] }}]
-"#
-    )
+        scene
+    }
 }
