@@ -15,6 +15,7 @@
 
 #[cfg(feature = "std")]
 pub mod closed_form;
+pub mod contact_model;
 pub mod discharge;
 pub mod dynamic;
 pub mod force_law;

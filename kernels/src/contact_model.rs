@@ -1,0 +1,287 @@
+//! Contact models with memory, for contacts that hold: the per-contact
+//! history state, the Cundall-Strack tangential spring, the Hertz-Mindlin
+//! coefficients from elastic moduli, the linear (hooke) law's stiffness
+//! convention with history, rolling resistance (`cdt`, `epsd`, `epsd2`),
+//! Marshall's twisting spring, and (with `std`) the Rayleigh and Hertz time
+//! scales. Conventions are LIGGGHTS' and LAMMPS' (docs/physics.md, "Contact
+//! models with history", gives each correspondence); where they differ, the
+//! choice is stated at the function.
+//!
+//! Signs follow `force_law`: `n12` is the unit normal from body 1 to body 2,
+//! relative velocities are body 1's minus body 2's (`vel12 = v1 - v2` at the
+//! contact point, `omega12 = omega1 - omega2`), and every force or torque
+//! returned acts on body 1; body 2 takes its negative.
+//!
+//! The functions are pure: they take the old history and return the new one,
+//! so a contact store can keep [`ContactHistory`] per contact slot and write
+//! back what they return. A contact that opens starts again from
+//! [`ContactHistory::ZERO`], as in LIGGGHTS and LAMMPS.
+
+use crate::math::{Scalar, Vector3, V3};
+use crate::params::ContactParams;
+
+/// Everything one contact remembers between steps.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct ContactHistory<R: Scalar> {
+    /// Tangential spring displacement `s` (m), in the tangent plane.
+    pub shear: V3<R>,
+    /// Spring part of the rolling torque of `epsd`/`epsd2` (N m), as
+    /// LIGGGHTS stores it (`r_torque_old`), before the dashpot.
+    pub roll: V3<R>,
+    /// Twist angle of the twisting spring (rad).
+    pub twist: R,
+    /// Pads the f32 layout to 32 bytes: two aligned 16-byte loads a slot.
+    pub _pad: R,
+}
+
+impl<R: Scalar> ContactHistory<R> {
+    /// The state of a contact that has just closed.
+    pub const ZERO: Self = ContactHistory {
+        shear: <V3<R> as Vector3<R>>::ZERO,
+        roll: <V3<R> as Vector3<R>>::ZERO,
+        twist: R::ZERO,
+        _pad: R::ZERO,
+    };
+}
+
+/// Stiffness and damping of one contact at its current overlap. `kn` is the
+/// secant stiffness (`F_el = kn delta`), as LIGGGHTS' `kn` is for Hertz too.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct ContactCoefficients<R: Scalar> {
+    /// Normal stiffness (N/m).
+    pub kn: R,
+    /// Tangential spring stiffness (N/m).
+    pub kt: R,
+    /// Normal damping (N s/m).
+    pub gamma_n: R,
+    /// Tangential damping (N s/m).
+    pub gamma_t: R,
+}
+
+/// Normal force magnitude `F_n = kn delta + gamma_n v_n`, with `v_n` the
+/// closing speed (`vel12 . n12`). The force on body 1 is `-F_n n12`. Not
+/// clamped at zero, as LIGGGHTS without `limitForce`: clamping would raise
+/// the restitution above the one the damping was set for.
+#[inline(always)]
+pub fn normal_force<R: Scalar>(c: &ContactCoefficients<R>, overlap: R, vn: R) -> R {
+    c.kn * overlap + c.gamma_n * vn
+}
+
+// ---------------------------------------------------------------------------
+// Tangential history
+// ---------------------------------------------------------------------------
+
+/// Part of `v` normal to the unit vector `n`.
+#[inline(always)]
+fn tangential_part<R: Scalar>(v: V3<R>, n: V3<R>) -> V3<R> {
+    v - n * v.dot(n)
+}
+
+/// Turns a tangential displacement stored in an older tangent plane into
+/// the plane normal to `n`, keeping its length (LAMMPS `pair granular`
+/// `linear_history`; Luding 2008, eq. 17). A displacement that lies along
+/// `n` has no direction in the plane and becomes zero.
+#[inline(always)]
+pub fn rotate_into_plane<R: Scalar>(s: V3<R>, n: V3<R>) -> V3<R> {
+    let p = tangential_part::<R>(s, n);
+    let p2 = p.length_squared();
+    if p2 > R::ZERO {
+        p * (s.length_squared() / p2).sqrt()
+    } else {
+        <V3<R> as Vector3<R>>::ZERO
+    }
+}
+
+/// What the tangential spring gives for one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tangential<R: Scalar> {
+    /// Tangential force on body 1.
+    pub force: V3<R>,
+    /// New spring displacement, to store in [`ContactHistory::shear`].
+    pub shear: V3<R>,
+    /// Whether the Coulomb cap was reached (the contact slid this step).
+    pub sliding: bool,
+}
+
+/// Cundall-Strack tangential spring with Coulomb cap. The old displacement
+/// is turned into the current tangent plane ([`rotate_into_plane`]), then
+/// grown by `v_t dt`; the trial force is `-kt s - gamma_t v_t`. If it
+/// exceeds `mu |F_n|` it is scaled down to that, and `s` is reset to what
+/// gives the capped force with the same damping, `s = -(F + gamma_t v_t)/kt`
+/// (LAMMPS `gran/hooke/history` and `pair granular`). So the force never
+/// exceeds `mu |F_n|`, and the stored spring is the one that, with the
+/// damping, gives the force actually applied. LIGGGHTS `tangential_model history` instead caps the elastic part
+/// alone and drops the damping while sliding (docs/physics.md).
+///
+/// `vt` is the relative tangential velocity at the contact (any part along
+/// `n12` is ignored); `kt` must be positive for a reset to be kept.
+#[inline(always)]
+pub fn tangential_force<R: Scalar>(
+    shear_old: V3<R>,
+    n12: V3<R>,
+    vt: V3<R>,
+    dt: R,
+    c: &ContactCoefficients<R>,
+    mu: R,
+    fn_mag: R,
+) -> Tangential<R> {
+    let vt = tangential_part::<R>(vt, n12);
+    let shear = rotate_into_plane::<R>(shear_old, n12) + vt * dt;
+    let damping = vt * c.gamma_t;
+    let trial = <V3<R> as Vector3<R>>::ZERO - shear * c.kt - damping;
+    let limit = mu * fn_mag.abs();
+    let t2 = trial.length_squared();
+    if t2 <= limit * limit {
+        return Tangential {
+            force: trial,
+            shear,
+            sliding: false,
+        };
+    }
+    let force = trial * (limit / t2.sqrt());
+    let shear = if c.kt > R::ZERO {
+        (force + damping) / (-c.kt)
+    } else {
+        <V3<R> as Vector3<R>>::ZERO
+    };
+    Tangential {
+        force,
+        shear,
+        sliding: true,
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Normal laws: Hertz-Mindlin and hooke with history
+// ---------------------------------------------------------------------------
+
+/// Young's modulus (Pa) and Poisson's ratio of one material.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ElasticMaterial<R: Scalar> {
+    pub youngs: R,
+    pub poisson: R,
+}
+
+/// `Y* = 1 / ((1 - nu1^2)/Y1 + (1 - nu2^2)/Y2)`; a rigid body is `Y = inf`.
+#[inline(always)]
+pub fn effective_youngs<R: Scalar>(a: ElasticMaterial<R>, b: ElasticMaterial<R>) -> R {
+    let c = |m: ElasticMaterial<R>| (R::ONE - m.poisson * m.poisson) / m.youngs;
+    R::ONE / (c(a) + c(b))
+}
+
+/// `G* = 1 / (2(2 - nu1)(1 + nu1)/Y1 + 2(2 - nu2)(1 + nu2)/Y2)`, which is
+/// `1 / ((2 - nu1)/G1 + (2 - nu2)/G2)` with `G = Y / (2(1 + nu))`.
+#[inline(always)]
+pub fn effective_shear<R: Scalar>(a: ElasticMaterial<R>, b: ElasticMaterial<R>) -> R {
+    let c = |m: ElasticMaterial<R>| R::TWO * (R::TWO - m.poisson) * (R::ONE + m.poisson) / m.youngs;
+    R::ONE / (c(a) + c(b))
+}
+
+/// `1 / (1/a + 1/b)`: the effective radius `R* = r1 r2 / (r1 + r2)`, which
+/// LIGGGHTS also takes as the rolling radius. A wall is `b = inf`, giving `a`.
+#[inline(always)]
+pub fn harmonic<R: Scalar>(a: R, b: R) -> R {
+    R::ONE / (R::ONE / a + R::ONE / b)
+}
+
+/// The Hertz-Mindlin properties of one contact pair, resolved on the host.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct HertzPair<R: Scalar> {
+    /// Effective Young's modulus Y* (Pa), [`effective_youngs`].
+    pub y_eff: R,
+    /// Effective shear modulus G* (Pa), [`effective_shear`].
+    pub g_eff: R,
+    /// Effective radius R* (m), [`harmonic`] of the radii.
+    pub r_eff: R,
+    /// Effective mass m* (kg), `closed_form::effective_mass`.
+    pub m_eff: R,
+    /// `-beta` of LIGGGHTS, `-ln e / sqrt(ln^2 e + pi^2)`: the damping ratio
+    /// `closed_form::damping_ratio_from_restitution` gives for `e`.
+    pub zeta: R,
+}
+
+impl<R: Scalar> HertzPair<R> {
+    pub fn new(a: ElasticMaterial<R>, b: ElasticMaterial<R>, r_eff: R, m_eff: R, zeta: R) -> Self {
+        HertzPair {
+            y_eff: effective_youngs(a, b),
+            g_eff: effective_shear(a, b),
+            r_eff,
+            m_eff,
+            zeta,
+        }
+    }
+}
+
+/// `sqrt(5/6)`, LIGGGHTS' factor between the linear damping ratio and the
+/// Hertz one.
+const SQRT_FIVE_SIXTHS: f64 = 0.912_870_929_175_276_9;
+
+/// Radius of a Hertz contact circle, `a = sqrt(R* delta)`.
+#[inline(always)]
+pub fn hertz_contact_radius<R: Scalar>(r_eff: R, overlap: R) -> R {
+    (r_eff * overlap.max(R::ZERO)).sqrt()
+}
+
+/// LIGGGHTS `normal_model hertz` with `tangential_damping on`:
+/// `kn = 4/3 Y* a`, `kt = S_t = 8 G* a`, `S_n = 2 Y* a` (the tangent normal
+/// stiffness `dF/d delta`), `gamma_n = 2 sqrt(5/6) zeta sqrt(S_n m*)`,
+/// `gamma_t = 2 sqrt(5/6) zeta sqrt(S_t m*)`, with `a = sqrt(R* delta)`.
+/// A negative overlap is taken as zero.
+#[inline(always)]
+pub fn hertz_mindlin<R: Scalar>(p: &HertzPair<R>, overlap: R) -> ContactCoefficients<R> {
+    let a = hertz_contact_radius(p.r_eff, overlap);
+    let sn = R::TWO * p.y_eff * a;
+    let kt = R::lit(8.0) * p.g_eff * a;
+    let d = R::TWO * R::lit(SQRT_FIVE_SIXTHS) * p.zeta;
+    ContactCoefficients {
+        kn: R::lit(4.0 / 3.0) * p.y_eff * a,
+        kt,
+        gamma_n: d * (sn * p.m_eff).sqrt(),
+        gamma_t: d * (kt * p.m_eff).sqrt(),
+    }
+}
+
+/// `kt / kn` of LAMMPS `gran/hooke/history` when `Kt` is NULL, blaze's
+/// default: a solid sphere's tangential mode then has the normal period.
+pub const KT_OVER_KN_LAMMPS: f64 = 2.0 / 7.0;
+/// `kt / kn` of LIGGGHTS `normal_model hooke` (2/7 only with `ktToKnUser on`).
+pub const KT_OVER_KN_LIGGGHTS: f64 = 1.0;
+/// `gamma_t / gamma_n` of LAMMPS `gran/hooke/history` when `gamma_t` is
+/// NULL, blaze's default.
+pub const GAMMAT_OVER_GAMMAN_LAMMPS: f64 = 0.5;
+/// `gamma_t / gamma_n` of LIGGGHTS `normal_model hooke`.
+pub const GAMMAT_OVER_GAMMAN_LIGGGHTS: f64 = 1.0;
+
+/// The linear law with a tangential spring: `kn` and `gamma_n` are the
+/// pair's `K_N` and `eta`; `kt` and `gamma_t` are the given fractions of
+/// them (see the `KT_OVER_KN_*` and `GAMMAT_OVER_GAMMAN_*` conventions).
+#[inline(always)]
+pub fn hooke_with_history<R: Scalar>(
+    p: &ContactParams<R>,
+    kt_over_kn: R,
+    gammat_over_gamman: R,
+) -> ContactCoefficients<R> {
+    ContactCoefficients {
+        kn: p.kn,
+        kt: kt_over_kn * p.kn,
+        gamma_n: p.eta,
+        gamma_t: gammat_over_gamman * p.eta,
+    }
+}
+
+macro_rules! pod_f32 {
+    ($($t:ident),*) => {$(
+        // SAFETY: every field is a 4-byte f32 or a glam Vec3 (3 x f32,
+        // align 4) under repr(C): no padding, and any bit pattern is valid.
+        unsafe impl bytemuck::Zeroable for $t<f32> {}
+        unsafe impl bytemuck::Pod for $t<f32> {}
+    )*};
+}
+pod_f32!(ContactHistory, HertzPair);
+
+const _: () = {
+    assert!(core::mem::size_of::<ContactHistory<f32>>() == 32);
+    assert!(core::mem::size_of::<HertzPair<f32>>() == 20);
+};
