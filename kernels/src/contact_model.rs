@@ -271,6 +271,198 @@ pub fn hooke_with_history<R: Scalar>(
     }
 }
 
+// ---------------------------------------------------------------------------
+// Rolling resistance
+// ---------------------------------------------------------------------------
+
+/// LIGGGHTS `rolling_model cdt` (constant directional torque): the torque
+/// `mu_r F_el R_r` against the relative spin `omega12`, then with its part
+/// along `n12` removed (`torsionTorque off`). `F_el = kn delta` is the
+/// elastic normal force alone, as LIGGGHTS takes it, and `R_r` the rolling
+/// radius ([`harmonic`] of the radii). No spin, no torque.
+#[inline(always)]
+pub fn rolling_cdt<R: Scalar>(
+    omega12: V3<R>,
+    n12: V3<R>,
+    f_elastic: R,
+    mu_r: R,
+    r_roll: R,
+) -> V3<R> {
+    let w = omega12.length();
+    if w <= R::ZERO {
+        return <V3<R> as Vector3<R>>::ZERO;
+    }
+    tangential_part::<R>(omega12 * (-mu_r * f_elastic * r_roll / w), n12)
+}
+
+/// The rolling spring of `epsd` or `epsd2` for one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RollingSpring<R: Scalar> {
+    /// Rolling stiffness k_r (N m/rad).
+    pub kr: R,
+    /// Largest spring torque, `mu_r R_r |F_n|` (N m).
+    pub torque_max: R,
+    /// Rolling dashpot (N m s/rad), acting only below the cap; 0 for `epsd2`.
+    pub damping: R,
+}
+
+/// LIGGGHTS `rolling_model epsd2`: `k_r = kt R_r^2` with the contact's
+/// tangential stiffness, no dashpot, cap `mu_r R_r |F_n|` (Iwashita & Oda's
+/// form as LIGGGHTS has it).
+#[inline(always)]
+pub fn epsd2_spring<R: Scalar>(kt: R, mu_r: R, r_roll: R, fn_mag: R) -> RollingSpring<R> {
+    RollingSpring {
+        kr: kt * r_roll * r_roll,
+        torque_max: mu_r * r_roll * fn_mag.abs(),
+        damping: R::ZERO,
+    }
+}
+
+/// LIGGGHTS `rolling_model epsd` (Ai et al. 2011): `k_r = 2.25 kn mu_r^2 R_r^2`,
+/// dashpot `eta_r 2 sqrt(I_r k_r)` with `I_r` from [`epsd_rolling_inertia`],
+/// cap `mu_r R_r |F_n|`.
+#[inline(always)]
+pub fn epsd_spring<R: Scalar>(
+    kn: R,
+    mu_r: R,
+    r_roll: R,
+    fn_mag: R,
+    eta_r: R,
+    inertia_r: R,
+) -> RollingSpring<R> {
+    let kr = R::lit(2.25) * kn * mu_r * mu_r * r_roll * r_roll;
+    RollingSpring {
+        kr,
+        torque_max: mu_r * r_roll * fn_mag.abs(),
+        damping: eta_r * R::TWO * (inertia_r * kr).sqrt(),
+    }
+}
+
+/// LIGGGHTS' moment of inertia for the `epsd` dashpot (3D), each sphere's
+/// about its contact point: `1.4 (m1 r1^2)(m2 r2^2) / (m1 r1^2 + m2 r2^2)`;
+/// a wall (`m2 = inf`) gives `1.4 m1 r1^2`.
+#[inline(always)]
+pub fn epsd_rolling_inertia<R: Scalar>(m1: R, r1: R, m2: R, r2: R) -> R {
+    R::lit(1.4) * harmonic(m1 * r1 * r1, m2 * r2 * r2)
+}
+
+/// What a rolling spring gives for one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rolling<R: Scalar> {
+    /// Rolling torque on body 1.
+    pub torque: V3<R>,
+    /// New spring torque, to store in [`ContactHistory::roll`].
+    pub spring: V3<R>,
+}
+
+/// The incremental rolling spring of `epsd`/`epsd2`: `M = M_old + k_r w_t dt`
+/// with `w_t` the part of `omega12` normal to `n12`, scaled down to
+/// `torque_max` if it exceeds it (and then no dashpot), else plus the
+/// dashpot `damping w_t`. The torque on body 1 is `-M`. As in LIGGGHTS the
+/// stored torque is not turned with the contact normal.
+#[inline(always)]
+pub fn rolling_spring_torque<R: Scalar>(
+    spring_old: V3<R>,
+    omega12: V3<R>,
+    n12: V3<R>,
+    dt: R,
+    s: &RollingSpring<R>,
+) -> Rolling<R> {
+    let wt = tangential_part::<R>(omega12, n12);
+    let m = spring_old + wt * (s.kr * dt);
+    let m2 = m.length_squared();
+    if m2 > s.torque_max * s.torque_max {
+        let spring = m * (s.torque_max / m2.sqrt());
+        return Rolling {
+            torque: spring * (-R::ONE),
+            spring,
+        };
+    }
+    Rolling {
+        torque: (m + wt * s.damping) * (-R::ONE),
+        spring: m,
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Twisting
+// ---------------------------------------------------------------------------
+
+/// A twisting spring-dashpot-slider about the contact normal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwistSpring<R: Scalar> {
+    /// Twist stiffness (N m/rad).
+    pub k: R,
+    /// Twist damping (N m s/rad).
+    pub damping: R,
+    /// Largest twisting torque (N m).
+    pub torque_max: R,
+}
+
+/// Marshall (2009)'s twisting coefficients, as LAMMPS `twisting marshall`
+/// derives them from the tangential model: a uniform tangential stiffness
+/// and damping over the contact circle of radius `a` give `k = kt a^2 / 2`
+/// and `damping = gamma_t a^2 / 2`; a uniform pressure sliding everywhere
+/// gives the cap `2/3 mu a |F_n|`. `kt` is in N/m (for Hertz-Mindlin,
+/// `8 G* a`).
+#[inline(always)]
+pub fn marshall_twist<R: Scalar>(kt: R, gamma_t: R, mu: R, a: R, fn_mag: R) -> TwistSpring<R> {
+    let a2 = a * a;
+    TwistSpring {
+        k: R::HALF * kt * a2,
+        damping: R::HALF * gamma_t * a2,
+        torque_max: R::lit(2.0 / 3.0) * mu * a * fn_mag.abs(),
+    }
+}
+
+/// What the twisting spring gives for one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Twisting<R: Scalar> {
+    /// Twisting torque on body 1 (along `n12`).
+    pub torque: V3<R>,
+    /// New twist angle, to store in [`ContactHistory::twist`].
+    pub twist: R,
+}
+
+/// The twisting spring (LAMMPS `twisting marshall` and `sds`): the twist
+/// angle grows by `(omega12 . n12) dt`, the trial torque is
+/// `-k phi - damping w_n`, capped at `torque_max` with `phi` reset to give
+/// the capped torque, as [`tangential_force`] does. LAMMPS takes the capped
+/// torque's sign from the twist rate; here it is the trial torque's, which
+/// is the same whenever the contact slides, and keeps `phi` consistent.
+#[inline(always)]
+pub fn twisting_torque<R: Scalar>(
+    twist_old: R,
+    omega12: V3<R>,
+    n12: V3<R>,
+    dt: R,
+    s: &TwistSpring<R>,
+) -> Twisting<R> {
+    let wn = omega12.dot(n12);
+    let twist = twist_old + wn * dt;
+    let trial = -(s.k * twist) - s.damping * wn;
+    if trial.abs() <= s.torque_max {
+        return Twisting {
+            torque: n12 * trial,
+            twist,
+        };
+    }
+    let m = if trial > R::ZERO {
+        s.torque_max
+    } else {
+        -s.torque_max
+    };
+    let twist = if s.k > R::ZERO {
+        -(m + s.damping * wn) / s.k
+    } else {
+        R::ZERO
+    };
+    Twisting {
+        torque: n12 * m,
+        twist,
+    }
+}
+
 macro_rules! pod_f32 {
     ($($t:ident),*) => {$(
         // SAFETY: every field is a 4-byte f32 or a glam Vec3 (3 x f32,
