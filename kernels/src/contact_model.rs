@@ -477,3 +477,56 @@ const _: () = {
     assert!(core::mem::size_of::<ContactHistory<f32>>() == 32);
     assert!(core::mem::size_of::<HertzPair<f32>>() == 20);
 };
+
+/// Time scales of Hertz contacts, in f64 for scene setup and as test
+/// oracles. Host-only: they need `powf`.
+#[cfg(feature = "std")]
+pub mod time_scales {
+    use super::{ElasticMaterial, HertzPair, SQRT_FIVE_SIXTHS};
+    use crate::closed_form::critical_time_step;
+    use core::f64::consts::PI;
+
+    /// `int_0^1 dx / sqrt(1 - x^(5/2)) = (2/5) B(2/5, 1/2)`: the half
+    /// duration of an elastic Hertz impact in units of `delta_max / v`.
+    pub const HERTZ_HALF_DURATION: f64 = 1.471_637_592_162_352_3;
+
+    /// Largest overlap of an elastic Hertz impact at approach speed `v`,
+    /// from `m* v^2 / 2 = 8/15 Y* sqrt(R*) delta^(5/2)`:
+    /// `delta_max = (15 m* v^2 / (16 Y* sqrt(R*)))^(2/5)`.
+    pub fn hertz_max_overlap(v: f64, p: &HertzPair<f64>) -> f64 {
+        (15.0 * p.m_eff * v * v / (16.0 * p.y_eff * p.r_eff.sqrt())).powf(0.4)
+    }
+
+    /// Duration of an elastic Hertz impact, `2 HERTZ_HALF_DURATION delta_max / v`,
+    /// which is `2.868 (m*^2 / (R* Y*^2 v))^(1/5)` (LIGGGHTS' `fix
+    /// check/timestep/gran` rounds the factor to 2.87).
+    pub fn hertz_contact_duration(v: f64, p: &HertzPair<f64>) -> f64 {
+        2.0 * HERTZ_HALF_DURATION * hertz_max_overlap(v, p) / v
+    }
+
+    /// Rayleigh time of a sphere, `pi r sqrt(rho / G) / (0.1631 nu + 0.8766)`
+    /// with `G = Y / (2(1 + nu))`: the time a Rayleigh wave takes over half
+    /// the circumference, the denominator a fit of the Rayleigh wave speed
+    /// over the shear wave speed (LIGGGHTS `fix check/timestep/gran`).
+    pub fn rayleigh_time(radius: f64, density: f64, m: ElasticMaterial<f64>) -> f64 {
+        let g = m.youngs / (2.0 * (1.0 + m.poisson));
+        PI * radius * (density / g).sqrt() / (0.1631 * m.poisson + 0.8766)
+    }
+
+    /// Largest stable step of the explicit scheme on one Hertz contact hit
+    /// at speed up to `v_max`: the linear bound with the stiffest tangent
+    /// stiffness it reaches, `S_n = 2 Y* sqrt(R* delta_max)`, and the damping
+    /// ratio the Hertz dashpot has against it, `sqrt(5/6) zeta`.
+    pub fn hertz_critical_time_step(v_max: f64, p: &HertzPair<f64>) -> f64 {
+        let sn = 2.0 * p.y_eff * (p.r_eff * hertz_max_overlap(v_max, p)).sqrt();
+        critical_time_step(sn, p.m_eff, SQRT_FIVE_SIXTHS * p.zeta)
+    }
+
+    /// LIGGGHTS `normal_model hooke`'s stiffness from a characteristic
+    /// velocity: `kn = 16/15 sqrt(R*) Y* (15 m* v_c^2 / (16 sqrt(R*) Y*))^(1/5)`,
+    /// the linear spring whose largest overlap at `v_c` is Hertz's.
+    pub fn liggghts_hooke_kn(v_char: f64, p: &HertzPair<f64>) -> f64 {
+        let c = p.r_eff.sqrt() * p.y_eff;
+        16.0 / 15.0 * c * (15.0 * p.m_eff * v_char * v_char / (16.0 * c)).powf(0.2)
+    }
+}
