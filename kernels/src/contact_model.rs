@@ -530,3 +530,503 @@ pub mod time_scales {
         16.0 / 15.0 * c * (15.0 * p.m_eff * v_char * v_char / (16.0 * c)).powf(0.2)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::time_scales::*;
+    use super::*;
+    use crate::closed_form::{damping_ratio_from_restitution, effective_mass, max_overlap};
+    use core::f64::consts::PI;
+    use glam::DVec3;
+    use std::eprintln;
+
+    const STEEL: ElasticMaterial<f64> = ElasticMaterial {
+        youngs: 2.0e11,
+        poisson: 0.3,
+    };
+    const GLASS: ElasticMaterial<f64> = ElasticMaterial {
+        youngs: 6.3e10,
+        poisson: 0.24,
+    };
+
+    fn sphere_mass(r: f64) -> f64 {
+        4.0 / 3.0 * PI * r * r * r * 7800.0
+    }
+
+    /// Steel sphere of radius `r1` against a glass one of radius `r2`.
+    fn pair(r1: f64, r2: f64, e: f64) -> HertzPair<f64> {
+        let m = effective_mass(sphere_mass(r1), sphere_mass(r2));
+        let zeta = damping_ratio_from_restitution(e);
+        HertzPair::new(STEEL, GLASS, harmonic(r1, r2), m, zeta)
+    }
+
+    fn coeffs(kt: f64, gamma_t: f64) -> ContactCoefficients<f64> {
+        ContactCoefficients {
+            kn: 0.0,
+            kt,
+            gamma_n: 0.0,
+            gamma_t,
+        }
+    }
+
+    fn unit(v: DVec3) -> DVec3 {
+        v / v.length()
+    }
+
+    /// Outcome of one simulated binary impact.
+    struct Impact {
+        duration: f64,
+        max_overlap: f64,
+        restitution: f64,
+    }
+
+    /// Force on body 1 along `n = x` at overlap `d` and closing speed `vn`.
+    fn hertz_force(p: &HertzPair<f64>, d: f64, vn: f64) -> f64 {
+        -normal_force(&hertz_mindlin(p, d), d, vn)
+    }
+
+    /// Head-on impact of two spheres touching at t = 0 with closing speed
+    /// `v`, by velocity Verlet with the damping at the predicted velocity
+    /// (as blaze integrates); the overlap is `x1 - x2` along x.
+    fn hertz_impact(p: &HertzPair<f64>, m1: f64, m2: f64, v: f64) -> Impact {
+        let dt = hertz_contact_duration(v, p) / 20_000.0;
+        let (mut x, mut v1, mut v2) = (0.0_f64, v * m2 / (m1 + m2), -v * m1 / (m1 + m2));
+        let (mut f, mut t, mut dmax) = (0.0, 0.0, 0.0_f64);
+        loop {
+            let x_new = x + (v1 - v2) * dt + f * (1.0 / m1 + 1.0 / m2) * dt * dt / 2.0;
+            if x_new < 0.0 {
+                let duration = t + dt * x / (x - x_new);
+                return Impact {
+                    duration,
+                    max_overlap: dmax,
+                    restitution: (v2 - v1) / v,
+                };
+            }
+            x = x_new;
+            let vn = (v1 + f / m1 * dt) - (v2 - f / m2 * dt);
+            let f_new = hertz_force(p, x, vn);
+            v1 += (f + f_new) / (2.0 * m1) * dt;
+            v2 -= (f + f_new) / (2.0 * m2) * dt;
+            (f, t, dmax) = (f_new, t + dt, dmax.max(x));
+        }
+    }
+
+    #[test]
+    fn hertz_impact_matches_duration_and_overlap() {
+        let (r1, r2) = (5e-3, 3e-3);
+        let p = pair(r1, r2, 1.0);
+        for v in [0.1, 1.0, 10.0] {
+            let hit = hertz_impact(&p, sphere_mass(r1), sphere_mass(r2), v);
+            let (tc, dm) = (hertz_contact_duration(v, &p), hertz_max_overlap(v, &p));
+            eprintln!(
+                "v {v}: t_c {:.6e} / {tc:.6e}, d_max {:.6e} / {dm:.6e}, e {:.7}",
+                hit.duration, hit.max_overlap, hit.restitution
+            );
+            assert!((hit.duration / tc - 1.0).abs() < 1e-4);
+            assert!((hit.max_overlap / dm - 1.0).abs() < 1e-5);
+            assert!((hit.restitution - 1.0).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn hertz_damping_gives_the_requested_restitution() {
+        let (r1, r2) = (5e-3, 3e-3);
+        for e in [0.3, 0.6, 0.9] {
+            let p = pair(r1, r2, e);
+            for v in [0.1, 1.0, 10.0] {
+                let hit = hertz_impact(&p, sphere_mass(r1), sphere_mass(r2), v);
+                eprintln!("e {e}, v {v}: measured {:.7}", hit.restitution);
+                assert!((hit.restitution / e - 1.0).abs() < 5e-3);
+            }
+        }
+    }
+
+    #[test]
+    fn hertz_duration_factor_matches_liggghts_estimate() {
+        // LIGGGHTS estimates t_c = 2.87 (m*^2 / (R* Y*^2 v))^(1/5), rounded.
+        let p = pair(4e-3, 2e-3, 1.0);
+        let v = 2.0;
+        let scale = (p.m_eff * p.m_eff / (p.r_eff * p.y_eff * p.y_eff * v)).powf(0.2);
+        assert!((hertz_contact_duration(v, &p) / scale - 2.87).abs() < 5e-3);
+    }
+
+    #[test]
+    fn mindlin_over_hertz_tangent_stiffness_is_mindlins_ratio() {
+        // Identical materials: Y* = Y / (2(1 - nu^2)) and k_t / (dF_n/d delta)
+        // = 2(1 - nu)/(2 - nu) (Mindlin 1949).
+        for nu in [0.2, 0.3, 0.45] {
+            let m = ElasticMaterial {
+                youngs: 7.0e10,
+                poisson: nu,
+            };
+            let p = HertzPair::new(m, m, 2e-3, 1e-4, 0.0);
+            assert!((p.y_eff * 2.0 * (1.0 - nu * nu) / m.youngs - 1.0).abs() < 1e-12);
+            let (d, h) = (1e-6, 1e-9);
+            let force = |d: f64| normal_force(&hertz_mindlin(&p, d), d, 0.0);
+            let sn = (force(d + h) - force(d - h)) / (2.0 * h);
+            let ratio = hertz_mindlin(&p, d).kt / sn;
+            assert!((ratio / (2.0 * (1.0 - nu) / (2.0 - nu)) - 1.0).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn rigid_wall_takes_the_sphere_modulus_alone() {
+        let wall = ElasticMaterial {
+            youngs: f64::INFINITY,
+            poisson: 0.0,
+        };
+        let y = effective_youngs(STEEL, wall);
+        assert!((y * (1.0 - 0.09) / STEEL.youngs - 1.0).abs() < 1e-12);
+        assert_eq!(harmonic(3e-3, f64::INFINITY), 3e-3);
+    }
+
+    #[test]
+    fn liggghts_hooke_stiffness_matches_hertz_overlap_at_its_velocity() {
+        let p = pair(4e-3, 4e-3, 1.0);
+        for v in [0.5, 3.0] {
+            let kn = liggghts_hooke_kn(v, &p);
+            let linear = max_overlap(v, kn, p.m_eff, 0.0);
+            assert!((linear / hertz_max_overlap(v, &p) - 1.0).abs() < 1e-12);
+        }
+    }
+
+    /// Rayleigh wave speed over shear wave speed, by bisection of the
+    /// Rayleigh equation `(2 - x^2)^2 = 4 sqrt(1 - x^2) sqrt(1 - k x^2)`,
+    /// `k = c_s^2 / c_p^2 = (1 - 2 nu) / (2 (1 - nu))`.
+    fn rayleigh_speed_ratio(nu: f64) -> f64 {
+        let k = (1.0 - 2.0 * nu) / (2.0 * (1.0 - nu));
+        let f =
+            |x: f64| (2.0 - x * x).powi(2) - 4.0 * (1.0 - x * x).sqrt() * (1.0 - k * x * x).sqrt();
+        let (mut lo, mut hi) = (0.5, 0.999_999);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) * f(lo) > 0.0 {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        lo
+    }
+
+    #[test]
+    fn rayleigh_time_matches_the_rayleigh_wave() {
+        for nu in [0.1, 0.3, 0.45] {
+            let m = ElasticMaterial {
+                youngs: 1.0e9,
+                poisson: nu,
+            };
+            let (r, rho) = (1e-3, 2500.0);
+            let c_s = (m.youngs / (2.0 * (1.0 + nu)) / rho).sqrt();
+            let exact = PI * r / (rayleigh_speed_ratio(nu) * c_s);
+            assert!((rayleigh_time(r, rho, m) / exact - 1.0).abs() < 5e-3);
+        }
+    }
+
+    /// A spread of directions, none special.
+    fn directions() -> [DVec3; 5] {
+        [
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(0.3, -0.8, 0.5),
+            DVec3::new(-0.2, 0.1, 0.97),
+            DVec3::new(0.6, 0.6, -0.5),
+            DVec3::new(-0.9, 0.3, 0.1),
+        ]
+    }
+
+    #[test]
+    fn rotated_displacement_keeps_its_length_in_the_new_plane() {
+        for s in directions() {
+            for n in directions().map(unit) {
+                if s.cross(n).length() < 1e-3 * s.length() {
+                    continue;
+                }
+                let r = rotate_into_plane::<f64>(s * 1e-4, n);
+                assert!((r.length() / (s.length() * 1e-4) - 1.0).abs() < 1e-12);
+                assert!(r.dot(n).abs() < 1e-12 * r.length());
+                let projected = s - n * s.dot(n);
+                assert!(r.cross(projected).length() < 1e-12 * r.length() * projected.length());
+                assert!(r.dot(projected) > 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn tangential_force_never_exceeds_coulomb() {
+        let n = unit(DVec3::new(0.2, -0.3, 0.9));
+        let (mu, fn_mag, dt) = (0.4, 3.0, 1e-5);
+        for s in directions() {
+            for v in directions() {
+                for (kt, gamma) in [(1e4, 0.0), (1e4, 50.0), (1e5, 400.0)] {
+                    let c = coeffs(kt, gamma);
+                    let t = tangential_force(s * 1e-4, n, v * 0.3, dt, &c, mu, fn_mag);
+                    assert!(t.force.length() <= mu * fn_mag * (1.0 + 1e-12));
+                    assert!(t.force.dot(n).abs() < 1e-12 * mu * fn_mag);
+                    let vt = v * 0.3 - n * (v * 0.3).dot(n);
+                    let rebuilt = -(t.shear * kt) - vt * gamma;
+                    assert!((rebuilt - t.force).length() < 1e-9 * mu * fn_mag);
+                    if t.sliding {
+                        assert!((t.force.length() / (mu * fn_mag) - 1.0).abs() < 1e-12);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sticking_contact_returns_the_elastic_force() {
+        let n = DVec3::Z;
+        // Loaded to kt |v| steps dt = 0.8 mu F_n, below the cap.
+        let (kt, mu, fn_mag, dt) = (2e3, 0.5, 5.0, 1e-5);
+        let v = DVec3::new(0.3, -0.4, 0.0);
+        let mut s = DVec3::ZERO;
+        let steps = 200;
+        for _ in 0..steps {
+            let t = tangential_force(s, n, v, dt, &coeffs(kt, 0.0), mu, fn_mag);
+            assert!(!t.sliding);
+            s = t.shear;
+        }
+        let expect = v * (steps as f64 * dt);
+        assert!((s - expect).length() < 1e-12 * expect.length());
+        let t = tangential_force(s, n, DVec3::ZERO, dt, &coeffs(kt, 7.0), mu, fn_mag);
+        assert!((t.force + expect * kt).length() < 1e-9 * kt * expect.length());
+    }
+
+    #[test]
+    fn a_slid_contact_unloads_elastically_from_the_cap() {
+        let n = DVec3::Z;
+        let (kt, mu, fn_mag, dt) = (2e4, 0.5, 10.0, 1e-5);
+        let cap = mu * fn_mag;
+        let c = coeffs(kt, 0.0);
+        let mut s = DVec3::ZERO;
+        for _ in 0..2000 {
+            s = tangential_force(s, n, DVec3::X, dt, &c, mu, fn_mag).shear;
+        }
+        assert!((s.length() * kt / cap - 1.0).abs() < 1e-12);
+        let back = tangential_force(s, n, -DVec3::X, dt, &c, mu, fn_mag);
+        assert!(!back.sliding);
+        assert!((back.force.x - (-cap + kt * dt)).abs() < 1e-9 * cap);
+    }
+
+    #[test]
+    fn f32_tangential_force_respects_the_cap() {
+        let n = glam::Vec3::Z;
+        let c = ContactCoefficients::<f32> {
+            kn: 0.0,
+            kt: 1e5,
+            gamma_n: 0.0,
+            gamma_t: 30.0,
+        };
+        let t = tangential_force(
+            glam::Vec3::new(1e-3, 2e-3, 0.0),
+            n,
+            glam::Vec3::X,
+            1e-5,
+            &c,
+            0.3,
+            2.0,
+        );
+        assert!(t.sliding);
+        assert!((t.force.length() / 0.6 - 1.0).abs() < 1e-6);
+    }
+
+    /// Period of the tangential oscillation of a sphere (mass `m`, moment
+    /// of inertia `inertia`, radius `r`) held on a plane by `load`, measured
+    /// from the upward zero crossings of the spring displacement.
+    fn tangential_period(
+        m: f64,
+        inertia: f64,
+        r: f64,
+        c: &ContactCoefficients<f64>,
+        load: f64,
+    ) -> f64 {
+        let n = -DVec3::Z; // sphere towards plane
+        let arm = n * r;
+        let w = (c.kt * (1.0 / m + r * r / inertia)).sqrt();
+        let dt = 2.0 * PI / w / 2000.0;
+        let (mut v, mut omega, mut s) = (
+            DVec3::X * (0.01 * 0.5 * load * w / c.kt),
+            DVec3::ZERO,
+            DVec3::ZERO,
+        );
+        let mut crossings = std::vec::Vec::new();
+        for k in 0..20_000 {
+            let t = tangential_force(s, n, v + omega.cross(arm), dt, c, 0.5, load);
+            assert!(!t.sliding);
+            if s.x < 0.0 && t.shear.x >= 0.0 {
+                crossings.push((k as f64 + s.x / (s.x - t.shear.x)) * dt);
+            }
+            s = t.shear;
+            v += t.force / m * dt;
+            omega += arm.cross(t.force) / inertia * dt;
+        }
+        (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64
+    }
+
+    #[test]
+    fn tangential_oscillation_has_the_spring_and_rotation_frequency() {
+        let (r, load) = (4e-3, 2.0);
+        let p = HertzPair::new(STEEL, STEEL, r, sphere_mass(r), 0.0);
+        let overlap = (3.0 * load / (4.0 * p.y_eff * r.sqrt())).powf(2.0 / 3.0);
+        let c = hertz_mindlin(&p, overlap);
+        assert!((normal_force(&c, overlap, 0.0) / load - 1.0).abs() < 1e-12);
+        let m = sphere_mass(r);
+        for inertia in [0.4 * m * r * r, 2.0 / 3.0 * m * r * r] {
+            let expect = 2.0 * PI / (c.kt * (1.0 / m + r * r / inertia)).sqrt();
+            let measured = tangential_period(m, inertia, r, &c, load);
+            eprintln!("tangential period {measured:.6e} / {expect:.6e}");
+            assert!((measured / expect - 1.0).abs() < 1e-4);
+        }
+    }
+
+    /// A sphere rolling in +x on a fixed plane below it, held by `load`,
+    /// with the tangential spring at its contact and the `cdt` torque.
+    /// Returns (t, x, v_x) each step.
+    fn roll_with_cdt(
+        m: f64,
+        r: f64,
+        c: &ContactCoefficients<f64>,
+        load: f64,
+        mu_r: f64,
+        v0: f64,
+        t_end: f64,
+    ) -> std::vec::Vec<[f64; 3]> {
+        let n = -DVec3::Z;
+        let (arm, inertia) = (n * r, 0.4 * m * r * r);
+        let dt = 2.0 * PI / (c.kt * 3.5 / m).sqrt() / 100.0;
+        let (mut x, mut v, mut omega, mut s) =
+            (0.0, DVec3::X * v0, DVec3::Y * (v0 / r), DVec3::ZERO);
+        let mut out = std::vec::Vec::new();
+        for k in 0..(t_end / dt) as usize {
+            let t = tangential_force(s, n, v + omega.cross(arm), dt, c, 0.5, load);
+            assert!(!t.sliding);
+            let torque = rolling_cdt(omega, n, load, mu_r, harmonic(r, f64::INFINITY));
+            s = t.shear;
+            v += t.force / m * dt;
+            omega += (arm.cross(t.force) + torque) / inertia * dt;
+            x += v.x * dt;
+            out.push([(k + 1) as f64 * dt, x, v.x]);
+        }
+        out
+    }
+
+    #[test]
+    fn cdt_rolling_decelerates_at_five_sevenths_mu_r_g_and_stops() {
+        let (r, g, mu_r, v0) = (5e-3, 9.81, 0.1, 0.1);
+        let m = sphere_mass(r);
+        let p = ContactParams {
+            kn: 1e5,
+            eta: 0.0,
+            mu: 0.5,
+            gamma: 0.0,
+        };
+        let mut c = hooke_with_history(&p, KT_OVER_KN_LAMMPS, GAMMAT_OVER_GAMMAN_LAMMPS);
+        c.gamma_t = (c.kt * 2.0 * m / 7.0).sqrt(); // half critical for the rolling mode
+        let a = 5.0 / 7.0 * mu_r * g;
+        let t_stop = v0 / a;
+        let run = roll_with_cdt(m, r, &c, m * g, mu_r, v0, 1.5 * t_stop);
+        let at = |t: f64| run[run.iter().position(|row| row[0] >= t).unwrap()];
+        let (early, late) = (at(0.2 * t_stop), at(0.7 * t_stop));
+        let slope = (late[2] - early[2]) / (late[0] - early[0]);
+        eprintln!("cdt deceleration {:.6} / {a:.6}", -slope);
+        assert!((-slope / a - 1.0).abs() < 1e-2);
+        assert!(run
+            .iter()
+            .filter(|row| row[0] > 1.2 * t_stop)
+            .all(|row| row[2].abs() < 1e-3 * v0));
+        let stop = run[run.len() - 1][1];
+        assert!((stop / (v0 * v0 / (2.0 * a)) - 1.0).abs() < 1e-2);
+    }
+
+    #[test]
+    fn cdt_torque_opposes_rolling_and_ignores_twist() {
+        let n = DVec3::Z;
+        let t = rolling_cdt::<f64>(DVec3::new(3.0, 0.0, 0.0), n, 2.0, 0.1, 1e-3);
+        assert!((t - DVec3::new(-2e-4, 0.0, 0.0)).length() < 1e-15);
+        assert_eq!(rolling_cdt(DVec3::ZERO, n, 2.0, 0.1, 1e-3), DVec3::ZERO);
+        assert!(rolling_cdt::<f64>(DVec3::new(0.0, 0.0, 5.0), n, 2.0, 0.1, 1e-3).length() < 1e-18);
+    }
+
+    #[test]
+    fn epsd2_torque_is_elastic_below_its_cap_and_capped_above() {
+        let n = DVec3::Z;
+        let (kt, mu_r, r, fn_mag, dt) = (1e5, 0.2, 2e-3, 4.0, 1e-5);
+        let s = epsd2_spring(kt, mu_r, r, fn_mag);
+        let cap = mu_r * r * fn_mag;
+        let w = DVec3::new(0.0, 2.0, 0.7); // rolling about y, twist about z
+        let mut spring = DVec3::ZERO;
+        let mut elastic_steps = 0;
+        loop {
+            let roll = rolling_spring_torque::<f64>(spring, w, n, dt, &s);
+            if roll.spring.length() >= cap * (1.0 - 1e-12) {
+                assert!((roll.torque.length() / cap - 1.0).abs() < 1e-12);
+                assert!((unit(roll.torque) + DVec3::Y).length() < 1e-12);
+                break;
+            }
+            elastic_steps += 1;
+            let expect = -DVec3::Y * (kt * r * r * 2.0 * dt * elastic_steps as f64);
+            assert!((roll.torque - expect).length() < 1e-12 * expect.length());
+            spring = roll.spring;
+        }
+        assert_eq!(elastic_steps, (cap / (kt * r * r * 2.0 * dt)) as usize);
+    }
+
+    #[test]
+    fn epsd_dashpot_acts_only_below_the_cap() {
+        let n = DVec3::Z;
+        let inertia = epsd_rolling_inertia(1e-3, 2e-3, f64::INFINITY, f64::INFINITY);
+        assert!((inertia / (1.4 * 1e-3 * 4e-6) - 1.0).abs() < 1e-12);
+        let s = epsd_spring(1e5, 0.2, 2e-3, 4.0, 0.3, inertia);
+        let w = DVec3::X * 0.5;
+        let below = rolling_spring_torque(DVec3::ZERO, w, n, 1e-5, &s);
+        assert!((below.torque + below.spring + w * s.damping).length() < 1e-15);
+        let full = DVec3::X * s.torque_max;
+        let above = rolling_spring_torque(full, w, n, 1e-5, &s);
+        assert!((above.torque + full).length() < 1e-12 * s.torque_max);
+    }
+
+    /// `int_0^a f(r) 2 pi r dr` by the midpoint rule.
+    fn over_disc(a: f64, f: impl Fn(f64) -> f64) -> f64 {
+        let n = 100_000;
+        let h = a / n as f64;
+        (0..n)
+            .map(|i| (i as f64 + 0.5) * h)
+            .map(|r| f(r) * 2.0 * PI * r * h)
+            .sum()
+    }
+
+    #[test]
+    fn marshall_twist_is_a_uniform_disc() {
+        let (kt, gamma_t, mu, a, fn_mag) = (3e4, 5.0, 0.4, 1e-4, 2.0);
+        let s = marshall_twist(kt, gamma_t, mu, a, fn_mag);
+        let area = PI * a * a;
+        // Twisting by phi shears the ring at r by r phi against kt per area.
+        let k = over_disc(a, |r| kt / area * r * r);
+        let damping = over_disc(a, |r| gamma_t / area * r * r);
+        let full_slip = over_disc(a, |r| mu * fn_mag / area * r);
+        assert!((s.k / k - 1.0).abs() < 1e-6);
+        assert!((s.damping / damping - 1.0).abs() < 1e-6);
+        assert!((s.torque_max / full_slip - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn twisting_spring_sticks_then_slides_at_its_cap() {
+        let n = unit(DVec3::new(0.0, 0.6, 0.8));
+        let s = TwistSpring {
+            k: 2e-3,
+            damping: 1e-6,
+            torque_max: 5e-6,
+        };
+        let (w, dt) = (n * 4.0 + DVec3::X * 9.0, 1e-4);
+        let mut twist = 0.0;
+        for _ in 0..100 {
+            let t = twisting_torque::<f64>(twist, w, n, dt, &s);
+            let trial = -s.k * (twist + 4.0 * dt) - s.damping * 4.0;
+            assert!(t.torque.dot(n).abs() <= s.torque_max * (1.0 + 1e-12));
+            assert!((t.torque - n * trial.max(-s.torque_max)).length() < 1e-15);
+            assert!((t.torque.dot(n) + s.k * t.twist + s.damping * 4.0).abs() < 1e-15);
+            twist = t.twist;
+        }
+    }
+}
