@@ -931,10 +931,13 @@ mod tests {
         let slope = (late[2] - early[2]) / (late[0] - early[0]);
         eprintln!("cdt deceleration {:.6} / {a:.6}", -slope);
         assert!((-slope / a - 1.0).abs() < 1e-2);
-        assert!(run
-            .iter()
-            .filter(|row| row[0] > 1.2 * t_stop)
-            .all(|row| row[2].abs() < 1e-3 * v0));
+        let rest = run.iter().filter(|row| row[0] > 1.2 * t_stop);
+        let residual = rest.map(|row| row[2].abs()).fold(0.0, f64::max);
+        eprintln!(
+            "cdt residual speed at rest {residual:.3e}, a dt {:.3e}",
+            a * (run[1][0] - run[0][0])
+        );
+        assert!(residual < 1e-3 * v0);
         let stop = run[run.len() - 1][1];
         assert!((stop / (v0 * v0 / (2.0 * a)) - 1.0).abs() < 1e-2);
     }
