@@ -31,6 +31,7 @@
 pub mod args;
 #[cfg(feature = "std")]
 pub mod closed_form;
+pub mod contact_model;
 pub mod discharge;
 pub mod dynamic;
 pub mod force_law;
