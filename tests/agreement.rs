@@ -11,10 +11,10 @@
 mod common;
 
 use blaze_host::backend::{ParticleRow, StepStats};
-use blaze_host::tools::bench::bench_model;
 use blaze_host::engine::model::Model;
-use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::engine::sim::{build_backend, Device, Precision};
+use blaze_host::scene::{parse_scene, LoadOptions};
+use blaze_host::tools::bench::bench_model;
 
 fn run(
     model: &Model,

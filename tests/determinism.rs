@@ -2,8 +2,8 @@
 
 mod common;
 
-use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::engine::sim::{build_backend, Device, Precision};
+use blaze_host::scene::{parse_scene, LoadOptions};
 
 fn run_on(
     threads: usize,

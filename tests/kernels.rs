@@ -81,9 +81,11 @@ fn hash_is_linear_and_clamped() {
         dims: [4, 3, 2],
         _pad: 0,
     };
+    // Cell (2, 1, 1) of a 4 x 3 grid: key = x + nx (y + ny z).
+    let (x, y, z) = (2, 1, 1);
     assert_eq!(
         hash_position(DVec3::new(2.5, 1.5, 1.5), &g),
-        2 + 4 * (1 + 3 * 1)
+        x + 4 * (y + 3 * z)
     );
     assert_eq!(cell_coords(DVec3::new(-7.0, 99.0, 0.5), &g), [0, 2, 0]);
     assert_eq!(cell_coords(DVec3::new(f64::NAN, 0.0, 0.0), &g), [0, 0, 0]);

@@ -1,8 +1,8 @@
 //! Polyhedron-polyhedron contact: exact cases with known normal, depth and
 //! point, and a randomised cross-check against parry3d's contact query.
 
-use blaze_host::scene::SplitMix64;
 use blaze_host::scene::shapes::{builtin, ConvexHull};
+use blaze_host::scene::SplitMix64;
 use blaze_kernels::query::{contact_polyhedron_polyhedron, Pose};
 use blaze_kernels::shape::ConvexShape;
 use glam::{DQuat, DVec3};
@@ -34,6 +34,10 @@ fn pose(p: [f64; 3], q: DQuat) -> Pose<f64> {
     }
 }
 
+#[allow(
+    clippy::too_many_arguments,
+    reason = "a case reads as its two bodies and the expected normal, depth and point"
+)]
 fn check(
     name: &str,
     s1: &ConvexShape<f64>,

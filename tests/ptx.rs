@@ -61,11 +61,16 @@ fn every_kernel_is_an_entry_of_every_target() {
 fn every_flag_combination_selects_a_registered_kernel() {
     let registered: HashSet<Kernel> = Kernel::all(true).collect();
     let mut selected = HashSet::new();
-    let every = Flags::NAMES.iter().fold(Flags::NONE, |a, (f, _)| a.union(*f));
+    let every = Flags::NAMES
+        .iter()
+        .fold(Flags::NONE, |a, (f, _)| a.union(*f));
     for flags in every.subsets() {
         for family in Family::ALL {
             let k = Kernel::of(family, flags);
-            assert!(registered.contains(&k), "{k} (flags {flags:?}) is not registered");
+            assert!(
+                registered.contains(&k),
+                "{k} (flags {flags:?}) is not registered"
+            );
             selected.insert(k);
         }
     }
@@ -75,11 +80,21 @@ fn every_flag_combination_selects_a_registered_kernel() {
 /// The names compose from the flags, in one order.
 #[test]
 fn kernel_names_compose_from_their_flags() {
-    let k = Kernel::of(Family::World, Flags::POLY.union(Flags::FRICTION).union(Flags::ROTATION));
+    let k = Kernel::of(
+        Family::World,
+        Flags::POLY.union(Flags::FRICTION).union(Flags::ROTATION),
+    );
     assert_eq!(k.to_string(), "blaze_world_friction_poly");
-    assert_eq!(Kernel::of(Family::Drift, Flags::FRICTION).to_string(), "blaze_drift");
+    assert_eq!(
+        Kernel::of(Family::Drift, Flags::FRICTION).to_string(),
+        "blaze_drift"
+    );
     let names: HashSet<String> = Kernel::all(true).map(|k| k.to_string()).collect();
-    assert_eq!(names.len(), Kernel::all(true).count(), "two variants share a symbol");
+    assert_eq!(
+        names.len(),
+        Kernel::all(true).count(),
+        "two variants share a symbol"
+    );
 }
 
 /// The plain module loads without the device runtime: it calls nothing

@@ -58,8 +58,8 @@ fn regular_octahedron() {
     assert_eq!((h.vertices.len(), h.faces.len(), h.edges.len()), (6, 8, 12));
     let (v, _, i) = diag(&h);
     assert!(close(v, 2f64.sqrt() / 3.0 * a.powi(3), 1e-12));
-    for k in 0..3 {
-        assert!(close(i[k][k], v * a * a / 10.0, 1e-12));
+    for (k, row) in i.iter().enumerate() {
+        assert!(close(row[k], v * a * a / 10.0, 1e-12));
     }
 }
 

@@ -4,8 +4,8 @@
 
 mod common;
 
-use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::engine::sim::Device;
+use blaze_host::scene::{parse_scene, LoadOptions};
 use blaze_host::tools::study::{parse_vary, run_study, write_report, Setting};
 
 #[test]

@@ -9,7 +9,6 @@
 //! dynamic narrow phase's [`crate::dynamic::DynArgs`], which device-side
 //! child launches must reach through a pointer.
 
-
 use glam::{Quat, Vec3};
 
 use crate::forces::{ContactSum, MeshView, PairInputs, ParticleAos, StateView, WorldInputs};

@@ -40,7 +40,10 @@ pub mod forces;
 // that clippy reads them.
 #[cfg(any(target_arch = "nvptx64", feature = "gpu-lint"))]
 mod gpu;
-#[cfg(all(any(target_arch = "nvptx64", feature = "gpu-lint"), feature = "dynamic"))]
+#[cfg(all(
+    any(target_arch = "nvptx64", feature = "gpu-lint"),
+    feature = "dynamic"
+))]
 mod gpu_dynamic;
 #[cfg(any(target_arch = "nvptx64", feature = "gpu-lint"))]
 mod gpu_split;

@@ -22,10 +22,10 @@ use super::tables::Tables;
 use super::{
     reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK,
 };
-use crate::error::{Error, Result};
 use crate::engine::grid::Grid;
 use crate::engine::model::{Model, NarrowPhase};
 use crate::engine::state::{compensated_position, State};
+use crate::error::{Error, Result};
 use crate::scene::mesh::MeshGrid;
 use blaze_kernels::math::to_f64x3;
 

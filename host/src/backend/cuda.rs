@@ -18,8 +18,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use blaze_kernels::args::{
-    ContactArgs, DevPtr, DriftArgs, GridArgs, KickArgs, PairTables, ScanArgs, StatePtrs,
-    StatsArgs, WorldArgs,
+    ContactArgs, DevPtr, DriftArgs, GridArgs, KickArgs, PairTables, ScanArgs, StatePtrs, StatsArgs,
+    WorldArgs,
 };
 use blaze_kernels::dynamic::{DynArgs, CHILD_BLOCK, PARENT_BLOCK, SPLIT_SPREAD};
 use blaze_kernels::forces::{ContactSum, ParticleAos};
@@ -242,7 +242,9 @@ impl CudaBackend {
             // clipping buffers per thread (about 2.3 KB) in calls that are not
             // all inlined: give each thread a stack that holds them.
             ctx.set_limit(sys::CUlimit::CU_LIMIT_STACK_SIZE, 8192)
-                .map_err(|e| Error::Backend(format!("CUDA error while raising the stack size: {e}")))?;
+                .map_err(|e| {
+                    Error::Backend(format!("CUDA error while raising the stack size: {e}"))
+                })?;
         }
         let n = model.n_particles();
         let tables = Tables::<f32>::new(model);
@@ -257,8 +259,8 @@ impl CudaBackend {
         let dev_tables = upload_tables(&stream, &tables, &mesh).map_err(oom("the tables", n))?;
         let grid = device_grid(&stream, n, n_cells).map_err(oom("the grid", n))?;
         let sums = DeviceBuf::zeros(&stream, n).map_err(oom("the force sums", n))?;
-        let partials = DeviceBuf::zeros(&stream, n.div_ceil(STATS_CHUNK))
-            .map_err(oom("the statistics", n))?;
+        let partials =
+            DeviceBuf::zeros(&stream, n.div_ceil(STATS_CHUNK)).map_err(oom("the statistics", n))?;
         let mut b = CudaBackend {
             device: loaded.device,
             ptx_target: loaded.ptx_target,
@@ -291,7 +293,10 @@ impl CudaBackend {
             stream,
             ctx,
         };
-        b.blocks = [b.build_blocks(0, host_grid.params), b.build_blocks(1, host_grid.params)];
+        b.blocks = [
+            b.build_blocks(0, host_grid.params),
+            b.build_blocks(1, host_grid.params),
+        ];
         b.scan = b.scan_launches();
         const _: () = assert!(BLOCK == PARENT_BLOCK);
         if loaded.dynamic || b.split {
@@ -662,7 +667,10 @@ impl CudaBackend {
                 (Family::DynGather, particles),
             ]
         } else {
-            &[(Family::DynParent, particles), (Family::DynGather, particles)]
+            &[
+                (Family::DynParent, particles),
+                (Family::DynGather, particles),
+            ]
         };
         for &(family, cfg) in stages {
             // SAFETY: the dynamic and split entries take the device address
@@ -859,7 +867,10 @@ impl CudaBackend {
         Ok(r)
     }
 
-    fn contact_layouts(&mut self, reps: usize) -> std::result::Result<(Duration, Duration), DriverError> {
+    fn contact_layouts(
+        &mut self,
+        reps: usize,
+    ) -> std::result::Result<(Duration, Duration), DriverError> {
         let aos = DeviceBuf::<ParticleAos<f32>>::zeros(&self.stream, self.n)?;
         let a = ContactArgs {
             aos: aos.ptr(&self.stream),

@@ -9,8 +9,7 @@ use std::sync::{Arc, OnceLock};
 use cudarc::driver::{sys, CudaContext, CudaModule, DriverError};
 
 use super::cuda_dynamic::{
-    find_cudadevrt, link_with_devrt, parse_max_registers, DEFAULT_MAX_REGISTERS,
-    MAX_REGISTERS_VAR,
+    find_cudadevrt, link_with_devrt, parse_max_registers, DEFAULT_MAX_REGISTERS, MAX_REGISTERS_VAR,
 };
 use crate::engine::model::{Model, NarrowPhase};
 use crate::error::{Error, Result};
@@ -155,7 +154,9 @@ pub(super) fn load_module(ctx: &Arc<CudaContext>, model: &Model, layout: Layout)
         .map_err(be("reading the compute capability"))?;
     let cc = (major * 10 + minor) as u32;
     let (ptx_target, ptx) = select_ptx(table, cc).ok_or_else(|| {
-        Error::Backend(format!("the GPU's compute capability {major}.{minor} is older than every embedded PTX target"))
+        Error::Backend(format!(
+            "the GPU's compute capability {major}.{minor} is older than every embedded PTX target"
+        ))
     })?;
     let card = ctx.name().unwrap_or_else(|_| "CUDA device".into());
     let poly_sorted = model.flags.polyhedra && layout == Layout::Sorted;

@@ -16,8 +16,8 @@
 //!   that pair is ambiguous.
 
 use crate::backend::{Backend, StepStats};
-use crate::error::{Error, Result};
 use crate::engine::model::Model;
+use crate::error::{Error, Result};
 
 /// Steps between guard checks (besides the initial state and every stats
 /// row): a lasting failure is reported at most this many steps after it

@@ -209,8 +209,11 @@ pub fn run_model(
 struct Visuals {
     render: crate::io::render::RenderSpec,
     frames: Option<(u64, PathBuf)>,
-    vtk: Option<(u64, PathBuf, Vec<(f64, String)>)>,
+    vtk: Option<(u64, PathBuf, VtkSeries)>,
 }
+
+/// The VTK snapshots written so far: (time, file name) each.
+type VtkSeries = Vec<(f64, String)>;
 
 impl Visuals {
     fn new(output: &OutputPlan, dir: &Path) -> Result<Self> {

@@ -12,9 +12,9 @@ use blaze_kernels::shape::ConvexShape;
 use crate::backend::cpu::CpuBackend;
 use crate::backend::cuda::{CudaBackend, Layout};
 use crate::backend::{Backend, ParticleRow};
-use crate::error::{Error, Result};
 use crate::engine::grid::Grid;
 use crate::engine::model::Model;
+use crate::error::{Error, Result};
 use blaze_kernels::math::v3;
 
 /// Floating-point precision of a run.

@@ -10,8 +10,8 @@ use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 
 use crate::backend::ParticleRow;
-use crate::error::{Error, Result};
 use crate::engine::model::Model;
+use crate::error::{Error, Result};
 use crate::io::output::write_atomic;
 
 /// What sets a particle's colour.
@@ -180,7 +180,11 @@ struct Body {
 
 /// Ray (origin o, unit direction d) against a convex polyhedron in its body
 /// frame: entry distance and outward normal, by clipping against each face.
-fn hit_polyhedron(o: DVec3, d: DVec3, hull: &crate::scene::shapes::ConvexHull) -> Option<(f64, DVec3)> {
+fn hit_polyhedron(
+    o: DVec3,
+    d: DVec3,
+    hull: &crate::scene::shapes::ConvexHull,
+) -> Option<(f64, DVec3)> {
     let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
     let mut n0 = DVec3::ZERO;
     for f in &hull.faces {
@@ -382,8 +386,10 @@ fn outline(tris: &[[[f64; 3]; 3]]) -> Vec<([f64; 3], [f64; 3])> {
         );
         (b - a).cross(c - a).normalize_or_zero()
     };
-    let mut edges: HashMap<([i64; 3], [i64; 3]), (([f64; 3], [f64; 3]), Vec<DVec3>)> =
-        HashMap::new();
+    // Each edge by its rounded ends: its ends and the normals of its faces.
+    type Edge = ([f64; 3], [f64; 3]);
+    type Key = ([i64; 3], [i64; 3]);
+    let mut edges: HashMap<Key, (Edge, Vec<DVec3>)> = HashMap::new();
     for t in tris {
         let n = normal(t);
         for e in 0..3 {

@@ -10,8 +10,8 @@ use std::path::Path;
 use glam::{DQuat, DVec3};
 
 use crate::backend::ParticleRow;
-use crate::error::Result;
 use crate::engine::model::Model;
+use crate::error::Result;
 use crate::io::output::write_atomic;
 
 const VTK_VERTEX: u8 = 1;

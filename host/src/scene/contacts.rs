@@ -133,7 +133,7 @@ impl Resolver<'_> {
             }
         }
         if let Some(z) = c.damping_ratio {
-            if !(z >= 0.0 && z < 1.0) {
+            if !(0.0..1.0).contains(&z) {
                 return Err(self.bad(
                     format!("contact[{i}].damping_ratio"),
                     z,

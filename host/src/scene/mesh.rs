@@ -174,8 +174,11 @@ fn quad(out: &mut Vec<[[f64; 3]; 3]>, a: [f64; 3], b: [f64; 3], c: [f64; 3], d: 
     out.push([a, c, d]);
 }
 
+/// A triangle by its corners.
+pub type Tri = [[f64; 3]; 3];
+
 /// The hopper's walls and the gate over its outlet, as triangles.
-pub fn hopper_triangles(h: &HopperSpec) -> (Vec<[[f64; 3]; 3]>, Vec<[[f64; 3]; 3]>) {
+pub fn hopper_triangles(h: &HopperSpec) -> (Vec<Tri>, Vec<Tri>) {
     let [cx, cy, cz] = h.outlet_centre;
     let (bx, by) = (h.bin[0] / 2.0, h.bin[1] / 2.0);
     let (ox, oy) = (h.outlet[0] / 2.0, h.outlet[1] / 2.0);

@@ -13,13 +13,13 @@ use blaze_kernels::grid::for_each_neighbour;
 use blaze_kernels::query::contact_sphere_sphere;
 
 use crate::backend::cpu::CpuBackend;
-use crate::error::{Error, Result};
 use crate::engine::model::Model;
+use crate::engine::sim::{build_backend, Device, Precision};
+use crate::error::{Error, Result};
 use crate::scene::builder::{
     Contact, Discharge, Particle, ParticleType, Particles, SceneBuilder, Shape, Wall,
 };
 use crate::scene::{parse_scene, LoadOptions, SplitMix64};
-use crate::engine::sim::{build_backend, Device, Precision};
 
 /// How a measured value is judged.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -422,12 +422,12 @@ pub fn random_cloud(seed: u64, n: usize) -> Result<(Model, BTreeSet<(u32, u32)>)
     Ok((model, brute))
 }
 
+/// Contact pairs by particle id, lower id first.
+pub type PairSet = BTreeSet<(u32, u32)>;
+
 /// Builds a random cloud, runs the CPU backend's grid build, and returns the
 /// contact pairs (by particle id) found through the grid and by brute force.
-pub fn contact_pairs_grid_vs_brute(
-    seed: u64,
-    n: usize,
-) -> Result<(BTreeSet<(u32, u32)>, BTreeSet<(u32, u32)>)> {
+pub fn contact_pairs_grid_vs_brute(seed: u64, n: usize) -> Result<(PairSet, PairSet)> {
     let (model, brute) = random_cloud(seed, n)?;
     let b = CpuBackend::<f64>::new(&model)?;
     let (g, s) = (b.grid(), b.state());
