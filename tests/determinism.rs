@@ -13,8 +13,9 @@ fn run_on(
     blaze_host::backend::StepStats,
 ) {
     let text = include_str!("../scenes/packing.toml");
-    let mut model = parse_scene(text, "packing", &LoadOptions::default()).expect("scene");
-    model.particles.truncate(1000);
+    let model = parse_scene(text, "packing", &LoadOptions::default()).expect("scene");
+    let first = model.particles[..1000].to_vec();
+    let model = model.with_particles(first).expect("particles");
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()

@@ -18,13 +18,14 @@ use blaze_host::scene::builder::{Contact, ParticleType, Particles, SceneBuilder,
 use blaze_host::scene::{parse_scene, LoadOptions, SplitMix64};
 use blaze_kernels::forces::{ContactSum, MAX_CANDIDATES};
 
-/// Four types (a prism, a pebble, a bead and a large cube) of one material
-/// over a floor, with one placeholder bead that [`cloud`] replaces.
-fn scene() -> String {
+/// Four types (a prism, a pebble, a bead and a large cube) of one material,
+/// over a floor where `floor`, with one placeholder bead that [`cloud`]
+/// replaces.
+fn scene(floor: bool) -> String {
     let poly = |name: &str, shape: &str, r: f64| {
         ParticleType::new(name, Shape::Builtin(shape.into(), r), 2500.0, "m")
     };
-    SceneBuilder::new()
+    let b = SceneBuilder::new()
         .dt(1.0e-6)
         .steps(1)
         .domain([-0.01; 3], [0.11; 3])
@@ -38,16 +39,18 @@ fn scene() -> String {
         .particle_type(poly("pebble", "pebble32", 0.005))
         .sphere_type("bead", 0.004, 2500.0, "m")
         .particle_type(poly("boulder", "cube", 0.03))
-        .wall(Wall::floor("m").named("floor"))
-        .particles(Particles::list("bead").at([0.1; 3]))
-        .to_toml()
+        .particles(Particles::list("bead").at([0.1; 3]));
+    match floor {
+        true => b.wall(Wall::floor("m").named("floor")).to_toml(),
+        false => b.to_toml(),
+    }
 }
 
 /// A random cloud of 1,500 small particles in a 10 cm box at 60 % of the
 /// spacing that would keep their bounding spheres apart, with the boulder
 /// in the middle.
-fn cloud() -> Model {
-    let mut m = parse_scene(&scene(), "<dynamic test>", &LoadOptions::default()).unwrap();
+fn cloud(floor: bool) -> Model {
+    let m = parse_scene(&scene(floor), "<dynamic test>", &LoadOptions::default()).unwrap();
     let mut rng = SplitMix64(5);
     let mut u = || rng.next_f64();
     let mut ps = vec![ParticleInit {
@@ -67,8 +70,7 @@ fn cloud() -> Model {
             angvel: [10.0 * (u() - 0.5), 10.0 * (u() - 0.5), 10.0 * (u() - 0.5)],
         });
     }
-    m.particles = ps;
-    m
+    m.with_particles(ps).unwrap()
 }
 
 /// The contact sums of the initial state (the backends evaluate the forces
@@ -79,8 +81,7 @@ fn sums_at(
     phase: NarrowPhase,
     device: Device,
 ) -> (Vec<ContactSum<f32>>, Vec<glam::DVec3>) {
-    let mut m = model.clone();
-    m.narrow_phase = phase;
+    let m = model.clone().with_narrow_phase(phase);
     let slots = |b: &mut dyn Backend| {
         (0..m.particles.len() as u64)
             .map(|k| glam::DVec3::from_array(b.row_at_slot(k).unwrap().pos))
@@ -108,7 +109,7 @@ fn sums(model: &Model, phase: NarrowPhase, device: Device) -> Vec<ContactSum<f32
 }
 
 fn dynamic_matches_flat(device: Device) {
-    let model = cloud();
+    let model = cloud(true);
     // The boulder overflows its candidate row.
     let reach = |a: &ParticleInit, b: &ParticleInit| {
         let r = |p: &ParticleInit| model.types[p.ptype as usize].radius;
@@ -178,9 +179,7 @@ test_device!(dynamic_narrow_phase_matches_flat, dynamic_matches_flat);
 /// torque from one evaluation to both gathers: a wrong sign or lever arm
 /// there breaks one of the two sums by the size of a contact force.
 fn contact_forces_conserve_momentum(device: Device) {
-    let mut model = cloud();
-    model.walls.clear();
-    model.wall_params.clear();
+    let model = cloud(false);
     for phase in [NarrowPhase::Flat, NarrowPhase::Dynamic, NarrowPhase::Split] {
         let (sums, pos) = sums_at(&model, phase, device);
         assert_eq!(sums.iter().map(|s| s.wall_contacts).sum::<u32>(), 0);
@@ -221,9 +220,10 @@ test_device!(
 fn split_phase_matches_dynamic_bit_for_bit_on_the_gpu() {
     common::init_gpu();
     let run = |phase: NarrowPhase| {
-        let mut m = cloud();
-        m.narrow_phase = phase;
-        m.dt = 2e-6;
+        let m = cloud(true)
+            .with_narrow_phase(phase)
+            .with_stepping(2e-6, 1)
+            .unwrap();
         let mut b = blaze_host::backend::cuda::CudaBackend::new(
             &m,
             blaze_host::backend::cuda::Layout::Sorted,

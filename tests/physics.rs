@@ -59,8 +59,10 @@ fn sliding_deceleration(device: Device) {
     let mu = 0.2;
     let g = 9.81;
     let t_slide = 2.0 / (7.0 * mu * g);
-    let mut model = parse_scene(&slide_scene(mu), "slide", &LoadOptions::default()).expect("scene");
-    model.steps = (0.5 * t_slide / model.dt).round() as u64;
+    let model = parse_scene(&slide_scene(mu), "slide", &LoadOptions::default()).expect("scene");
+    let steps = (0.5 * t_slide / model.dt).round() as u64;
+    let dt = model.dt;
+    let model = model.with_stepping(dt, steps).expect("steps");
     let mut b = build_backend(&model, device, common::best_precision(device)).expect("backend");
     for _ in 0..model.steps {
         b.step().expect("step");
@@ -89,9 +91,10 @@ fn physics_follows_the_scene() {
 /// fraction of the potential energy released, and the bed is at rest.
 fn packing_settles(device: Device) {
     let text = include_str!("../scenes/packing.toml");
-    let mut model = parse_scene(text, "packing", &LoadOptions::default()).expect("scene");
+    let model = parse_scene(text, "packing", &LoadOptions::default()).expect("scene");
     // 2,000 of the 8,000 beads, for test time.
-    model.particles.truncate(2000);
+    let first = model.particles[..2000].to_vec();
+    let model = model.with_particles(first).expect("particles");
     let mut b = build_backend(&model, device, Precision::F32).expect("backend");
     let s0 = b.stats().expect("stats");
     let mut last = s0;

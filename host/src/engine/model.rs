@@ -263,6 +263,26 @@ impl Model {
         })
     }
 
+    /// The same scene with its particles placed as `particles` instead (a
+    /// reordering, say): each must name a type the model has, and stand at
+    /// a finite position.
+    pub fn with_particles(self, particles: Vec<ParticleInit>) -> Result<Model> {
+        let n_types = self.types.len();
+        for (i, p) in particles.iter().enumerate() {
+            if p.ptype as usize >= n_types {
+                return Err(self.bad(&format!("particles[{i}].type"), p.ptype, "no such type"));
+            }
+            if !p.pos.iter().all(|x| x.is_finite()) {
+                return Err(self.bad(
+                    &format!("particles[{i}].position"),
+                    format!("{:?}", p.pos),
+                    "must be finite",
+                ));
+            }
+        }
+        Ok(Model { particles, ..self })
+    }
+
     /// The same model with another narrow phase (`--narrow-phase`); every
     /// value is valid for every model.
     pub fn with_narrow_phase(self, narrow_phase: NarrowPhase) -> Model {

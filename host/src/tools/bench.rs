@@ -212,8 +212,7 @@ pub fn run_bench(spec: &BenchSpec) -> Result<BenchResult> {
         packing,
         narrow_phase,
     } = *spec;
-    let mut model = bench_model_of(n, shape, packing)?;
-    model.narrow_phase = narrow_phase;
+    let model = bench_model_of(n, shape, packing)?.with_narrow_phase(narrow_phase);
     let scene = format!("gravity packing, {}, {}", shape.label(), packing.label());
     let on_gpu = device == Device::Gpu
         || (device == Device::Auto && precision == Precision::F32 && gpu_available());
@@ -307,20 +306,20 @@ impl Ablation {
 
 /// The ablation scene: the benchmark packing without friction (the
 /// unsorted and AoS kernels are built frictionless), with the particle
-/// order shuffled so that scene order carries no spatial locality.
+/// order shuffled so that scene order carries no spatial locality (the
+/// grid placement shuffled before the scene is resolved, so the model is
+/// built with that order and never rewritten).
 pub fn ablation_model(n: usize) -> Result<Model> {
     let text = packing_with_friction(n, BenchShape::Sphere, Packing::Loose, 0.0).to_toml();
-    let mut m = parse_scene(
-        &text,
-        &format!("<bench:ablation-{n}>"),
-        &LoadOptions::default(),
-    )?;
+    let name = format!("<bench:ablation-{n}>");
+    let placed = parse_scene(&text, &name, &LoadOptions::default())?;
+    let mut list = placed.particles.clone();
     let mut rng = SplitMix64(99);
-    for i in (1..m.particles.len()).rev() {
+    for i in (1..list.len()).rev() {
         let j = (rng.next_u64() % (i as u64 + 1)) as usize;
-        m.particles.swap(i, j);
+        list.swap(i, j);
     }
-    Ok(m)
+    placed.with_particles(list)
 }
 
 /// Sorted against unsorted state (whole steps), and structure-of-arrays

@@ -596,7 +596,7 @@ pub fn cube_on_incline_with(device: Device, precision: Precision) -> Result<Vec<
         let q = [(-th / 2.0).cos(), 0.0, (-th / 2.0).sin(), 0.0];
         let lift = CUBE_HALF + 2e-6;
         let text = cube_scene(n, q, [n[0] * lift, 0.0, n[2] * lift], mu, 1);
-        let mut model = scene(&text, CASE)?;
+        let model = scene(&text, CASE)?;
         let (t1, t2) = (0.2, 0.4);
         let mut b = build_backend(&model, device, precision)?;
         let downhill = [-th.cos(), 0.0, -th.sin()];
@@ -604,12 +604,12 @@ pub fn cube_on_incline_with(device: Device, precision: Precision) -> Result<Vec<
             let r = b.snapshot()?[0];
             Ok(r.vel[0] * downhill[0] + r.vel[2] * downhill[2])
         };
-        model.steps = (t1 / model.dt).round() as u64;
-        for _ in 0..model.steps {
+        let steps = (t1 / model.dt).round() as u64;
+        for _ in 0..steps {
             b.step()?;
         }
         let v1 = speed(&mut b)?;
-        for _ in 0..model.steps {
+        for _ in 0..steps {
             b.step()?;
         }
         let v2 = speed(&mut b)?;
