@@ -14,5 +14,6 @@ pub mod error;
 pub mod io;
 pub mod scene;
 pub mod tools;
+pub mod view;
 
 pub use error::{Error, Result};

@@ -1,0 +1,335 @@
+//! The server over real loopback sockets: what it serves and refuses, the
+//! stream, steering replies, several clients, the token, the replay.
+
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use tungstenite::{Message, WebSocket};
+
+use super::command::{Command, MAX_MESSAGE_BYTES};
+use super::frame::{decode, DecodedFrame, Frame, FrameParticle};
+use super::scene::{ViewMesh, ViewScene, ViewType};
+use super::{ViewError, ViewOptions, ViewServer};
+
+const WAIT: Duration = Duration::from_secs(5);
+
+fn scene() -> ViewScene {
+    ViewScene {
+        name: "test".into(),
+        domain: ([0.0; 3], [1.0; 3]),
+        types: vec![ViewType {
+            name: "bead".into(),
+            radius: 0.01,
+            shape: 0,
+        }],
+        meshes: vec![ViewMesh {
+            name: "gate".into(),
+            gate: true,
+            triangles: vec![0.0; 9],
+        }],
+        ..ViewScene::default()
+    }
+}
+
+fn frame(step: u64) -> Frame {
+    Frame {
+        step,
+        time: step as f64 * 1e-4,
+        rate: 1e6,
+        kinetic_energy: 0.5,
+        discharge: None,
+        gravity: [0.0, 0.0, -9.81],
+        paused: false,
+        domain: ([0.0; 3], [1.0; 3]),
+        particles: vec![FrameParticle {
+            pos: [0.25, 0.5, 0.75],
+            quat: [1.0, 0.0, 0.0, 0.0],
+            ptype: 0,
+            speed: 1.0,
+        }],
+    }
+}
+
+fn local() -> ViewServer {
+    let addr: SocketAddr = "127.0.0.1:0".parse().unwrap();
+    ViewServer::start(addr, scene(), &ViewOptions::default()).unwrap()
+}
+
+fn loopback(server: &ViewServer) -> SocketAddr {
+    SocketAddr::from(([127, 0, 0, 1], server.local_addr().port()))
+}
+
+/// One GET; the status code and the body.
+fn get(addr: SocketAddr, target: &str) -> (u16, String) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(WAIT)).unwrap();
+    write!(s, "GET {target} HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+    let mut text = String::new();
+    s.read_to_string(&mut text).unwrap();
+    let status = text.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    let body = text.split_once("\r\n\r\n").map(|(_, b)| b.to_string()).unwrap_or_default();
+    (status, body)
+}
+
+fn connect(addr: SocketAddr, query: &str) -> Result<WebSocket<TcpStream>, String> {
+    let stream = TcpStream::connect(addr).unwrap();
+    stream.set_read_timeout(Some(WAIT)).unwrap();
+    let url = format!("ws://{addr}/stream{query}");
+    tungstenite::client(url, stream)
+        .map(|(ws, _)| ws)
+        .map_err(|e| e.to_string())
+}
+
+/// Connects and reads the `hello`.
+fn viewer(addr: SocketAddr) -> WebSocket<TcpStream> {
+    let mut ws = connect(addr, "").unwrap();
+    let hello = text(&mut ws);
+    assert!(hello.contains(r#""type":"hello""#), "{hello}");
+    ws
+}
+
+fn text(ws: &mut WebSocket<TcpStream>) -> String {
+    loop {
+        match ws.read().unwrap() {
+            Message::Text(t) => return t.to_string(),
+            Message::Binary(_) => continue,
+            _ => continue,
+        }
+    }
+}
+
+fn next_frame(ws: &mut WebSocket<TcpStream>) -> DecodedFrame {
+    loop {
+        if let Message::Binary(b) = ws.read().unwrap() {
+            return decode(&b).unwrap();
+        }
+    }
+}
+
+fn eventually(what: &str, mut f: impl FnMut() -> bool) {
+    let t = Instant::now();
+    while !f() {
+        assert!(t.elapsed() < WAIT, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn view_serves_its_two_assets_and_nothing_else() {
+    let server = local();
+    let addr = loopback(&server);
+    let (status, page) = get(addr, "/");
+    assert_eq!(status, 200);
+    assert!(page.contains("<script src=\"view.js\">"));
+    let (status, js) = get(addr, "/view.js");
+    assert_eq!(status, 200);
+    assert!(js.contains("function decodeFrame"));
+    for path in ["/etc/passwd", "/favicon.ico", "/../Cargo.toml", "/view.js/x"] {
+        assert_eq!(get(addr, path).0, 404, "{path}");
+    }
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(WAIT)).unwrap();
+    write!(s, "POST / HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 0\r\n\r\n").unwrap();
+    let mut reply = String::new();
+    s.read_to_string(&mut reply).unwrap();
+    assert!(reply.starts_with("HTTP/1.1 405"), "{reply}");
+}
+
+#[test]
+fn view_streams_the_newest_frame_only() {
+    let server = local();
+    // Published before anyone looks: only the last is ever sent.
+    for step in 1..=3 {
+        server.publish(frame(step));
+    }
+    let mut ws = viewer(loopback(&server));
+    let f = next_frame(&mut ws);
+    assert_eq!(f.step, 3);
+    assert!((f.positions[0][2] - 0.75).abs() < 1e-4);
+    eventually("a viewer counted", || server.clients() == 1 && server.wants_frame());
+    server.publish(frame(4));
+    assert_eq!(next_frame(&mut ws).step, 4);
+    assert!(!server.wants_frame(), "the frame interval has not passed");
+}
+
+#[test]
+fn view_refuses_bad_messages_and_keeps_the_connection() {
+    let server = local();
+    let mut ws = viewer(loopback(&server));
+    let oversize = format!(r#"{{"type":"pause","pad":"{}"}}"#, "x".repeat(MAX_MESSAGE_BYTES));
+    let bad = [
+        "{not json".to_string(),
+        oversize,
+        r#"{"type":"self_destruct"}"#.to_string(),
+        r#"{"type":"step","steps":0}"#.to_string(),
+        r#"{"type":"gravity","g":[0,0,-1e6]}"#.to_string(),
+        r#"{"type":"open_gate","gate":"nope"}"#.to_string(),
+    ];
+    for m in &bad {
+        ws.send(Message::text(m.clone())).unwrap();
+        let reply = text(&mut ws);
+        assert!(reply.contains(r#""type":"error""#), "{m:.40} -> {reply}");
+    }
+    ws.send(Message::binary(vec![1u8, 2, 3])).unwrap();
+    assert!(text(&mut ws).contains(r#""type":"error""#));
+    assert!(server.drain_commands().is_empty(), "a refused message was queued");
+    // Still up: a good command is acknowledged and queued.
+    ws.send(Message::text(r#"{"type":"gravity","g":[1,0,-9.81]}"#)).unwrap();
+    assert!(text(&mut ws).contains(r#""type":"ack""#));
+    ws.send(Message::text(r#"{"type":"open_gate"}"#)).unwrap();
+    assert!(text(&mut ws).contains(r#""type":"ack""#));
+    assert_eq!(
+        server.drain_commands(),
+        vec![Command::Gravity([1.0, 0.0, -9.81]), Command::OpenGate { gate: None }]
+    );
+    server.publish(frame(9));
+    assert_eq!(next_frame(&mut ws).step, 9);
+}
+
+#[test]
+fn view_survives_a_second_client_and_a_disconnect() {
+    let server = local();
+    let addr = loopback(&server);
+    let mut a = viewer(addr);
+    let mut b = viewer(addr);
+    server.publish(frame(1));
+    assert_eq!(next_frame(&mut a).step, 1);
+    assert_eq!(next_frame(&mut b).step, 1);
+    // A leaves without a close handshake, mid-stream.
+    drop(a);
+    for step in 2..=20 {
+        server.publish(frame(step));
+    }
+    eventually("the gone client counted out", || server.clients() == 1);
+    let mut last = 0;
+    while last < 20 {
+        last = next_frame(&mut b).step;
+    }
+    b.send(Message::text(r#"{"type":"pause"}"#)).unwrap();
+    assert!(text(&mut b).contains("ack"));
+    assert_eq!(server.drain_commands(), vec![Command::Pause]);
+    // And a new client after that gets the newest frame.
+    let mut c = viewer(addr);
+    assert_eq!(next_frame(&mut c).step, 20);
+}
+
+#[test]
+fn view_beyond_loopback_needs_the_option_and_the_token() {
+    let any: SocketAddr = "0.0.0.0:0".parse().unwrap();
+    let refused = ViewServer::start(any, scene(), &ViewOptions::default());
+    assert!(matches!(refused, Err(ViewError::RemoteNotAllowed(_))));
+    let opts = ViewOptions {
+        allow_remote: true,
+        ..ViewOptions::default()
+    };
+    let server = ViewServer::start(any, scene(), &opts).unwrap();
+    let token = server.token().unwrap().to_string();
+    assert_eq!(token.len(), 32);
+    assert!(server.url().ends_with(&format!("/?token={token}")));
+    let addr = loopback(&server);
+    assert_eq!(get(addr, "/").0, 403);
+    assert_eq!(get(addr, "/?token=0000").0, 403);
+    assert!(connect(addr, "").is_err());
+    assert!(connect(addr, "?token=wrong").is_err());
+    assert_eq!(get(addr, &format!("/?token={token}")).0, 200);
+    let mut ws = connect(addr, &format!("?token={token}")).unwrap();
+    assert!(text(&mut ws).contains("hello"));
+    server.publish(frame(5));
+    assert_eq!(next_frame(&mut ws).step, 5);
+    // Two servers, two tokens.
+    let other = ViewServer::start(any, scene(), &opts).unwrap();
+    assert_ne!(other.token(), server.token());
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("blaze-view-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const REPLAY_SCENE: &str = r#"
+[simulation]
+name = "replay-test"
+dt = "auto"
+duration = 0.01
+[output]
+stats_interval = 100
+[[material]]
+name = "m"
+[[contact]]
+materials = ["m", "m"]
+stiffness = 1.0e4
+restitution = 0.5
+[[particle_type]]
+name = "bead"
+shape = "sphere"
+radius = 0.005
+density = 2500.0
+material = "m"
+[[particle_type]]
+name = "prism"
+shape = "hexagonal_prism"
+radius = 0.006
+density = 2700.0
+material = "m"
+[[wall]]
+name = "bin"
+kind = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.1, 0.1]
+material = "m"
+[[particles]]
+type = "bead"
+list = [{ position = [0.02, 0.02, 0.02] }, { position = [0.05, 0.05, 0.02] }]
+[[particles]]
+type = "prism"
+list = [{ position = [0.08, 0.08, 0.05] }]
+"#;
+
+#[test]
+fn view_replay_shows_final_csv() {
+    use crate::backend::ParticleRow;
+    use crate::io::output::{particle_line, PARTICLE_HEADER};
+    let dir = temp_dir("replay");
+    std::fs::write(dir.join("scene.toml"), REPLAY_SCENE).unwrap();
+    let h = 0.5f64.sqrt();
+    let rows = [
+        ([0.021, 0.019, 0.0049], [0.0, 0.0, -0.3], [1.0, 0.0, 0.0, 0.0], 0),
+        ([0.05, 0.051, 0.0051], [0.1, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], 0),
+        ([0.079, 0.08, 0.006], [0.0, 0.0, 0.0], [h, 0.0, 0.0, h], 1),
+    ];
+    let mut csv = format!("{PARTICLE_HEADER}\n");
+    for (id, (pos, vel, quat, ptype)) in rows.iter().enumerate() {
+        let r = ParticleRow { id: id as u32, ptype: *ptype, pos: *pos, vel: *vel, quat: *quat, angvel: [0.0; 3] };
+        csv.push_str(&particle_line(&r));
+        csv.push('\n');
+    }
+    std::fs::write(dir.join("final.csv"), csv).unwrap();
+    std::fs::write(dir.join("stats.csv"), "step,time_s,ke_trans_J,ke_rot_J\n0,0,0,0\n400,4.0e-3,2.5e-4,5.0e-5\n").unwrap();
+
+    let addr: SocketAddr = "127.0.0.1:0".parse().unwrap();
+    let server = super::replay::serve_replay(&dir, addr, &ViewOptions::default()).unwrap();
+    let mut ws = connect(loopback(&server), "").unwrap();
+    let hello = text(&mut ws);
+    assert!(hello.contains(r#""name":"prism""#) && hello.contains(r#""faces""#), "{hello:.300}");
+    let f = next_frame(&mut ws);
+    assert_eq!((f.step, f.time), (400, 4.0e-3));
+    assert!((f.kinetic_energy - 3.0e-4).abs() < 1e-12);
+    assert!(f.paused);
+    let (lo, hi) = f.domain;
+    for (i, (pos, vel, quat, ptype)) in rows.iter().enumerate() {
+        assert_eq!(f.types[i], *ptype as u16);
+        for a in 0..3 {
+            let tol = f64::from(hi[a] - lo[a]) / 65535.0;
+            assert!((f64::from(f.positions[i][a]) - pos[a]).abs() <= tol, "particle {i} axis {a}");
+        }
+        let speed = (vel[0] * vel[0] + vel[1] * vel[1] + vel[2] * vel[2]).sqrt();
+        assert!((f64::from(f.speeds[i]) - speed).abs() < 1e-4);
+        let dot: f64 = (0..4).map(|c| quat[c] * f64::from(f.quats[i][c])).sum();
+        assert!(dot.abs() > 0.999);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
