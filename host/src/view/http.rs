@@ -177,7 +177,9 @@ fn stream_route(head: &Head, host: &str) -> Route {
     }
 }
 
-/// Writes an asset or a refusal and ends the response.
+/// Writes an asset or a refusal and ends the response. The page keeps its
+/// stylesheet inline (one HTML file) and never inserts text it received,
+/// so inline styles are allowed; scripts come from the server alone.
 pub fn respond(stream: &mut TcpStream, route: &Route) -> std::io::Result<()> {
     let (status, reason, content_type, body) = match route {
         Route::Asset { body, content_type } => (200, "OK", *content_type, *body),
@@ -188,7 +190,7 @@ pub fn respond(stream: &mut TcpStream, route: &Route) -> std::io::Result<()> {
         stream,
         "HTTP/1.1 {status} {reason}\r\nContent-Type: {content_type}\r\nContent-Length: {}\r\n\
          Cache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\n\
-         Content-Security-Policy: default-src 'self'; connect-src 'self' ws: wss:; img-src 'self' data: blob:\r\n\
+         Content-Security-Policy: default-src 'self'; style-src 'self' 'unsafe-inline'; connect-src 'self' ws: wss:; img-src 'self' data: blob:\r\n\
          Referrer-Policy: no-referrer\r\nConnection: close\r\n\r\n{body}",
         body.len()
     )?;
