@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use blaze_host::backend::PhaseTimes;
 use blaze_host::engine::model::NarrowPhase;
-use blaze_host::engine::run::{run_model, RunOptions};
+use blaze_host::engine::run::{run_model_observed, Observer, RunOptions};
 use blaze_host::engine::sim::{Device, Precision};
 use blaze_host::scene::{load_scene, LoadOptions, Scene};
 use blaze_host::tools::bench::{
@@ -76,6 +76,17 @@ enum Command {
         /// carries on from (for batch jobs with a time limit).
         #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
         wall_limit: Option<f64>,
+        /// Serve a live 3D view of the run to a browser, with controls
+        /// (pause, step, gates, gravity, snapshots) logged in steering.log.
+        #[arg(long)]
+        view: bool,
+        /// The view's port (0: any free port).
+        #[arg(long, default_value_t = 8080)]
+        port: u16,
+        /// The view listens on all interfaces; its URL then carries a
+        /// random token.
+        #[arg(long)]
+        public: bool,
     },
     /// Show the embedded PTX targets, the CUDA driver and the devices.
     Info,
@@ -153,6 +164,21 @@ enum Command {
         width: Option<u32>,
         #[arg(long)]
         height: Option<u32>,
+    },
+    /// Run SCENE.toml with its live 3D view in a browser (outputs in a new
+    /// temporary directory), or show a finished run's last state (a run's
+    /// directory: its final.csv with its scene.toml).
+    View {
+        path: PathBuf,
+        /// cpu, gpu or auto, for a scene.
+        #[arg(long, default_value = "auto")]
+        device: String,
+        /// Port (0: any free port).
+        #[arg(long, default_value_t = 8080)]
+        port: u16,
+        /// Listen on all interfaces; the URL then carries a random token.
+        #[arg(long)]
+        public: bool,
     },
     /// Plot a stats.csv: kinetic energy, discharged mass and flow rate
     /// against time (SVG, and PNG where a font is found).
@@ -234,6 +260,9 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             resume,
             until,
             wall_limit,
+            view,
+            port,
+            public,
         } => {
             let device: Device = device.parse()?;
             let precision: Precision = precision.parse()?;
@@ -328,14 +357,27 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             let plain = !quiet && !std::io::stderr().is_terminal();
             let mut last_line = (std::time::Instant::now(), model.start_step);
             let n = model.n_particles() as f64;
-            let summary = run_model(&model, &output, &opts, &mut |p| {
-                bar.set_position(p.steps_done);
-                bar.set_message(format!("{:.3e} particle-steps/s", p.particle_steps_per_s));
-                let since = last_line.0.elapsed().as_secs_f64();
-                if plain && since >= 30.0 {
-                    let steps_per_s = p.steps_done.saturating_sub(last_line.1) as f64 / since;
-                    last_line = (std::time::Instant::now(), p.steps_done);
-                    eprintln!(
+            let mut live = match view {
+                true => Some(live_view(&model, port, public)?),
+                false => None,
+            };
+            let mut none = NoView;
+            let observer: &mut dyn Observer = match live.as_mut() {
+                Some(l) => l,
+                None => &mut none,
+            };
+            let summary = run_model_observed(
+                &model,
+                &output,
+                &opts,
+                &mut |p| {
+                    bar.set_position(p.steps_done);
+                    bar.set_message(format!("{:.3e} particle-steps/s", p.particle_steps_per_s));
+                    let since = last_line.0.elapsed().as_secs_f64();
+                    if plain && since >= 30.0 {
+                        let steps_per_s = p.steps_done.saturating_sub(last_line.1) as f64 / since;
+                        last_line = (std::time::Instant::now(), p.steps_done);
+                        eprintln!(
                         "step {}/{} (t = {:.4} s): {:.1} steps/s, {:.3e} particle-steps/s over the last {:.0} s; {:.3e} since the start",
                         p.steps_done,
                         p.steps_total,
@@ -345,8 +387,10 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                         since,
                         p.particle_steps_per_s
                     );
-                }
-            })?;
+                    }
+                },
+                observer,
+            )?;
             bar.finish_and_clear();
             for w in &summary.warnings {
                 eprintln!("warning: {w}");
@@ -427,6 +471,30 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
+        Command::View {
+            path,
+            device,
+            port,
+            public,
+        } if !path.is_dir() => dispatch(Command::Run {
+            out: view_out_dir(&path)?,
+            scene: path,
+            device,
+            precision: "f32".into(),
+            trace: Vec::new(),
+            force_dt: false,
+            quiet: false,
+            narrow_phase: None,
+            resume: None,
+            until: None,
+            wall_limit: None,
+            view: true,
+            port,
+            public,
+        }),
+        Command::View {
+            path, port, public, ..
+        } => view_replay(&path, port, public),
         Command::Plot { stats, out } => {
             for p in blaze_host::io::plot::plot_stats(&stats, &out)? {
                 println!("wrote {}", p.display());
@@ -791,4 +859,79 @@ fn bench_json(r: &BenchResult) -> serde_json::Value {
         "particle_steps_per_s": r.particle_steps_per_s,
         "phase_share_percent": { "sort": sh[0], "contact": sh[1], "world": sh[2], "integrate": sh[3] },
     })
+}
+
+/// `blaze view DIR`: serves the run's last frame until interrupted. A
+/// replay has nothing to steer, so commands are answered and dropped.
+fn view_replay(dir: &std::path::Path, port: u16, public: bool) -> anyhow::Result<ExitCode> {
+    use blaze_host::view::{replay::serve_replay, ViewError, ViewOptions};
+    let ip = if public { [0, 0, 0, 0] } else { [127, 0, 0, 1] };
+    let addr = std::net::SocketAddr::from((ip, port));
+    let opts = ViewOptions {
+        allow_remote: public,
+        ..Default::default()
+    };
+    let server = match serve_replay(dir, addr, &opts) {
+        // An input error keeps its exit code 2.
+        Err(ViewError::Run(e)) => return Err(e.into()),
+        other => other?,
+    };
+    println!("view: {}", server.url());
+    println!("from another machine: {}", server.ssh_line());
+    loop {
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        for c in server.drain_commands() {
+            eprintln!("replay: ignoring {}", c.to_json());
+        }
+    }
+}
+
+/// A run without a view.
+struct NoView;
+
+impl Observer for NoView {
+    fn between_steps(
+        &mut self,
+        _: &mut dyn blaze_host::backend::Backend,
+        _: u64,
+        _: &std::path::Path,
+    ) -> blaze_host::Result<()> {
+        Ok(())
+    }
+}
+
+/// The view server of a live run, its address printed for the user.
+fn live_view(
+    model: &blaze_host::engine::model::Model,
+    port: u16,
+    public: bool,
+) -> anyhow::Result<blaze_host::view::live::LiveView> {
+    use blaze_host::view::{scene::ViewScene, ViewOptions, ViewServer};
+    let ip = if public { [0, 0, 0, 0] } else { [127, 0, 0, 1] };
+    let opts = ViewOptions {
+        allow_remote: public,
+        ..Default::default()
+    };
+    let addr = std::net::SocketAddr::from((ip, port));
+    let server = ViewServer::start(addr, ViewScene::from_model(model), &opts)?;
+    eprintln!("view: {}", server.url());
+    eprintln!("from another machine: {}", server.ssh_line());
+    Ok(blaze_host::view::live::LiveView::new(
+        server,
+        model.gravity,
+        model.domain,
+    ))
+}
+
+/// A fresh directory for `blaze view SCENE`'s outputs: never one that
+/// exists.
+fn view_out_dir(scene: &std::path::Path) -> anyhow::Result<PathBuf> {
+    let stem = scene
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scene".into());
+    let base = std::env::temp_dir().join(format!("blaze-view-{stem}-{}", std::process::id()));
+    anyhow::ensure!(!base.exists(), "{} exists already", base.display());
+    eprintln!("outputs in {}", base.display());
+    Ok(base)
 }

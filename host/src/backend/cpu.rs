@@ -449,4 +449,16 @@ impl<R: Scalar> Backend for CpuBackend<R> {
     fn reset_phase_times(&mut self) {
         self.times = PhaseTimes::default();
     }
+
+    fn open_gates_now(&mut self) -> Result<()> {
+        if self.mesh.open_gates(f64::INFINITY) {
+            self.tables.triangles = self.mesh.triangles_as::<R>();
+        }
+        Ok(())
+    }
+
+    fn set_gravity(&mut self, g: [f64; 3]) -> Result<()> {
+        self.tables.gravity = blaze_kernels::math::v3::<R>(g);
+        Ok(())
+    }
 }

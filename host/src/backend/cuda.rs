@@ -1005,11 +1005,7 @@ impl Backend for CudaBackend {
         // Gates open between steps: the triangles are rewritten in place, so
         // captured graphs stay valid.
         if self.mesh.open_gates((self.steps + 1) as f64 * self.dt_f64) {
-            let tris = self.mesh.triangles_as::<f32>();
-            self.dev_tables
-                .triangles
-                .write(&self.stream, &tris)
-                .map_err(|e| self.launch_error("opening a gate", e))?;
+            self.write_triangles()?;
         }
         self.step_inner().map_err(|(what, e)| {
             Error::Backend(format!(
@@ -1080,9 +1076,39 @@ impl Backend for CudaBackend {
     fn reset_phase_times(&mut self) {
         self.times = PhaseTimes::default();
     }
+
+    fn open_gates_now(&mut self) -> Result<()> {
+        if self.mesh.open_gates(f64::INFINITY) {
+            self.write_triangles()?;
+        }
+        Ok(())
+    }
+
+    /// The kick and statistics blocks carry gravity by value, and captured
+    /// graphs hold the blocks they were captured with: both are rebuilt.
+    fn set_gravity(&mut self, g: [f64; 3]) -> Result<()> {
+        let gravity = blaze_kernels::math::v3::<f32>(g);
+        self.tables.gravity = gravity;
+        for b in &mut self.blocks {
+            b.kick.gravity = gravity;
+            b.stats.gravity = gravity;
+        }
+        self.graphs = None;
+        Ok(())
+    }
 }
 
 impl CudaBackend {
+    /// The mesh walls' triangles rewritten in place after a gate opened, so
+    /// captured graphs stay valid.
+    fn write_triangles(&mut self) -> Result<()> {
+        let tris = self.mesh.triangles_as::<f32>();
+        self.dev_tables
+            .triangles
+            .write(&self.stream, &tris)
+            .map_err(|e| self.launch_error("opening a gate", e))
+    }
+
     /// The error for a state that went non-finite, naming a particle.
     fn non_finite(&self) -> Result<Error> {
         let rows = self.download_rows()?;

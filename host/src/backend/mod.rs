@@ -148,4 +148,9 @@ pub trait Backend {
     fn row_at_slot(&mut self, slot: u64) -> Result<ParticleRow>;
     fn phase_times(&self) -> PhaseTimes;
     fn reset_phase_times(&mut self);
+    /// Steering: opens every mesh gate now, whatever time the scene gave
+    /// it (applied before the next step).
+    fn open_gates_now(&mut self) -> Result<()>;
+    /// Steering: gravity from the next step on (m/s²).
+    fn set_gravity(&mut self, g: [f64; 3]) -> Result<()>;
 }

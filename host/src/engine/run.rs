@@ -64,6 +64,34 @@ pub fn run_model(
     opts: &RunOptions,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<RunSummary> {
+    run_model_observed(model, output, opts, progress, &mut NoObserver)
+}
+
+/// Something that looks at the run between steps and may steer it (the
+/// live view): called before every step with the backend, after the
+/// previous step's outputs were written.
+pub trait Observer {
+    /// May read the state, change it through the backend's steering
+    /// methods, or hold the run (a pause) by not returning yet.
+    fn between_steps(&mut self, backend: &mut dyn Backend, step: u64, dir: &Path) -> Result<()>;
+}
+
+struct NoObserver;
+
+impl Observer for NoObserver {
+    fn between_steps(&mut self, _: &mut dyn Backend, _: u64, _: &Path) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// [`run_model`] with an [`Observer`] between the steps.
+pub fn run_model_observed(
+    model: &Model,
+    output: &OutputPlan,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(Progress),
+    observer: &mut dyn Observer,
+) -> Result<RunSummary> {
     let mut backend = build_backend(model, opts.device, opts.precision)?;
     let dir = &opts.out_dir;
     std::fs::create_dir_all(dir).map_err(|source| Error::Write {
@@ -126,6 +154,7 @@ pub fn run_model(
         // A simulation failure (a guard, a non-finite state) stops the loop;
         // any other error (I/O, the device) returns at once.
         let checked = (|| -> Result<bool> {
+            observer.between_steps(backend.as_mut(), step - 1, dir)?;
             backend.step()?;
             visuals.maybe(model, step, backend.as_mut())?;
             let recorded = if step % output.stats_interval == 0 || step == model.steps {
@@ -320,7 +349,9 @@ impl FlowMeter {
     }
 }
 
-fn write_final(path: &Path, backend: &mut dyn Backend) -> Result<()> {
+/// Every particle's state in id order, written atomically (`final.csv`,
+/// `failed.csv`, a steered run's snapshots).
+pub fn write_final(path: &Path, backend: &mut dyn Backend) -> Result<()> {
     let mut f = AtomicFile::create(path)?;
     f.write_line(PARTICLE_HEADER)?;
     for row in backend.snapshot()? {

@@ -39,7 +39,8 @@ fn is_timeout(e: &WsError) -> bool {
 /// Runs a session on a stream whose handshake is done, until the viewer
 /// leaves, the connection fails, or the server stops.
 pub fn serve(stream: TcpStream, shared: Arc<Shared>) {
-    if stream.set_read_timeout(Some(TICK)).is_err() || stream.set_write_timeout(Some(TICK)).is_err() {
+    if stream.set_read_timeout(Some(TICK)).is_err() || stream.set_write_timeout(Some(TICK)).is_err()
+    {
         return;
     }
     let config = WebSocketConfig::default()
@@ -51,7 +52,10 @@ pub fn serve(stream: TcpStream, shared: Arc<Shared>) {
         seen: 0,
         flushed: true,
     };
-    if ws.write(Message::text(session.shared.hello.clone())).is_ok() {
+    if ws
+        .write(Message::text(session.shared.hello.clone()))
+        .is_ok()
+    {
         session.run(&mut ws);
     }
     let _ = ws.close(None);
@@ -71,7 +75,11 @@ impl Session {
         while !self.shared.stop.load(Ordering::Relaxed) {
             let reply = match ws.read() {
                 Ok(Message::Text(t)) => Some(self.command(t.as_str())),
-                Ok(Message::Binary(_)) => Some(json_reply("error", "message", &CommandError::Binary.to_string())),
+                Ok(Message::Binary(_)) => Some(json_reply(
+                    "error",
+                    "message",
+                    &CommandError::Binary.to_string(),
+                )),
                 Ok(_) => None,
                 Err(e) if is_timeout(&e) => None,
                 Err(WsError::Capacity(e)) => {

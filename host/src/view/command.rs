@@ -39,11 +39,15 @@ pub enum Command {
     Pause,
     Resume,
     /// Advance this many steps, then pause.
-    Step { steps: u64 },
+    Step {
+        steps: u64,
+    },
     /// At most this many steps between published frames; `None`: no limit.
     MaxStepsPerFrame(Option<u64>),
     /// Open the named gate, or every gate with `None`.
-    OpenGate { gate: Option<String> },
+    OpenGate {
+        gate: Option<String>,
+    },
     /// The new gravity vector (m/s²).
     Gravity([f64; 3]),
     SaveSnapshot,
@@ -98,7 +102,11 @@ impl Fields<'_> {
 
     /// Refuses any field outside `allowed` (and `type`).
     fn only(&self, allowed: &[&str]) -> Result<(), CommandError> {
-        match self.map.keys().find(|k| *k != "type" && !allowed.contains(&k.as_str())) {
+        match self
+            .map
+            .keys()
+            .find(|k| *k != "type" && !allowed.contains(&k.as_str()))
+        {
             Some(k) => Err(CommandError::UnknownField {
                 command: self.command.to_string(),
                 field: k.clone(),
@@ -264,11 +272,25 @@ mod tests {
             (r#"{"type":"resume"}"#, Command::Resume),
             (r#"{"type":"step"}"#, Command::Step { steps: 1 }),
             (r#"{"type":"step","steps":25}"#, Command::Step { steps: 25 }),
-            (r#"{"type":"max_steps_per_frame","steps":0}"#, Command::MaxStepsPerFrame(None)),
-            (r#"{"type":"max_steps_per_frame","steps":40}"#, Command::MaxStepsPerFrame(Some(40))),
+            (
+                r#"{"type":"max_steps_per_frame","steps":0}"#,
+                Command::MaxStepsPerFrame(None),
+            ),
+            (
+                r#"{"type":"max_steps_per_frame","steps":40}"#,
+                Command::MaxStepsPerFrame(Some(40)),
+            ),
             (r#"{"type":"open_gate"}"#, Command::OpenGate { gate: None }),
-            (r#"{"type":"open_gate","gate":"gate"}"#, Command::OpenGate { gate: Some("gate".into()) }),
-            (r#"{"type":"gravity","g":[1,0,-9.81]}"#, Command::Gravity([1.0, 0.0, -9.81])),
+            (
+                r#"{"type":"open_gate","gate":"gate"}"#,
+                Command::OpenGate {
+                    gate: Some("gate".into()),
+                },
+            ),
+            (
+                r#"{"type":"gravity","g":[1,0,-9.81]}"#,
+                Command::Gravity([1.0, 0.0, -9.81]),
+            ),
             (r#"{"type":"save_snapshot"}"#, Command::SaveSnapshot),
             (r#"{"type":"save_png"}"#, Command::SavePng),
         ];
@@ -284,10 +306,22 @@ mod tests {
         assert!(matches!(parse("{pause"), Err(CommandError::Malformed(_))));
         assert_eq!(parse("[1,2]"), Err(CommandError::NotACommand));
         assert_eq!(parse(r#"{"type":3}"#), Err(CommandError::NotACommand));
-        assert_eq!(parse(r#"{"type":"launch"}"#), Err(CommandError::UnknownType("launch".into())));
-        assert!(matches!(parse(r#"{"type":"pause","now":true}"#), Err(CommandError::UnknownField { .. })));
-        let oversize = format!(r#"{{"type":"pause","pad":"{}"}}"#, "x".repeat(MAX_MESSAGE_BYTES));
-        assert_eq!(parse(&oversize), Err(CommandError::Oversize(oversize.len())));
+        assert_eq!(
+            parse(r#"{"type":"launch"}"#),
+            Err(CommandError::UnknownType("launch".into()))
+        );
+        assert!(matches!(
+            parse(r#"{"type":"pause","now":true}"#),
+            Err(CommandError::UnknownField { .. })
+        ));
+        let oversize = format!(
+            r#"{{"type":"pause","pad":"{}"}}"#,
+            "x".repeat(MAX_MESSAGE_BYTES)
+        );
+        assert_eq!(
+            parse(&oversize),
+            Err(CommandError::Oversize(oversize.len()))
+        );
     }
 
     #[test]
@@ -304,7 +338,10 @@ mod tests {
             r#"{"type":"gravity"}"#,
             r#"{"type":"open_gate","gate":"door"}"#,
         ] {
-            assert!(matches!(parse(text), Err(CommandError::BadValue { .. })), "{text}");
+            assert!(
+                matches!(parse(text), Err(CommandError::BadValue { .. })),
+                "{text}"
+            );
         }
         let no_gate = Command::parse(r#"{"type":"open_gate"}"#, &CommandContext::default());
         assert!(matches!(no_gate, Err(CommandError::BadValue { .. })));

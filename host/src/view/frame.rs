@@ -126,7 +126,11 @@ pub enum FrameError {
     #[error("frame version {0}, this build reads {VERSION}")]
     Version(u16),
     #[error("{got} bytes for {n} particles, expected {expected}")]
-    Length { n: usize, got: usize, expected: usize },
+    Length {
+        n: usize,
+        got: usize,
+        expected: usize,
+    },
 }
 
 fn quantize_axis(x: f64, lo: f64, hi: f64) -> u16 {
@@ -182,7 +186,13 @@ impl Frame {
         out.extend_from_slice(&VERSION.to_le_bytes());
         out.extend_from_slice(&flags.to_le_bytes());
         out.extend_from_slice(&self.step.to_le_bytes());
-        for v in [self.time, self.rate, self.kinetic_energy, d.mass, d.flow_rate] {
+        for v in [
+            self.time,
+            self.rate,
+            self.kinetic_energy,
+            d.mass,
+            d.flow_rate,
+        ] {
             put_f64(out, v);
         }
         put_f32x3(out, self.domain.0);
@@ -258,7 +268,12 @@ pub fn decode(bytes: &[u8]) -> Result<DecodedFrame, FrameError> {
     let quats = (0..n)
         .map(|i| {
             let q = [0, 1, 2, 3].map(|c| f32::from(bytes[quat_at + 4 * i + c] as i8) / 127.0);
-            let len = q.iter().map(|c| c * c).sum::<f32>().sqrt().max(f32::MIN_POSITIVE);
+            let len = q
+                .iter()
+                .map(|c| c * c)
+                .sum::<f32>()
+                .sqrt()
+                .max(f32::MIN_POSITIVE);
             q.map(|c| c / len)
         })
         .collect();
@@ -327,7 +342,11 @@ mod tests {
                 let axis = [t.cos(), t.sin(), 0.3];
                 let al = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
                 FrameParticle {
-                    pos: [0.1 * t.sin() + 0.1, 0.05 + 0.002 * i as f64, 0.3 * (i as f64 / 50.0)],
+                    pos: [
+                        0.1 * t.sin() + 0.1,
+                        0.05 + 0.002 * i as f64,
+                        0.3 * (i as f64 / 50.0),
+                    ],
                     quat: [
                         half.cos() * if i % 2 == 0 { 1.0 } else { -1.0 },
                         half.sin() * axis[0] / al,
@@ -359,10 +378,16 @@ mod tests {
     fn round_trip_within_quantization() {
         let f = sample();
         let bytes = f.encode();
-        assert_eq!(bytes.len(), HEADER_BYTES + PARTICLE_BYTES * f.particles.len());
+        assert_eq!(
+            bytes.len(),
+            HEADER_BYTES + PARTICLE_BYTES * f.particles.len()
+        );
         let d = decode(&bytes).unwrap();
         assert_eq!(d.step, f.step);
-        assert_eq!((d.time, d.rate, d.kinetic_energy), (f.time, f.rate, f.kinetic_energy));
+        assert_eq!(
+            (d.time, d.rate, d.kinetic_energy),
+            (f.time, f.rate, f.kinetic_energy)
+        );
         assert_eq!(d.discharge, f.discharge);
         assert!(d.paused);
         assert_eq!(d.gravity, [0.0, 1.0, -9.81]);
@@ -371,7 +396,10 @@ mod tests {
             for a in 0..3 {
                 let span = f.domain.1[a] - f.domain.0[a];
                 let err = (f64::from(d.positions[i][a]) - p.pos[a]).abs();
-                assert!(err <= span / 65535.0 * 0.51 + 1e-7, "particle {i} axis {a}: {err}");
+                assert!(
+                    err <= span / 65535.0 * 0.51 + 1e-7,
+                    "particle {i} axis {a}: {err}"
+                );
             }
             // q and -q are one rotation: compare |q . q'|.
             let dot: f64 = (0..4).map(|c| p.quat[c] * f64::from(d.quats[i][c])).sum();
@@ -393,7 +421,10 @@ mod tests {
     #[test]
     fn truncated_or_foreign_bytes_are_refused() {
         let bytes = sample().encode();
-        assert!(matches!(decode(&bytes[..bytes.len() - 1]), Err(FrameError::Length { .. })));
+        assert!(matches!(
+            decode(&bytes[..bytes.len() - 1]),
+            Err(FrameError::Length { .. })
+        ));
         assert_eq!(decode(&bytes[..10]), Err(FrameError::Short(10)));
         let mut bad = bytes.clone();
         bad[0] = b'X';
@@ -413,6 +444,9 @@ mod tests {
         let p = FrameParticle::from_row(&row);
         assert_eq!(p.ptype, HIDDEN_TYPE);
         assert_eq!(p.speed, 5.0);
-        assert_eq!(FrameParticle::from_row(&ParticleRow { ptype: 2, ..row }).ptype, 2);
+        assert_eq!(
+            FrameParticle::from_row(&ParticleRow { ptype: 2, ..row }).ptype,
+            2
+        );
     }
 }

@@ -47,10 +47,8 @@ impl Head {
     }
 
     fn header_has_token(&self, name: &str, token: &str) -> bool {
-        self.header(name).is_some_and(|v| {
-            v.split(',')
-                .any(|t| t.trim().eq_ignore_ascii_case(token))
-        })
+        self.header(name)
+            .is_some_and(|v| v.split(',').any(|t| t.trim().eq_ignore_ascii_case(token)))
     }
 }
 
@@ -78,7 +76,12 @@ pub fn read_head(stream: &mut TcpStream) -> Option<Head> {
         headers: req
             .headers
             .iter()
-            .map(|h| (h.name.to_string(), String::from_utf8_lossy(h.value).into_owned()))
+            .map(|h| {
+                (
+                    h.name.to_string(),
+                    String::from_utf8_lossy(h.value).into_owned(),
+                )
+            })
             .collect(),
     })
 }
@@ -91,8 +94,13 @@ pub enum Route {
         content_type: &'static str,
     },
     /// Upgrade to the WebSocket stream, answering with this accept key.
-    Stream { accept_key: String },
-    Refuse { status: u16, reason: &'static str },
+    Stream {
+        accept_key: String,
+    },
+    Refuse {
+        status: u16,
+        reason: &'static str,
+    },
 }
 
 /// How the server was started, as far as requests are concerned.
@@ -137,9 +145,7 @@ pub fn route(head: &Head, policy: &Policy) -> Route {
     let needs_token = head.path != "/view.js";
     match &policy.token {
         None if !is_loopback_name(host) => return refuse(403, "Forbidden"),
-        Some(t)
-            if needs_token && !head.query_param("token").is_some_and(|q| same_secret(q, t)) =>
-        {
+        Some(t) if needs_token && !head.query_param("token").is_some_and(|q| same_secret(q, t)) => {
             return refuse(403, "Forbidden");
         }
         _ => {}
@@ -183,7 +189,9 @@ fn stream_route(head: &Head, host: &str) -> Route {
 pub fn respond(stream: &mut TcpStream, route: &Route) -> std::io::Result<()> {
     let (status, reason, content_type, body) = match route {
         Route::Asset { body, content_type } => (200, "OK", *content_type, *body),
-        Route::Refuse { status, reason } => (*status, *reason, "text/plain; charset=utf-8", *reason),
+        Route::Refuse { status, reason } => {
+            (*status, *reason, "text/plain; charset=utf-8", *reason)
+        }
         Route::Stream { .. } => return Ok(()),
     };
     write!(
@@ -216,7 +224,10 @@ mod tests {
             method: "GET".into(),
             path: path.into(),
             query: query.into(),
-            headers: headers.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect(),
+            headers: headers
+                .iter()
+                .map(|(a, b)| (a.to_string(), b.to_string()))
+                .collect(),
         }
     }
     const LOCAL: Policy = Policy { token: None };
@@ -224,11 +235,17 @@ mod tests {
     #[test]
     fn a_loopback_server_answers_loopback_names_only() {
         for host in ["127.0.0.1:8080", "localhost:1", "[::1]:80"] {
-            assert!(matches!(route(&head("/", "", &[("Host", host)]), &LOCAL), Route::Asset { .. }));
+            assert!(matches!(
+                route(&head("/", "", &[("Host", host)]), &LOCAL),
+                Route::Asset { .. }
+            ));
         }
         let rebound = route(&head("/", "", &[("Host", "evil.example:8080")]), &LOCAL);
         assert_eq!(rebound, refuse(403, "Forbidden"));
-        assert_eq!(route(&head("/", "", &[]), &LOCAL), refuse(400, "Bad Request"));
+        assert_eq!(
+            route(&head("/", "", &[]), &LOCAL),
+            refuse(400, "Bad Request")
+        );
     }
 
     #[test]
@@ -247,10 +264,16 @@ mod tests {
         assert_eq!(accept_key, "s3pPLMBiTxaQ9kYGzzhZRbK+xOo=");
         let mut cross = ws.to_vec();
         cross.push(("Origin", "http://evil.example"));
-        assert_eq!(route(&head("/stream", "", &cross), &LOCAL), refuse(403, "Forbidden"));
+        assert_eq!(
+            route(&head("/stream", "", &cross), &LOCAL),
+            refuse(403, "Forbidden")
+        );
         let mut same = ws.to_vec();
         same.push(("Origin", "http://127.0.0.1:9"));
-        assert!(matches!(route(&head("/stream", "", &same), &LOCAL), Route::Stream { .. }));
+        assert!(matches!(
+            route(&head("/stream", "", &same), &LOCAL),
+            Route::Stream { .. }
+        ));
         assert_eq!(
             route(&head("/stream", "", &ws[..1]), &LOCAL),
             refuse(400, "Bad Request")
@@ -263,9 +286,16 @@ mod tests {
             token: Some("abcd".into()),
         };
         let h = [("Host", "10.0.0.2:80")];
-        assert!(matches!(route(&head("/", "token=abcd", &h), &p), Route::Asset { .. }));
+        assert!(matches!(
+            route(&head("/", "token=abcd", &h), &p),
+            Route::Asset { .. }
+        ));
         for q in ["", "token=abc", "token=abcde", "token=ABCD", "x=abcd"] {
-            assert_eq!(route(&head("/", q, &h), &p), refuse(403, "Forbidden"), "{q}");
+            assert_eq!(
+                route(&head("/", q, &h), &p),
+                refuse(403, "Forbidden"),
+                "{q}"
+            );
         }
     }
 }

@@ -49,6 +49,7 @@ pub mod client;
 pub mod command;
 pub mod frame;
 pub mod http;
+pub mod live;
 pub mod replay;
 pub mod scene;
 pub mod slot;
@@ -148,7 +149,11 @@ fn random_token() -> Result<String, ViewError> {
 
 impl ViewServer {
     /// Listens on `addr` (port 0: any free port) and serves `scene`'s view.
-    pub fn start(addr: SocketAddr, scene: ViewScene, opts: &ViewOptions) -> Result<Self, ViewError> {
+    pub fn start(
+        addr: SocketAddr,
+        scene: ViewScene,
+        opts: &ViewOptions,
+    ) -> Result<Self, ViewError> {
         let remote = !addr.ip().is_loopback();
         if remote && !opts.allow_remote {
             return Err(ViewError::RemoteNotAllowed(addr));
@@ -205,7 +210,10 @@ impl ViewServer {
                 SocketAddr::V6(a) => format!("[{}]", a.ip()),
             }
         };
-        let query = self.token().map(|t| format!("?token={t}")).unwrap_or_default();
+        let query = self
+            .token()
+            .map(|t| format!("?token={t}"))
+            .unwrap_or_default();
         format!("http://{ip}:{}/{query}", self.addr.port())
     }
 
@@ -288,7 +296,9 @@ fn accept_loop(listener: TcpListener, shared: Arc<Shared>) {
 /// One connection: a page asset, a refusal, or a stream session.
 fn connection(mut stream: TcpStream, shared: &Arc<Shared>) {
     // The listener is non-blocking; its accepted sockets must not be.
-    if stream.set_nonblocking(false).is_err() || stream.set_read_timeout(Some(HEAD_TIMEOUT)).is_err() {
+    if stream.set_nonblocking(false).is_err()
+        || stream.set_read_timeout(Some(HEAD_TIMEOUT)).is_err()
+    {
         return;
     }
     let Some(head) = http::read_head(&mut stream) else {

@@ -75,7 +75,11 @@ pub fn replay_frame(dir: &Path) -> Result<(Frame, ViewScene), ViewError> {
 /// the server (and the process) alive as long as the view is wanted.
 /// Steering commands are accepted and queued as for a live run; a replay
 /// has nothing to apply them to, so they are never drained.
-pub fn serve_replay(dir: &Path, addr: SocketAddr, opts: &ViewOptions) -> Result<ViewServer, ViewError> {
+pub fn serve_replay(
+    dir: &Path,
+    addr: SocketAddr,
+    opts: &ViewOptions,
+) -> Result<ViewServer, ViewError> {
     let (frame, scene) = replay_frame(dir)?;
     let server = ViewServer::start(addr, scene, opts)?;
     server.publish(frame);

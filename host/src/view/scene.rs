@@ -119,7 +119,13 @@ fn view_meshes(model: &Model) -> Vec<ViewMesh> {
         out.push(ViewMesh {
             name: m.name.clone(),
             gate,
-            triangles: m.triangles.iter().flatten().flatten().map(|&c| c as f32).collect(),
+            triangles: m
+                .triangles
+                .iter()
+                .flatten()
+                .flatten()
+                .map(|&c| c as f32)
+                .collect(),
         });
     }
     out

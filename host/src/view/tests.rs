@@ -68,8 +68,15 @@ fn get(addr: SocketAddr, target: &str) -> (u16, String) {
     write!(s, "GET {target} HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
     let mut text = String::new();
     s.read_to_string(&mut text).unwrap();
-    let status = text.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
-    let body = text.split_once("\r\n\r\n").map(|(_, b)| b.to_string()).unwrap_or_default();
+    let status = text
+        .split(' ')
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    let body = text
+        .split_once("\r\n\r\n")
+        .map(|(_, b)| b.to_string())
+        .unwrap_or_default();
     (status, body)
 }
 
@@ -126,12 +133,21 @@ fn view_serves_its_two_assets_and_nothing_else() {
     let (status, js) = get(addr, "/view.js");
     assert_eq!(status, 200);
     assert!(js.contains("function decodeFrame"));
-    for path in ["/etc/passwd", "/favicon.ico", "/../Cargo.toml", "/view.js/x"] {
+    for path in [
+        "/etc/passwd",
+        "/favicon.ico",
+        "/../Cargo.toml",
+        "/view.js/x",
+    ] {
         assert_eq!(get(addr, path).0, 404, "{path}");
     }
     let mut s = TcpStream::connect(addr).unwrap();
     s.set_read_timeout(Some(WAIT)).unwrap();
-    write!(s, "POST / HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 0\r\n\r\n").unwrap();
+    write!(
+        s,
+        "POST / HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 0\r\n\r\n"
+    )
+    .unwrap();
     let mut reply = String::new();
     s.read_to_string(&mut reply).unwrap();
     assert!(reply.starts_with("HTTP/1.1 405"), "{reply}");
@@ -148,7 +164,9 @@ fn view_streams_the_newest_frame_only() {
     let f = next_frame(&mut ws);
     assert_eq!(f.step, 3);
     assert!((f.positions[0][2] - 0.75).abs() < 1e-4);
-    eventually("a viewer counted", || server.clients() == 1 && server.wants_frame());
+    eventually("a viewer counted", || {
+        server.clients() == 1 && server.wants_frame()
+    });
     server.publish(frame(4));
     assert_eq!(next_frame(&mut ws).step, 4);
     assert!(!server.wants_frame(), "the frame interval has not passed");
@@ -158,7 +176,10 @@ fn view_streams_the_newest_frame_only() {
 fn view_refuses_bad_messages_and_keeps_the_connection() {
     let server = local();
     let mut ws = viewer(loopback(&server));
-    let oversize = format!(r#"{{"type":"pause","pad":"{}"}}"#, "x".repeat(MAX_MESSAGE_BYTES));
+    let oversize = format!(
+        r#"{{"type":"pause","pad":"{}"}}"#,
+        "x".repeat(MAX_MESSAGE_BYTES)
+    );
     let bad = [
         "{not json".to_string(),
         oversize,
@@ -174,15 +195,22 @@ fn view_refuses_bad_messages_and_keeps_the_connection() {
     }
     ws.send(Message::binary(vec![1u8, 2, 3])).unwrap();
     assert!(text(&mut ws).contains(r#""type":"error""#));
-    assert!(server.drain_commands().is_empty(), "a refused message was queued");
+    assert!(
+        server.drain_commands().is_empty(),
+        "a refused message was queued"
+    );
     // Still up: a good command is acknowledged and queued.
-    ws.send(Message::text(r#"{"type":"gravity","g":[1,0,-9.81]}"#)).unwrap();
+    ws.send(Message::text(r#"{"type":"gravity","g":[1,0,-9.81]}"#))
+        .unwrap();
     assert!(text(&mut ws).contains(r#""type":"ack""#));
     ws.send(Message::text(r#"{"type":"open_gate"}"#)).unwrap();
     assert!(text(&mut ws).contains(r#""type":"ack""#));
     assert_eq!(
         server.drain_commands(),
-        vec![Command::Gravity([1.0, 0.0, -9.81]), Command::OpenGate { gate: None }]
+        vec![
+            Command::Gravity([1.0, 0.0, -9.81]),
+            Command::OpenGate { gate: None }
+        ]
     );
     server.publish(frame(9));
     assert_eq!(next_frame(&mut ws).step, 9);
@@ -250,71 +278,83 @@ fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
-const REPLAY_SCENE: &str = r#"
-[simulation]
-name = "replay-test"
-dt = "auto"
-duration = 0.01
-[output]
-stats_interval = 100
-[[material]]
-name = "m"
-[[contact]]
-materials = ["m", "m"]
-stiffness = 1.0e4
-restitution = 0.5
-[[particle_type]]
-name = "bead"
-shape = "sphere"
-radius = 0.005
-density = 2500.0
-material = "m"
-[[particle_type]]
-name = "prism"
-shape = "hexagonal_prism"
-radius = 0.006
-density = 2700.0
-material = "m"
-[[wall]]
-name = "bin"
-kind = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.1, 0.1, 0.1]
-material = "m"
-[[particles]]
-type = "bead"
-list = [{ position = [0.02, 0.02, 0.02] }, { position = [0.05, 0.05, 0.02] }]
-[[particles]]
-type = "prism"
-list = [{ position = [0.08, 0.08, 0.05] }]
-"#;
+/// Two beads and a prism in a box: a run to replay.
+fn replay_scene() -> String {
+    use crate::scene::builder::{Contact, ParticleType, Particles, SceneBuilder, Shape, Wall};
+    SceneBuilder::new()
+        .name("replay-test")
+        .dt_auto()
+        .duration(0.01)
+        .stats_interval(100)
+        .material("m")
+        .contact("m", "m", Contact::linear(1.0e4).restitution(0.5))
+        .sphere_type("bead", 0.005, 2500.0, "m")
+        .particle_type(ParticleType::new(
+            "prism",
+            Shape::Builtin("hexagonal_prism".into(), 0.006),
+            2700.0,
+            "m",
+        ))
+        .wall(Wall::boxed([0.0; 3], [0.1; 3], "m").named("bin"))
+        .particles(
+            Particles::list("bead")
+                .at([0.02, 0.02, 0.02])
+                .at([0.05, 0.05, 0.02]),
+        )
+        .particles(Particles::list("prism").at([0.08, 0.08, 0.05]))
+        .to_toml()
+}
 
 #[test]
 fn view_replay_shows_final_csv() {
     use crate::backend::ParticleRow;
     use crate::io::output::{particle_line, PARTICLE_HEADER};
     let dir = temp_dir("replay");
-    std::fs::write(dir.join("scene.toml"), REPLAY_SCENE).unwrap();
+    std::fs::write(dir.join("scene.toml"), replay_scene()).unwrap();
     let h = 0.5f64.sqrt();
     let rows = [
-        ([0.021, 0.019, 0.0049], [0.0, 0.0, -0.3], [1.0, 0.0, 0.0, 0.0], 0),
-        ([0.05, 0.051, 0.0051], [0.1, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], 0),
+        (
+            [0.021, 0.019, 0.0049],
+            [0.0, 0.0, -0.3],
+            [1.0, 0.0, 0.0, 0.0],
+            0,
+        ),
+        (
+            [0.05, 0.051, 0.0051],
+            [0.1, 0.0, 0.0],
+            [1.0, 0.0, 0.0, 0.0],
+            0,
+        ),
         ([0.079, 0.08, 0.006], [0.0, 0.0, 0.0], [h, 0.0, 0.0, h], 1),
     ];
     let mut csv = format!("{PARTICLE_HEADER}\n");
     for (id, (pos, vel, quat, ptype)) in rows.iter().enumerate() {
-        let r = ParticleRow { id: id as u32, ptype: *ptype, pos: *pos, vel: *vel, quat: *quat, angvel: [0.0; 3] };
+        let r = ParticleRow {
+            id: id as u32,
+            ptype: *ptype,
+            pos: *pos,
+            vel: *vel,
+            quat: *quat,
+            angvel: [0.0; 3],
+        };
         csv.push_str(&particle_line(&r));
         csv.push('\n');
     }
     std::fs::write(dir.join("final.csv"), csv).unwrap();
-    std::fs::write(dir.join("stats.csv"), "step,time_s,ke_trans_J,ke_rot_J\n0,0,0,0\n400,4.0e-3,2.5e-4,5.0e-5\n").unwrap();
+    std::fs::write(
+        dir.join("stats.csv"),
+        "step,time_s,ke_trans_J,ke_rot_J\n0,0,0,0\n400,4.0e-3,2.5e-4,5.0e-5\n",
+    )
+    .unwrap();
 
     let addr: SocketAddr = "127.0.0.1:0".parse().unwrap();
     let server = super::replay::serve_replay(&dir, addr, &ViewOptions::default()).unwrap();
     let mut ws = connect(loopback(&server), "").unwrap();
     let hello = text(&mut ws);
-    assert!(hello.contains(r#""name":"prism""#) && hello.contains(r#""faces""#), "{hello:.300}");
+    assert!(
+        hello.contains(r#""name":"prism""#) && hello.contains(r#""faces""#),
+        "{hello:.300}"
+    );
     let f = next_frame(&mut ws);
     assert_eq!((f.step, f.time), (400, 4.0e-3));
     assert!((f.kinetic_energy - 3.0e-4).abs() < 1e-12);
@@ -324,7 +364,10 @@ fn view_replay_shows_final_csv() {
         assert_eq!(f.types[i], *ptype as u16);
         for a in 0..3 {
             let tol = f64::from(hi[a] - lo[a]) / 65535.0;
-            assert!((f64::from(f.positions[i][a]) - pos[a]).abs() <= tol, "particle {i} axis {a}");
+            assert!(
+                (f64::from(f.positions[i][a]) - pos[a]).abs() <= tol,
+                "particle {i} axis {a}"
+            );
         }
         let speed = (vel[0] * vel[0] + vel[1] * vel[1] + vel[2] * vel[2]).sqrt();
         assert!((f64::from(f.speeds[i]) - speed).abs() < 1e-4);
@@ -332,4 +375,81 @@ fn view_replay_shows_final_csv() {
         assert!(dot.abs() > 0.999);
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A live run steered over the stream: it starts paused, a step command
+/// advances it by exactly that many steps, gravity and a snapshot are
+/// applied and logged, a pause during the run stops the step counter, and
+/// a resume lets the run finish.
+#[test]
+fn live_view_steers_a_running_scene() {
+    use crate::engine::run::{run_model_observed, RunOptions};
+    use crate::engine::sim::{Device, Precision};
+    use crate::scene::{LoadOptions, Scene};
+    let dir = temp_dir("live");
+    let text = replay_scene().replace("duration = 0.01", "duration = 0.5");
+    let Scene { model, output } = Scene::parse(&text, "live", &LoadOptions::default()).unwrap();
+    let server = ViewServer::start(
+        "127.0.0.1:0".parse().unwrap(),
+        ViewScene::from_model(&model),
+        &ViewOptions::default(),
+    )
+    .unwrap();
+    let addr = loopback(&server);
+    let mut live = super::live::LiveView::new(server, model.gravity, model.domain).paused();
+    let steps = model.steps;
+    let opts = RunOptions {
+        out_dir: dir.join("o"),
+        device: Device::Cpu,
+        precision: Precision::F32,
+        resume: None,
+        wall_limit: None,
+    };
+    let run = std::thread::spawn(move || {
+        run_model_observed(&model, &output, &opts, &mut |_| {}, &mut live).map(|s| s.last_step)
+    });
+    let mut ws = viewer(addr);
+    let send = |ws: &mut WebSocket<TcpStream>, m: &str| ws.send(Message::text(m)).unwrap();
+    let first = next_frame(&mut ws);
+    assert!(
+        first.paused && first.step == 0,
+        "{:?}",
+        (first.paused, first.step)
+    );
+    send(&mut ws, r#"{"type":"gravity","g":[0.0,1.0,-9.81]}"#);
+    send(&mut ws, r#"{"type":"save_snapshot"}"#);
+    send(&mut ws, r#"{"type":"step","steps":7}"#);
+    eventually("seven steps", || {
+        let f = next_frame(&mut ws);
+        f.paused && f.step == 7 && f.gravity == [0.0f32, 1.0, -9.81]
+    });
+    send(&mut ws, r#"{"type":"resume"}"#);
+    eventually("the run under way", || !next_frame(&mut ws).paused);
+    send(&mut ws, r#"{"type":"pause"}"#);
+    let mut at = 0;
+    eventually("a paused frame", || {
+        let f = next_frame(&mut ws);
+        at = f.step;
+        f.paused
+    });
+    assert!(at > 7 && at < steps, "paused at {at} of {steps}");
+    for _ in 0..3 {
+        assert_eq!(next_frame(&mut ws).step, at, "a paused run stepped");
+    }
+    send(&mut ws, r#"{"type":"resume"}"#);
+    drop(ws);
+    assert_eq!(run.join().unwrap().unwrap(), steps);
+    let log = std::fs::read_to_string(dir.join("o/steering.log")).unwrap();
+    let lines: Vec<&str> = log.lines().collect();
+    assert_eq!(lines.len(), 6, "{log}");
+    assert!(
+        lines[0].starts_with("0 ") && lines[0].contains("gravity"),
+        "{log}"
+    );
+    assert!(
+        lines[3].starts_with("7 ") && lines[3].contains("resume"),
+        "{log}"
+    );
+    assert!(lines[4].starts_with(&format!("{at} ")), "{log}");
+    assert!(dir.join("o/snapshot_00000000.csv").is_file());
 }

@@ -1,0 +1,181 @@
+//! The live view attached to a run: an [`Observer`] of the run loop that
+//! publishes frames to the [`ViewServer`] and applies the viewers'
+//! steering between steps, each command logged with its step in the run's
+//! `steering.log`, so that a steered run can be reproduced.
+//!
+//! The run never waits for a viewer: a frame is read back only when the
+//! server wants one (a viewer is connected and the frame interval passed),
+//! and a paused run waits here, between two steps, for a resume or a step.
+
+use std::io::Write;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use crate::backend::Backend;
+use crate::engine::run::{write_final, Observer};
+use crate::error::{Error, Result};
+
+use super::command::Command;
+use super::frame::{DischargeReading, Frame, FrameParticle};
+use super::ViewServer;
+
+/// How often a paused run looks for commands.
+const PAUSED_POLL: Duration = Duration::from_millis(20);
+
+pub struct LiveView {
+    server: ViewServer,
+    domain: ([f64; 3], [f64; 3]),
+    gravity: [f64; 3],
+    paused: bool,
+    /// Steps left before pausing again (a `step` command).
+    budget: Option<u64>,
+    max_steps_per_frame: Option<u64>,
+    steps_since_frame: u64,
+    log: Option<std::fs::File>,
+    last: (Instant, u64),
+}
+
+impl LiveView {
+    /// `gravity` and `domain` as the model has them.
+    pub fn new(server: ViewServer, gravity: [f64; 3], domain: ([f64; 3], [f64; 3])) -> Self {
+        LiveView {
+            server,
+            domain,
+            gravity,
+            paused: false,
+            budget: None,
+            max_steps_per_frame: None,
+            steps_since_frame: 0,
+            log: None,
+            last: (Instant::now(), 0),
+        }
+    }
+
+    /// Starts paused: the run waits at step 0 for a viewer's resume or
+    /// step.
+    pub fn paused(self) -> Self {
+        LiveView {
+            paused: true,
+            ..self
+        }
+    }
+
+    pub fn server(&self) -> &ViewServer {
+        &self.server
+    }
+
+    /// The frame of the backend's current state.
+    fn frame(&mut self, b: &mut dyn Backend, step: u64) -> Result<Frame> {
+        let s = b.stats()?;
+        let rows = b.snapshot()?;
+        let (t0, s0) = self.last;
+        let dt = t0.elapsed().as_secs_f64();
+        let rate = if dt > 0.0 && step > s0 {
+            (step - s0) as f64 * rows.len() as f64 / dt
+        } else {
+            0.0
+        };
+        self.last = (Instant::now(), step);
+        Ok(Frame {
+            step,
+            time: s.time,
+            rate,
+            kinetic_energy: s.ke_trans + s.ke_rot,
+            discharge: (s.discharged > 0).then_some(DischargeReading {
+                mass: s.discharged_mass,
+                flow_rate: s.flow_rate,
+            }),
+            gravity: self.gravity,
+            paused: self.paused,
+            domain: self.domain,
+            particles: rows.iter().map(FrameParticle::from_row).collect(),
+        })
+    }
+
+    fn publish(&mut self, b: &mut dyn Backend, step: u64) -> Result<()> {
+        let f = self.frame(b, step)?;
+        self.server.publish(f);
+        self.steps_since_frame = 0;
+        Ok(())
+    }
+
+    /// Applies one command between steps and logs it.
+    fn apply(&mut self, c: &Command, b: &mut dyn Backend, step: u64, dir: &Path) -> Result<()> {
+        match c {
+            Command::Pause => self.paused = true,
+            Command::Resume => (self.paused, self.budget) = (false, None),
+            Command::Step { steps } => (self.paused, self.budget) = (false, Some(*steps)),
+            Command::MaxStepsPerFrame(k) => self.max_steps_per_frame = *k,
+            // Every gate: the scene's gates open together.
+            Command::OpenGate { .. } => b.open_gates_now()?,
+            Command::Gravity(g) => {
+                b.set_gravity(*g)?;
+                self.gravity = *g;
+            }
+            Command::SaveSnapshot => {
+                write_final(&dir.join(format!("snapshot_{step:08}.csv")), b)?;
+            }
+            // The page saves the picture it draws; the run has none.
+            Command::SavePng => {}
+        }
+        self.log_line(dir, step, c)
+    }
+
+    fn log_line(&mut self, dir: &Path, step: u64, c: &Command) -> Result<()> {
+        let path = dir.join("steering.log");
+        if self.log.is_none() {
+            let f = std::fs::File::create(&path).map_err(|source| Error::Write {
+                path: path.clone(),
+                source,
+            })?;
+            self.log = Some(f);
+        }
+        if let Some(f) = self.log.as_mut() {
+            writeln!(f, "{step} {}", c.to_json())
+                .map_err(|source| Error::Write { path, source })?;
+        }
+        Ok(())
+    }
+
+    fn drain(&mut self, b: &mut dyn Backend, step: u64, dir: &Path) -> Result<()> {
+        for c in self.server.drain_commands() {
+            self.apply(&c, b, step, dir)?;
+        }
+        Ok(())
+    }
+
+    /// Whether the run may take its next step now.
+    fn may_step(&self) -> bool {
+        let held = self
+            .max_steps_per_frame
+            .is_some_and(|k| self.server.clients() > 0 && self.steps_since_frame >= k);
+        !self.paused && !held
+    }
+}
+
+impl Observer for LiveView {
+    fn between_steps(&mut self, b: &mut dyn Backend, step: u64, dir: &Path) -> Result<()> {
+        self.drain(b, step, dir)?;
+        if self.budget == Some(0) {
+            (self.paused, self.budget) = (true, None);
+        }
+        if self.server.wants_frame() {
+            self.publish(b, step)?;
+        }
+        while !self.may_step() {
+            std::thread::sleep(PAUSED_POLL);
+            self.drain(b, step, dir)?;
+            if self.server.wants_frame() {
+                self.publish(b, step)?;
+            }
+            if self.server.clients() == 0 && !self.paused {
+                break;
+            }
+        }
+        self.steps_since_frame += 1;
+        if let Some(k) = self.budget.as_mut() {
+            *k = k.saturating_sub(1);
+        }
+        Ok(())
+    }
+}
