@@ -61,7 +61,7 @@ fn main() {
     let forced = std::env::var("BLAZE_PTX").is_ok_and(|v| v == "committed");
     let toolchain = if forced { None } else { find_toolchain() };
 
-    let mut source = String::from("committed");
+    let source: String;
     match toolchain {
         Some(tc) => {
             source = tc.label.clone();
@@ -89,12 +89,14 @@ fn main() {
             if check {
                 panic!("BLAZE_PTX_CHECK=1 but no PTX toolchain was found (run scripts/install-ptx-toolchain.sh)");
             }
-            let why = if forced {
-                "BLAZE_PTX=committed"
+            // The committed PTX is the normal path for a user with stable
+            // Rust alone, so it is no warning; `blaze info` names the source.
+            source = if forced {
+                "committed (BLAZE_PTX=committed)".into()
             } else {
-                "no PTX toolchain found (see scripts/install-ptx-toolchain.sh)"
+                "committed (no PTX toolchain found; scripts/install-ptx-toolchain.sh installs one)"
+                    .into()
             };
-            println!("cargo:warning={why}: embedding the committed PTX from kernels/ptx/");
             for ((name, _), (stem, _, _)) in TARGETS
                 .iter()
                 .flat_map(|t| VARIANTS.iter().map(move |v| (t, v)))

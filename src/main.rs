@@ -76,6 +76,10 @@ enum Command {
         /// carries on from (for batch jobs with a time limit).
         #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
         wall_limit: Option<f64>,
+        /// Write into a --out that already holds files (an earlier run's),
+        /// replacing those of the same names.
+        #[arg(long)]
+        overwrite: bool,
         /// Serve a live 3D view of the run to a browser, with controls
         /// (pause, step, gates, gravity, snapshots) logged in steering.log.
         #[arg(long)]
@@ -225,6 +229,11 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     blaze_host::backend::cuda::register_ptx(ptx::PTX, ptx::PTX_DYNAMIC);
+    if cli.threads == Some(0) {
+        // rayon would take 0 as "all cores", which is not what was asked.
+        eprintln!("error: --threads 0: a run needs at least one thread");
+        return ExitCode::from(2);
+    }
     if let Some(t) = cli.threads {
         if let Err(e) = rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -260,10 +269,12 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             resume,
             until,
             wall_limit,
+            overwrite,
             view,
             port,
             public,
         } => {
+            check_out_dir(&out, overwrite)?;
             let device: Device = device.parse()?;
             let precision: Precision = precision.parse()?;
             let narrow = narrow_phase
@@ -488,6 +499,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             resume: None,
             until: None,
             wall_limit: None,
+            overwrite: false,
             view: true,
             port,
             public,
@@ -638,11 +650,13 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 println!("{note}");
             }
             println!(
-                "{}: ok: {} particles of {} types, {} wall planes, dt {:.4e} s ({:.1}% of critical), {} steps",
+                "{}: ok: {} particles of {} types, {} wall planes, {} mesh walls ({} triangles), dt {:.4e} s ({:.1}% of critical), {} steps",
                 scene.display(),
                 model.n_particles(),
                 model.types.len(),
                 model.walls.len(),
+                model.meshes.len(),
+                model.mesh_grid.triangles.len(),
                 model.dt,
                 100.0 * model.dt / model.dt_critical,
                 model.steps
@@ -934,4 +948,23 @@ fn view_out_dir(scene: &std::path::Path) -> anyhow::Result<PathBuf> {
     anyhow::ensure!(!base.exists(), "{} exists already", base.display());
     eprintln!("outputs in {}", base.display());
     Ok(base)
+}
+
+/// `--out` is a new or empty directory, or `--overwrite` says to write over
+/// what is there: found before the scene loads, so nothing a user made is
+/// replaced unasked and bad output paths exit 2 with nothing written.
+fn check_out_dir(out: &std::path::Path, overwrite: bool) -> blaze_host::Result<()> {
+    let bad = |reason: &str| blaze_host::Error::BadOption {
+        option: "--out".into(),
+        value: out.display().to_string(),
+        reason: reason.into(),
+    };
+    match std::fs::read_dir(out).map(|mut e| e.next().is_some()) {
+        Ok(true) if !overwrite => Err(bad(
+            "holds files already (an earlier run?); pass --overwrite to replace them, or name a new directory",
+        )),
+        Ok(_) => Ok(()),
+        Err(_) if out.exists() => Err(bad("exists and is not a directory")),
+        Err(_) => Ok(()),
+    }
 }

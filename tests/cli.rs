@@ -327,3 +327,71 @@ fn every_shipped_scene_loads() {
     }
     assert!(n >= 10, "only {n} scenes found in {}", dir.display());
 }
+
+/// A second run into the same `--out` is refused with exit 2 and leaves the
+/// first run's files as they were, unless `--overwrite` is given; an
+/// `--out` that is a file is refused before anything is written.
+#[test]
+fn an_earlier_run_is_not_overwritten_unasked() {
+    let dir = common::scratch_dir("overwrite");
+    let scene = write_scene(&dir, "ok.toml", &base());
+    let out = dir.join("out");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(&["--quiet", "--device", "cpu"]);
+        args.extend_from_slice(extra);
+        blaze(&args)
+    };
+    assert_eq!(run(&[]).0, 0);
+    let marker = out.join("stats.csv");
+    std::fs::write(&marker, "the user's file").unwrap();
+    let (code, _, err) = run(&[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--out") && err.contains("--overwrite"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&marker).unwrap(), "the user's file");
+    let (code, _, err) = run(&["--overwrite"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(std::fs::read_to_string(&marker)
+        .unwrap()
+        .starts_with("step,"));
+
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let (code, _, err) = blaze(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not a directory"), "{err}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
+}
+
+#[test]
+fn zero_threads_are_refused() {
+    let (code, _, err) = blaze(&["--threads", "0", "info"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--threads 0"), "{err}");
+}
+
+/// `check` counts a hopper's mesh walls, not only its planes.
+#[test]
+fn check_counts_mesh_walls() {
+    let (code, out, err) = blaze(&["check", "scenes/marble-hopper.toml"]);
+    assert_eq!(code, 0, "{err}");
+    let meshes = out
+        .split(" mesh walls")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|n| n.parse::<usize>().ok());
+    assert!(meshes.is_some_and(|n| n > 0), "{out}");
+}
