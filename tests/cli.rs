@@ -395,3 +395,34 @@ fn check_counts_mesh_walls() {
         .and_then(|n| n.parse::<usize>().ok());
     assert!(meshes.is_some_and(|n| n > 0), "{out}");
 }
+
+/// A run that a guard stops at its first state (here a bead too fast for
+/// the step) keeps its statistics row and the state it stopped in.
+#[test]
+fn a_run_stopped_at_step_0_keeps_its_outputs() {
+    let dir = common::scratch_dir("stop0");
+    let text = common::one_bead(1.0e4, [0.0, 0.0, 0.5], [0.0, 0.0, -1.0e3], true)
+        .dt(1.0e-4)
+        .duration(0.01)
+        .to_toml();
+    let scene = write_scene(&dir, "fast.toml", &text);
+    let out = dir.join("out");
+    let (code, _, err) = blaze(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--device",
+        "cpu",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("tunnelling") && err.contains("step 0"),
+        "{err}"
+    );
+    let stats = std::fs::read_to_string(out.join("stats.csv")).expect("stats.csv");
+    assert_eq!(stats.lines().count(), 2, "{stats}");
+    assert!(stats.lines().nth(1).unwrap().starts_with("0,"), "{stats}");
+    assert!(out.join("failed.csv").is_file());
+}

@@ -143,14 +143,22 @@ pub fn run_model_observed(
     visuals.maybe(model, model.start_step, backend.as_mut())?;
     let initial = record(backend.as_mut(), &mut stats, &mut trace)?;
     let mut guard = Guard::new(model, &initial);
-    guard.check(&initial, backend.as_mut())?;
+    // A guard that stops the run at its first state leaves its outputs as
+    // one that stops it later does.
+    let mut stopped = match guard.check(&initial, backend.as_mut()) {
+        Ok(()) => None,
+        Err(e @ Error::Simulation { .. }) => Some(e),
+        Err(e) => return Err(e),
+    };
 
     let start = Instant::now();
     let mut last_report = start;
     let n = model.n_particles() as f64;
-    let mut stopped = None;
     let mut last_step = model.steps;
     for step in model.start_step + 1..=model.steps {
+        if stopped.is_some() {
+            break;
+        }
         // A simulation failure (a guard, a non-finite state) stops the loop;
         // any other error (I/O, the device) returns at once.
         let checked = (|| -> Result<bool> {
