@@ -55,6 +55,8 @@ pub mod scene;
 pub mod slot;
 
 #[cfg(test)]
+mod browser_tests;
+#[cfg(test)]
 mod tests;
 
 use std::net::{SocketAddr, TcpListener, TcpStream};

@@ -1,0 +1,293 @@
+//! The page in a real browser: headless Chromium, driven through the
+//! DevTools protocol over its WebSocket, against a live run. `.ci/run`
+//! installs Chromium and runs these (`--ignored`); elsewhere they need
+//! `chromium` on the PATH.
+
+use std::io::{BufRead, BufReader};
+use std::net::TcpStream;
+use std::process::{Child, Command as Process, Stdio};
+use std::time::{Duration, Instant};
+
+use glam::{DMat4, DVec3, DVec4};
+use serde_json::{json, Value};
+use tungstenite::{Message, WebSocket};
+
+use super::live::LiveView;
+use super::scene::ViewScene;
+use super::{ViewOptions, ViewServer};
+use crate::engine::run::{run_model_observed, RunOptions};
+use crate::engine::sim::{Device, Precision};
+use crate::scene::builder::{Contact, Particles, SceneBuilder};
+use crate::scene::{LoadOptions, Scene};
+
+const WAIT: Duration = Duration::from_secs(60);
+const SIZE: (u32, u32) = (800, 600);
+/// The page's palette for types 0 and 1 (view.js), and its background.
+const ORANGE: [f64; 3] = [0.90, 0.55, 0.20];
+const BLUE: [f64; 3] = [0.30, 0.60, 0.90];
+const BACKGROUND: [f64; 3] = [0.08, 0.09, 0.11];
+
+struct Browser {
+    child: Child,
+    ws: WebSocket<TcpStream>,
+    next_id: u64,
+    session: String,
+    _profile: tempdir::Dir,
+}
+
+mod tempdir {
+    /// A scratch directory removed on drop.
+    pub struct Dir(pub std::path::PathBuf);
+    impl Drop for Dir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+impl Browser {
+    /// Chromium with a blank page, and a DevTools session attached to a
+    /// new tab at `url`.
+    fn open(url: &str) -> Browser {
+        let profile = std::env::temp_dir().join(format!("blaze-chromium-{}", std::process::id()));
+        let mut child = Process::new("chromium")
+            .args([
+                "--headless=new",
+                "--no-sandbox",
+                "--use-angle=swiftshader",
+                "--enable-unsafe-swiftshader",
+                "--remote-debugging-port=0",
+                "--hide-scrollbars",
+            ])
+            .arg(format!("--user-data-dir={}", profile.display()))
+            .arg(format!("--window-size={},{}", SIZE.0, SIZE.1))
+            .arg("about:blank")
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("chromium on the PATH (.ci/run installs it)");
+        let stderr = child.stderr.take().expect("stderr");
+        let endpoint = BufReader::new(stderr)
+            .lines()
+            .map_while(|l| l.ok())
+            .find_map(|l| {
+                l.split_once("DevTools listening on ")
+                    .map(|(_, u)| u.trim().to_string())
+            })
+            .expect("chromium's DevTools address");
+        let addr = endpoint
+            .trim_start_matches("ws://")
+            .split('/')
+            .next()
+            .expect("host:port")
+            .to_string();
+        let stream = TcpStream::connect(&addr).expect("DevTools port");
+        stream.set_read_timeout(Some(WAIT)).expect("timeout");
+        let (ws, _) = tungstenite::client(endpoint.as_str(), stream).expect("DevTools socket");
+        let mut b = Browser {
+            child,
+            ws,
+            next_id: 0,
+            session: String::new(),
+            _profile: tempdir::Dir(profile),
+        };
+        let target = b.call("Target.createTarget", json!({ "url": "about:blank" }));
+        let id = target["targetId"].as_str().expect("target").to_string();
+        let attached = b.call(
+            "Target.attachToTarget",
+            json!({ "targetId": id, "flatten": true }),
+        );
+        b.session = attached["sessionId"].as_str().expect("session").to_string();
+        // The viewport itself, whatever the window's frame takes.
+        let (w, h) = SIZE;
+        let metrics = json!({ "width": w, "height": h, "deviceScaleFactor": 1, "mobile": false });
+        b.call("Emulation.setDeviceMetricsOverride", metrics);
+        b.call("Page.navigate", json!({ "url": url }));
+        b
+    }
+
+    /// One DevTools command (in the tab's session once attached) and its
+    /// result.
+    fn call(&mut self, method: &str, params: Value) -> Value {
+        self.next_id += 1;
+        let id = self.next_id;
+        let mut msg = json!({ "id": id, "method": method, "params": params });
+        if !self.session.is_empty() {
+            msg["sessionId"] = json!(self.session);
+        }
+        self.ws.send(Message::text(msg.to_string())).expect("send");
+        loop {
+            let Message::Text(t) = self.ws.read().expect("DevTools reply") else {
+                continue;
+            };
+            let v: Value = serde_json::from_str(&t).expect("JSON");
+            if v["id"].as_u64() == Some(id) {
+                assert!(v.get("error").is_none(), "{method}: {v}");
+                return v["result"].clone();
+            }
+        }
+    }
+
+    /// A JavaScript expression's value in the page.
+    fn eval(&mut self, expr: &str) -> Value {
+        let r = self.call(
+            "Runtime.evaluate",
+            json!({ "expression": expr, "returnByValue": true }),
+        );
+        r["result"]["value"].clone()
+    }
+
+    /// The tab as RGB rows.
+    fn screenshot(&mut self) -> (u32, u32, Vec<u8>) {
+        let r = self.call("Page.captureScreenshot", json!({ "format": "png" }));
+        let png = base64(r["data"].as_str().expect("image data"));
+        let mut d = png::Decoder::new(std::io::Cursor::new(png));
+        d.set_transformations(png::Transformations::normalize_to_color8());
+        let mut reader = d.read_info().expect("png");
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).expect("frame");
+        let channels = info.color_type.samples();
+        let rgb = buf[..info.buffer_size()]
+            .chunks(channels)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect();
+        (info.width, info.height, rgb)
+    }
+}
+
+impl Drop for Browser {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn base64(s: &str) -> Vec<u8> {
+    let val = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        _ => 63,
+    };
+    let digits: Vec<u8> = s.bytes().filter(|&c| c != b'=').map(val).collect();
+    digits
+        .chunks(4)
+        .flat_map(|q| {
+            let n = q.iter().fold(0u32, |a, &d| a << 6 | d as u32) << (6 * (4 - q.len()));
+            let bytes = [(n >> 16) as u8, (n >> 8) as u8, n as u8];
+            bytes.into_iter().take(q.len() * 3 / 4)
+        })
+        .collect()
+}
+
+/// The page's camera (view.js `camera()`), as a matrix to pixels.
+fn projection(cam: &Value, w: f64, h: f64) -> impl Fn(DVec3) -> (f64, f64) {
+    let f = |k: &str| cam[k].as_f64().expect("camera");
+    let t = &cam["target"];
+    let target = DVec3::new(
+        t[0].as_f64().expect("target"),
+        t[1].as_f64().expect("target"),
+        t[2].as_f64().expect("target"),
+    );
+    let (yaw, pitch, dist) = (f("yaw"), f("pitch"), f("dist"));
+    let eye = target
+        + dist
+            * DVec3::new(
+                pitch.cos() * yaw.cos(),
+                pitch.cos() * yaw.sin(),
+                pitch.sin(),
+            );
+    let view = DMat4::look_at_rh(eye, target, DVec3::Z);
+    let proj = DMat4::perspective_rh_gl(0.8, w / h, dist * 0.01, dist * 10.0);
+    let m = proj * view;
+    move |p| {
+        let c = m * DVec4::new(p.x, p.y, p.z, 1.0);
+        let (x, y) = (c.x / c.w, c.y / c.w);
+        ((x + 1.0) / 2.0 * w, (1.0 - y) / 2.0 * h)
+    }
+}
+
+/// How far a pixel's colour is from `rgb`'s hue: the angle between them.
+fn hue_angle(px: [u8; 3], rgb: [f64; 3]) -> f64 {
+    let a = DVec3::new(px[0] as f64, px[1] as f64, px[2] as f64).normalize_or_zero();
+    a.dot(DVec3::from_array(rgb).normalize())
+        .clamp(-1.0, 1.0)
+        .acos()
+}
+
+/// Two beads of two types, paused at their start, drawn where the page's
+/// own camera puts them, in their types' colours, with the background
+/// between them; the readout shows the run's step.
+#[test]
+#[ignore = "needs chromium: .ci/run installs it and runs this"]
+fn the_page_draws_each_particle_at_its_projected_centre() {
+    let text = SceneBuilder::new()
+        .dt(1.0e-5)
+        .steps(100)
+        .gravity([0.0; 3])
+        .domain([0.0; 3], [0.1; 3])
+        .material("m")
+        .contact("m", "m", Contact::linear(1.0e3).restitution(0.5))
+        .sphere_type("a", 0.01, 2500.0, "m")
+        .sphere_type("b", 0.01, 2500.0, "m")
+        .particles(Particles::list("a").at([0.03, 0.05, 0.05]))
+        .particles(Particles::list("b").at([0.07, 0.05, 0.05]))
+        .to_toml();
+    let Scene { model, output } = Scene::parse(&text, "browser", &LoadOptions::default()).unwrap();
+    let centres = [DVec3::new(0.03, 0.05, 0.05), DVec3::new(0.07, 0.05, 0.05)];
+    let server = ViewServer::start(
+        "127.0.0.1:0".parse().unwrap(),
+        ViewScene::from_model(&model),
+        &ViewOptions::default(),
+    )
+    .unwrap();
+    let url = server.url();
+    let mut live = LiveView::new(server, model.gravity, model.domain).paused();
+    let dir = std::env::temp_dir().join(format!("blaze-browser-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let opts = RunOptions {
+        out_dir: dir.clone(),
+        device: Device::Cpu,
+        precision: Precision::F32,
+        resume: None,
+        wall_limit: None,
+    };
+    // The run waits paused for the page; it is left behind when the test
+    // ends.
+    std::thread::spawn(move || run_model_observed(&model, &output, &opts, &mut |_| {}, &mut live));
+    let mut b = Browser::open(&url);
+    let t = Instant::now();
+    while b.eval("window.blazeView && blazeView.framesReceived > 0 && !blazeView.dirty")
+        != json!(true)
+    {
+        assert!(t.elapsed() < WAIT, "no frame drawn");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let readout = b.eval("document.getElementById('readout').textContent");
+    assert!(
+        readout.as_str().is_some_and(|r| r.contains("step   0")),
+        "{readout}"
+    );
+    let cam = b.eval("blazeView.cam");
+    let (w, h, rgb) = b.screenshot();
+    assert_eq!((w, h), SIZE);
+    let at = |(x, y): (f64, f64)| {
+        let i = 3 * (y.round() as usize * w as usize + x.round() as usize);
+        [rgb[i], rgb[i + 1], rgb[i + 2]]
+    };
+    let project = projection(&cam, w as f64, h as f64);
+    for (c, colour) in centres.iter().zip([ORANGE, BLUE]) {
+        let px = at(project(*c));
+        assert!(
+            hue_angle(px, colour) < 0.12 && hue_angle(px, BACKGROUND) > 0.12,
+            "pixel {px:?} at {:?} is not the type's colour {colour:?}",
+            project(*c)
+        );
+    }
+    let between = at(project(0.5 * (centres[0] + centres[1])));
+    assert!(
+        between.iter().all(|&v| v < 50),
+        "between the beads: {between:?}"
+    );
+}
