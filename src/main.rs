@@ -909,8 +909,8 @@ impl Observer for NoView {
         _: &mut dyn blaze_host::backend::Backend,
         _: u64,
         _: &std::path::Path,
-    ) -> blaze_host::Result<()> {
-        Ok(())
+    ) -> blaze_host::Result<bool> {
+        Ok(false)
     }
 }
 

@@ -72,6 +72,14 @@ impl Guard {
         }
     }
 
+    /// Takes `s` as the new start of the energy balance: steering (tilted
+    /// gravity, an opened gate) changes what the scene can release.
+    pub fn rebase(&mut self, s: &StepStats) {
+        self.ke0 = s.ke_trans + s.ke_rot;
+        self.pe0 = s.pe_grav;
+        self.scale = self.ke0 + s.pe_grav.abs();
+    }
+
     /// Checks the statistics of the current step.
     pub fn check(&mut self, s: &StepStats, b: &mut dyn Backend) -> Result<()> {
         let ke = s.ke_trans + s.ke_rot;

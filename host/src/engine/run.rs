@@ -72,15 +72,17 @@ pub fn run_model(
 /// previous step's outputs were written.
 pub trait Observer {
     /// May read the state, change it through the backend's steering
-    /// methods, or hold the run (a pause) by not returning yet.
-    fn between_steps(&mut self, backend: &mut dyn Backend, step: u64, dir: &Path) -> Result<()>;
+    /// methods, or hold the run (a pause) by not returning yet. Returns
+    /// whether it changed the physics (gravity, gates), which restarts the
+    /// guards' energy balance from the current state.
+    fn between_steps(&mut self, backend: &mut dyn Backend, step: u64, dir: &Path) -> Result<bool>;
 }
 
 struct NoObserver;
 
 impl Observer for NoObserver {
-    fn between_steps(&mut self, _: &mut dyn Backend, _: u64, _: &Path) -> Result<()> {
-        Ok(())
+    fn between_steps(&mut self, _: &mut dyn Backend, _: u64, _: &Path) -> Result<bool> {
+        Ok(false)
     }
 }
 
@@ -162,7 +164,9 @@ pub fn run_model_observed(
         // A simulation failure (a guard, a non-finite state) stops the loop;
         // any other error (I/O, the device) returns at once.
         let checked = (|| -> Result<bool> {
-            observer.between_steps(backend.as_mut(), step - 1, dir)?;
+            if observer.between_steps(backend.as_mut(), step - 1, dir)? {
+                guard.rebase(&backend.stats()?);
+            }
             backend.step()?;
             visuals.maybe(model, step, backend.as_mut())?;
             let recorded = if step % output.stats_interval == 0 || step == model.steps {

@@ -20,7 +20,7 @@ use crate::engine::sim::{Device, Precision};
 use crate::scene::builder::{Contact, Particles, SceneBuilder};
 use crate::scene::{LoadOptions, Scene};
 
-const WAIT: Duration = Duration::from_secs(60);
+const WAIT: Duration = Duration::from_secs(20);
 const SIZE: (u32, u32) = (800, 600);
 /// The page's palette for types 0 and 1 (view.js), and its background.
 const ORANGE: [f64; 3] = [0.90, 0.55, 0.20];
@@ -224,7 +224,7 @@ fn hue_angle(px: [u8; 3], rgb: [f64; 3]) -> f64 {
 fn the_page_draws_each_particle_at_its_projected_centre() {
     let text = SceneBuilder::new()
         .dt(1.0e-5)
-        .steps(100)
+        .steps(1_000_000)
         .gravity([0.0; 3])
         .domain([0.0; 3], [0.1; 3])
         .material("m")
@@ -290,4 +290,50 @@ fn the_page_draws_each_particle_at_its_projected_centre() {
         between.iter().all(|&v| v < 50),
         "between the beads: {between:?}"
     );
+    controls_steer_the_run(&mut b);
+}
+
+/// The readout's step, as the page shows it.
+fn shown_step(b: &mut Browser) -> u64 {
+    let r = b.eval("document.getElementById('readout').textContent");
+    let text = r.as_str().unwrap_or_default().to_string();
+    text.strip_prefix("step")
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no step in the readout: {text}"))
+}
+
+fn until(b: &mut Browser, what: &str, mut f: impl FnMut(&mut Browser) -> bool) {
+    let t = Instant::now();
+    while !f(b) {
+        if t.elapsed() > WAIT {
+            let r = b.eval("document.getElementById('readout').textContent + ' | ' + document.getElementById('status').textContent");
+            panic!("timed out waiting for {what}; the page shows {r}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The page's buttons: tilt changes the gravity the run reports back,
+/// resume starts the step counter, pause stops it.
+fn controls_steer_the_run(b: &mut Browser) {
+    let click =
+        |b: &mut Browser, id: &str| b.eval(&format!("document.getElementById('{id}').click()"));
+    b.eval("document.getElementById('gx').value = '2.5'");
+    click(b, "tilt");
+    until(b, "the tilted gravity", |b| {
+        let r = b.eval("document.getElementById('readout').textContent");
+        r.as_str().is_some_and(|t| t.contains("g      2.500"))
+    });
+    click(b, "resume");
+    until(b, "steps", |b| shown_step(b) > 0);
+    click(b, "pause");
+    until(b, "the pause", |b| {
+        let r = b.eval("document.getElementById('readout').textContent");
+        r.as_str().is_some_and(|t| t.contains("(paused)"))
+    });
+    let at = shown_step(b);
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(shown_step(b), at, "a paused run stepped");
+    assert!(at < 1_000_000, "the run ended before the pause ({at})");
 }

@@ -99,8 +99,10 @@ impl LiveView {
         Ok(())
     }
 
-    /// Applies one command between steps and logs it.
-    fn apply(&mut self, c: &Command, b: &mut dyn Backend, step: u64, dir: &Path) -> Result<()> {
+    /// Applies one command between steps and logs it; whether it changed
+    /// the physics.
+    fn apply(&mut self, c: &Command, b: &mut dyn Backend, step: u64, dir: &Path) -> Result<bool> {
+        let physics = matches!(c, Command::OpenGate { .. } | Command::Gravity(_));
         match c {
             Command::Pause => self.paused = true,
             Command::Resume => (self.paused, self.budget) = (false, None),
@@ -118,7 +120,8 @@ impl LiveView {
             // The page saves the picture it draws; the run has none.
             Command::SavePng => {}
         }
-        self.log_line(dir, step, c)
+        self.log_line(dir, step, c)?;
+        Ok(physics)
     }
 
     fn log_line(&mut self, dir: &Path, step: u64, c: &Command) -> Result<()> {
@@ -137,11 +140,12 @@ impl LiveView {
         Ok(())
     }
 
-    fn drain(&mut self, b: &mut dyn Backend, step: u64, dir: &Path) -> Result<()> {
+    fn drain(&mut self, b: &mut dyn Backend, step: u64, dir: &Path) -> Result<bool> {
+        let mut physics = false;
         for c in self.server.drain_commands() {
-            self.apply(&c, b, step, dir)?;
+            physics |= self.apply(&c, b, step, dir)?;
         }
-        Ok(())
+        Ok(physics)
     }
 
     /// Whether the run may take its next step now.
@@ -154,8 +158,8 @@ impl LiveView {
 }
 
 impl Observer for LiveView {
-    fn between_steps(&mut self, b: &mut dyn Backend, step: u64, dir: &Path) -> Result<()> {
-        self.drain(b, step, dir)?;
+    fn between_steps(&mut self, b: &mut dyn Backend, step: u64, dir: &Path) -> Result<bool> {
+        let mut physics = self.drain(b, step, dir)?;
         if self.budget == Some(0) {
             (self.paused, self.budget) = (true, None);
         }
@@ -164,7 +168,7 @@ impl Observer for LiveView {
         }
         while !self.may_step() {
             std::thread::sleep(PAUSED_POLL);
-            self.drain(b, step, dir)?;
+            physics |= self.drain(b, step, dir)?;
             if self.server.wants_frame() {
                 self.publish(b, step)?;
             }
@@ -176,6 +180,6 @@ impl Observer for LiveView {
         if let Some(k) = self.budget.as_mut() {
             *k = k.saturating_sub(1);
         }
-        Ok(())
+        Ok(physics)
     }
 }
