@@ -61,6 +61,19 @@ fn blaze(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// `blaze run SCENE --out OUT --quiet --device cpu EXTRA...`.
+fn run_on_cpu(scene: &Path, out: &Path, extra: &[&str]) -> (i32, String, String) {
+    let mut args = vec![
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(&["--quiet", "--device", "cpu"]);
+    args.extend_from_slice(extra);
+    blaze(&args)
+}
+
 fn write_scene(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).expect("write scene");
@@ -336,17 +349,7 @@ fn an_earlier_run_is_not_overwritten_unasked() {
     let dir = common::scratch_dir("overwrite");
     let scene = write_scene(&dir, "ok.toml", &base());
     let out = dir.join("out");
-    let run = |extra: &[&str]| {
-        let mut args = vec![
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(&["--quiet", "--device", "cpu"]);
-        args.extend_from_slice(extra);
-        blaze(&args)
-    };
+    let run = |extra: &[&str]| run_on_cpu(&scene, &out, extra);
     assert_eq!(run(&[]).0, 0);
     let marker = out.join("stats.csv");
     std::fs::write(&marker, "the user's file").unwrap();
@@ -407,15 +410,7 @@ fn a_run_stopped_at_step_0_keeps_its_outputs() {
         .to_toml();
     let scene = write_scene(&dir, "fast.toml", &text);
     let out = dir.join("out");
-    let (code, _, err) = blaze(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--device",
-        "cpu",
-    ]);
+    let (code, _, err) = run_on_cpu(&scene, &out, &[]);
     assert_eq!(code, 1, "{err}");
     assert!(
         err.contains("tunnelling") && err.contains("step 0"),

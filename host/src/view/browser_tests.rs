@@ -319,6 +319,9 @@ fn until(b: &mut Browser, what: &str, mut f: impl FnMut(&mut Browser) -> bool) {
 fn controls_steer_the_run(b: &mut Browser) {
     let click =
         |b: &mut Browser, id: &str| b.eval(&format!("document.getElementById('{id}').click()"));
+    // The inputs start at the scene's gravity (none).
+    let gz = b.eval("document.getElementById('gz').value");
+    assert_eq!(gz, json!("0"), "the page's gravity inputs");
     b.eval("document.getElementById('gx').value = '2.5'");
     click(b, "tilt");
     until(b, "the tilted gravity", |b| {

@@ -459,6 +459,8 @@ function onFrame(buf) {
   try { f = decodeFrame(buf); } catch (e) { say('frame: ' + e.message, true); return; }
   state.frame = f;
   state.framesReceived++;
+  // The tilt inputs start at the run's own gravity.
+  if (state.framesReceived === 1) ['gx', 'gy', 'gz'].forEach((id, k) => { document.getElementById(id).value = String(+f.gravity[k].toFixed(4)); });
   document.body.dataset.frames = String(state.framesReceived);
   document.body.dataset.step = String(f.step);
   if (state.scene && progs) uploadFrame(f);
