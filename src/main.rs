@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use blaze_host::backend::PhaseTimes;
 use blaze_host::engine::model::NarrowPhase;
-use blaze_host::engine::run::{run_model_observed, Observer, RunOptions};
+use blaze_host::engine::run::{run_model_observed, NoObserver, Observer, RunOptions};
 use blaze_host::engine::sim::{Device, Precision};
 use blaze_host::scene::{load_scene, LoadOptions, Scene};
 use blaze_host::tools::bench::{
@@ -372,7 +372,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 true => Some(live_view(&model, port, public)?),
                 false => None,
             };
-            let mut none = NoView;
+            let mut none = NoObserver;
             let observer: &mut dyn Observer = match live.as_mut() {
                 Some(l) => l,
                 None => &mut none,
@@ -875,16 +875,22 @@ fn bench_json(r: &BenchResult) -> serde_json::Value {
     })
 }
 
-/// `blaze view DIR`: serves the run's last frame until interrupted. A
-/// replay has nothing to steer, so commands are answered and dropped.
-fn view_replay(dir: &std::path::Path, port: u16, public: bool) -> anyhow::Result<ExitCode> {
-    use blaze_host::view::{replay::serve_replay, ViewError, ViewOptions};
+/// Where the view listens: loopback, or every interface with `--public`
+/// (the server then insists on its token).
+fn view_endpoint(port: u16, public: bool) -> (std::net::SocketAddr, blaze_host::view::ViewOptions) {
     let ip = if public { [0, 0, 0, 0] } else { [127, 0, 0, 1] };
-    let addr = std::net::SocketAddr::from((ip, port));
-    let opts = ViewOptions {
+    let opts = blaze_host::view::ViewOptions {
         allow_remote: public,
         ..Default::default()
     };
+    (std::net::SocketAddr::from((ip, port)), opts)
+}
+
+/// `blaze view DIR`: serves the run's last frame until interrupted. A
+/// replay has nothing to steer, so commands are answered and dropped.
+fn view_replay(dir: &std::path::Path, port: u16, public: bool) -> anyhow::Result<ExitCode> {
+    use blaze_host::view::{replay::serve_replay, ViewError};
+    let (addr, opts) = view_endpoint(port, public);
     let server = match serve_replay(dir, addr, &opts) {
         // An input error keeps its exit code 2.
         Err(ViewError::Run(e)) => return Err(e.into()),
@@ -900,33 +906,14 @@ fn view_replay(dir: &std::path::Path, port: u16, public: bool) -> anyhow::Result
     }
 }
 
-/// A run without a view.
-struct NoView;
-
-impl Observer for NoView {
-    fn between_steps(
-        &mut self,
-        _: &mut dyn blaze_host::backend::Backend,
-        _: u64,
-        _: &std::path::Path,
-    ) -> blaze_host::Result<bool> {
-        Ok(false)
-    }
-}
-
 /// The view server of a live run, its address printed for the user.
 fn live_view(
     model: &blaze_host::engine::model::Model,
     port: u16,
     public: bool,
 ) -> anyhow::Result<blaze_host::view::live::LiveView> {
-    use blaze_host::view::{scene::ViewScene, ViewOptions, ViewServer};
-    let ip = if public { [0, 0, 0, 0] } else { [127, 0, 0, 1] };
-    let opts = ViewOptions {
-        allow_remote: public,
-        ..Default::default()
-    };
-    let addr = std::net::SocketAddr::from((ip, port));
+    use blaze_host::view::{scene::ViewScene, ViewServer};
+    let (addr, opts) = view_endpoint(port, public);
     let server = ViewServer::start(addr, ViewScene::from_model(model), &opts)?;
     eprintln!("view: {}", server.url());
     eprintln!("from another machine: {}", server.ssh_line());

@@ -64,10 +64,6 @@ impl<T> DevPtr<T> {
         }
     }
 
-    pub fn addr(self) -> u64 {
-        self.ptr as usize as u64
-    }
-
     pub fn is_null(self) -> bool {
         self.ptr.is_null()
     }

@@ -633,8 +633,8 @@ impl CudaBackend {
     }
 
     fn contacts(&mut self) -> std::result::Result<(), DriverError> {
-        if self.dynamic.is_some() {
-            return self.contacts_dynamic();
+        if let Some(d) = &self.dynamic {
+            return self.contacts_dynamic(d);
         }
         let family = match self.layout {
             Layout::Sorted => Family::Contacts,
@@ -649,10 +649,7 @@ impl CudaBackend {
     /// The dynamic or split phase's stages over the current state's block.
     /// The split launches the pair blocks from here, between the rows and
     /// the gather; the dynamic parents launch theirs themselves.
-    fn contacts_dynamic(&mut self) -> std::result::Result<(), DriverError> {
-        let Some(d) = &self.dynamic else {
-            return Ok(());
-        };
+    fn contacts_dynamic(&self, d: &DynamicPhase) -> std::result::Result<(), DriverError> {
         let args = d.args(self.cur, &self.stream);
         let particles = grid_for(self.n);
         let pair_blocks = LaunchConfig {
@@ -853,7 +850,8 @@ impl CudaBackend {
     /// `reps` times each on the current state and returns their device times
     /// (the paper's AoS ablation, frictionless sphere kernels).
     pub fn time_contact_layouts(&mut self, reps: usize) -> Result<(Duration, Duration)> {
-        if self.tables.flags != Flags::NONE || self.layout != Layout::Sorted {
+        let f = self.tables.flags;
+        if f.contains(Flags::FRICTION) || f.contains(Flags::POLY) || self.layout != Layout::Sorted {
             return Err(Error::Backend(
                 "the layout ablation runs frictionless spheres in the sorted layout".into(),
             ));

@@ -78,7 +78,8 @@ pub trait Observer {
     fn between_steps(&mut self, backend: &mut dyn Backend, step: u64, dir: &Path) -> Result<bool>;
 }
 
-struct NoObserver;
+/// An observer that looks at nothing: a plain run.
+pub struct NoObserver;
 
 impl Observer for NoObserver {
     fn between_steps(&mut self, _: &mut dyn Backend, _: u64, _: &Path) -> Result<bool> {

@@ -172,9 +172,6 @@ impl Observer for LiveView {
             if self.server.wants_frame() {
                 self.publish(b, step)?;
             }
-            if self.server.clients() == 0 && !self.paused {
-                break;
-            }
         }
         self.steps_since_frame += 1;
         if let Some(k) = self.budget.as_mut() {
