@@ -2,7 +2,7 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|packcaps|profile|ab|abrows|regs]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|packcaps|profile|ab|abrows|laws|regs]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
 # final: the narrow phases' GPU tests, and flat against dynamic across N,
@@ -12,7 +12,9 @@
 # corn, pack: the corn hopper, or the next piece of the million-prism
 # packing, each for LIMIT wall seconds; profile: Nsight Compute on the
 # polyhedron pair kernel of a dense bed (split or flat); ab: another build's
-# binary ($G/blaze-old.xz) against this one on dense prism beds; regs:
+# binary ($G/blaze-old.xz) against this one on dense prism beds; abrows:
+# the same (and $G/blaze-mid.xz) on sphere and prism rows, after the GPU
+# tests in TESTS; laws: the tangential laws' cost; regs:
 # the dynamic module with its registers capped against uncapped;
 # packcaps: the next pieces of the million-prism packing, the first few
 # under each register cap, then on to END seconds under the fastest.
@@ -148,6 +150,12 @@ if [ "$mode" = abrows ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
   xz -dc "$G/blaze-old.xz" > /tmp/blaze-old && chmod +x /tmp/blaze-old
+  # A third build between the two, when carried ($G/blaze-mid.xz).
+  builds="old new"
+  if [ -f "$G/blaze-mid.xz" ]; then
+    xz -dc "$G/blaze-mid.xz" > /tmp/blaze-mid && chmod +x /tmp/blaze-mid
+    builds="old mid new"
+  fi
   run info $G/blaze info
   for t in ${TESTS:-}; do
     run test-$t timeout 240 $G/test-$t --ignored --test-threads=1
@@ -155,8 +163,8 @@ if [ "$mode" = abrows ]; then
   for rep in $(seq "${REPS:-2}"); do
     for row in ${AB_ROWS:-sphere:loose:100000:400:20 sphere:loose:1000000:60:10 polyhedron:dense:1000000:20:3}; do
       IFS=: read -r shape packing n steps warm <<< "$row"
-      for b in old new; do
-        exe=$G/blaze; [ $b = old ] && exe=/tmp/blaze-old
+      for b in $builds; do
+        exe=$G/blaze; [ $b != new ] && exe=/tmp/blaze-$b
         run ab-$b-$shape-$packing-$n-$rep timeout 150 $exe bench --device gpu --shape "$shape" \
           --packing "$packing" --n "$n" --steps "$steps" --warmup "$warm"
       done
@@ -164,6 +172,24 @@ if [ "$mode" = abrows ]; then
   done
   echo; echo "== summary"; printf '%s\n' "${rows[@]}"
   for f in "$LOGS"/ab-*.log; do echo "$(basename "$f" .log): $(grep -h "gravity packing" "$f")"; done
+  exit 0
+fi
+if [ "$mode" = laws ]; then
+  # The tangential laws' cost: viscous, history, history + rolling, on
+  # LAW_ROWS (shape:packing:N:steps:warmup:laws, laws joined by +).
+  LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
+  exec > >(tee "$OUT/laws.log") 2>&1
+  for rep in $(seq "${REPS:-1}"); do
+    for row in ${LAW_ROWS:-sphere:loose:1000000:60:10:viscous+history+rolling polyhedron:dense:1000000:20:3:viscous+history}; do
+      IFS=: read -r shape packing n steps warm laws <<< "$row"
+      for law in ${laws//+/ }; do
+        run law-$law-$shape-$packing-$n-$rep timeout 150 $G/blaze bench --device gpu --shape "$shape" \
+          --packing "$packing" --n "$n" --steps "$steps" --warmup "$warm" --tangential "$law"
+      done
+    done
+  done
+  echo; echo "== summary"; printf '%s\n' "${rows[@]}"
+  for f in "$LOGS"/law-*.log; do echo "$(basename "$f" .log): $(grep -h "gravity packing" "$f")"; done
   exit 0
 fi
 if [ "$mode" = ab ]; then
