@@ -13,7 +13,7 @@ use blaze_host::engine::run::{run_model_observed, NoObserver, Observer, RunOptio
 use blaze_host::engine::sim::{Device, Precision};
 use blaze_host::scene::{load_scene, LoadOptions, Scene};
 use blaze_host::tools::bench::{
-    default_steps, run_ablations, run_bench, BenchResult, BenchShape, BenchSpec, Packing,
+    default_steps, run_ablations, run_bench, BenchLaw, BenchResult, BenchShape, BenchSpec, Packing,
 };
 use blaze_host::tools::validate::{run_case, CASES};
 use clap::{Parser, Subcommand};
@@ -223,6 +223,11 @@ enum Command {
         /// state, structure-of-arrays vs array-of-structures.
         #[arg(long)]
         ablations: bool,
+        /// Tangential law: viscous (eq. 3, no memory), history (a
+        /// tangential spring, the contact store) or rolling (history and
+        /// the cdt rolling torque).
+        #[arg(long, default_value = "viscous")]
+        tangential: String,
     },
 }
 
@@ -293,7 +298,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 .transpose()?;
             let Scene { model, output } = Scene::load(&scene, &LoadOptions { force_dt, trace })?;
             let model = match narrow {
-                Some(p) => model.with_narrow_phase(p),
+                Some(p) => model.with_narrow_phase(p)?,
                 None => model,
             };
             let (model, resume) = match &resume {
@@ -661,6 +666,16 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 100.0 * model.dt / model.dt_critical,
                 model.steps
             );
+            for law in model.describe_laws() {
+                println!("  contact {law}");
+            }
+            if model.flags.history {
+                println!(
+                    "  contact store: {} slots per particle ({:.1} MB)",
+                    model.contact_slots,
+                    (2 * 32 * model.contact_slots as usize * model.n_particles()) as f64 / 1e6
+                );
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Validate { case, device } => {
@@ -709,8 +724,16 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             shape,
             packing,
             narrow_phase,
+            tangential,
         } => {
             let device: Device = device.parse()?;
+            let Some(law) = BenchLaw::parse(&tangential) else {
+                anyhow::bail!(blaze_host::Error::BadOption {
+                    option: "--tangential".into(),
+                    value: tangential,
+                    reason: "must be viscous, history or rolling".into()
+                })
+            };
             let Some(shape) = BenchShape::parse(&shape) else {
                 anyhow::bail!(blaze_host::Error::BadOption {
                     option: "--shape".into(),
@@ -761,6 +784,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                     shape,
                     packing,
                     narrow_phase,
+                    law,
                 })?;
                 if r.device != last_device {
                     println!("device: {}", r.device);

@@ -81,7 +81,7 @@ fn sums_at(
     phase: NarrowPhase,
     device: Device,
 ) -> (Vec<ContactSum<f32>>, Vec<glam::DVec3>) {
-    let m = model.clone().with_narrow_phase(phase);
+    let m = model.clone().with_narrow_phase(phase).unwrap();
     let slots = |b: &mut dyn Backend| {
         (0..m.particles.len() as u64)
             .map(|k| glam::DVec3::from_array(b.row_at_slot(k).unwrap().pos))
@@ -222,6 +222,7 @@ fn split_phase_matches_dynamic_bit_for_bit_on_the_gpu() {
     let run = |phase: NarrowPhase| {
         let m = cloud(true)
             .with_narrow_phase(phase)
+            .unwrap()
             .with_stepping(2e-6, 1)
             .unwrap();
         let mut b = blaze_host::backend::cuda::CudaBackend::new(

@@ -54,6 +54,7 @@ fn friction_is_capped_and_vanishes_without_slip() {
         eta: 0.0,
         mu: 0.5,
         gamma: 1e6,
+        ..ContactParams::default()
     };
     // No relative velocity: only the spring.
     let f = contact_force::<f64, true>(&c, DVec3::ZERO, &p);

@@ -303,7 +303,7 @@ fn cube_contacts(
         rot: glam::DQuat::IDENTITY,
     };
     let mut out = Vec::new();
-    contact_polyhedron_triangle(&shape, &pose, tri, |c| out.push(c));
+    contact_polyhedron_triangle(&shape, &pose, tri, |_, c| out.push(c));
     out
 }
 

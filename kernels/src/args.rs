@@ -11,7 +11,9 @@
 
 use glam::{Quat, Vec3};
 
+use crate::contact_model::ContactHistory;
 use crate::forces::{ContactSum, MeshView, PairInputs, ParticleAos, StateView, WorldInputs};
+use crate::history::Row;
 use crate::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
 use crate::shape::ConvexShape;
 use crate::stats::{StatsInputs, StatsPartial};
@@ -124,6 +126,7 @@ impl StatePtrs {
             angvel: self.angvel.slice(self.n),
             ptype: self.ptype.slice(self.n),
             quat: self.quat.slice(self.n),
+            id: self.id.slice(self.n),
         }
     }
 }
@@ -210,6 +213,55 @@ impl PairTables {
     }
 }
 
+/// The contact store (`crate::history`): `slots` records per particle,
+/// read from `old` and written to `new`, which the backend swaps every
+/// step. After a re-sort (`remap`) a particle's old row is that of its
+/// slot before the sort, `order[i]`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct HistoryArgs {
+    pub old: DevPtr<ContactHistory<f32>>,
+    pub new: DevPtr<ContactHistory<f32>>,
+    pub order: DevPtr<u32>,
+    pub n: u32,
+    pub slots: u32,
+    /// Bit 0: springs grow this pass; bit 1: read old rows through `order`.
+    pub mode: u32,
+    pub _pad: u32,
+}
+
+impl HistoryArgs {
+    pub const ADVANCE: u32 = 1;
+    pub const REMAP: u32 = 2;
+
+    /// Particle `i`'s rows, its new one holding the `n` contacts already
+    /// met this step.
+    ///
+    /// # Safety
+    /// `old` and `new` hold `n * slots` records and `order` `n` slots; only
+    /// this thread writes row `i` of `new`, and nothing writes `old`.
+    #[inline(always)]
+    pub unsafe fn row<'a>(self, i: usize, n: u32) -> Row<'a, f32> {
+        let s = self.slots as usize;
+        let from = if self.mode & Self::REMAP != 0 {
+            *self.order.at(i) as usize
+        } else {
+            i
+        };
+        let old = if from < self.n as usize {
+            core::slice::from_raw_parts(self.old.at(from * s), s)
+        } else {
+            &[]
+        };
+        Row {
+            old,
+            new: core::slice::from_raw_parts_mut(self.new.at(i * s), s),
+            n,
+            advance: self.mode & Self::ADVANCE != 0,
+        }
+    }
+}
+
 /// The flat contact family: sorted, unsorted (through `order`) and
 /// array-of-structures (`aos`, which `blaze_pack_aos` fills) layouts.
 #[repr(C)]
@@ -220,6 +272,7 @@ pub struct ContactArgs {
     pub order: DevPtr<u32>,
     pub aos: DevPtr<ParticleAos<f32>>,
     pub sums: DevPtr<ContactSum<f32>>,
+    pub history: HistoryArgs,
 }
 
 /// The world family: walls, mesh walls and drag.
@@ -236,6 +289,7 @@ pub struct WorldArgs {
     pub mesh_cells: DevPtr<u32>,
     pub mesh_items: DevPtr<u32>,
     pub sums: DevPtr<ContactSum<f32>>,
+    pub history: HistoryArgs,
     pub n_types: u32,
     pub n_planes: u32,
     pub n_walls: u32,
@@ -299,7 +353,8 @@ pub struct StatsArgs {
     pub count_discharge: u32,
     pub gravity: Vec3,
     pub discharge: Plane<f32>,
-    pub _pad: u32,
+    /// Contact-store slots per particle; 0 without a store.
+    pub history_slots: u32,
 }
 
 impl StatsArgs {
@@ -319,6 +374,7 @@ impl StatsArgs {
             gravity: self.gravity,
             discharge: self.discharge,
             count_discharge: self.count_discharge != 0,
+            history_slots: self.history_slots,
         }
     }
 }

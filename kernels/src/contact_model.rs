@@ -22,7 +22,7 @@ use crate::params::ContactParams;
 
 /// Everything one contact remembers between steps.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactHistory<R: Scalar> {
     /// Tangential spring displacement `s` (m), in the tangent plane.
     pub shear: V3<R>,
@@ -31,8 +31,10 @@ pub struct ContactHistory<R: Scalar> {
     pub roll: V3<R>,
     /// Twist angle of the twisting spring (rad).
     pub twist: R,
-    /// Pads the f32 layout to 32 bytes: two aligned 16-byte loads a slot.
-    pub _pad: R,
+    /// Whom the contact is with (`crate::history::particle_key`,
+    /// `crate::history::wall_key`); `crate::history::NO_PARTNER` (0) marks
+    /// a free slot. Makes the f32 layout 32 bytes.
+    pub partner: u32,
 }
 
 impl<R: Scalar> ContactHistory<R> {
@@ -41,7 +43,7 @@ impl<R: Scalar> ContactHistory<R> {
         shear: <V3<R> as Vector3<R>>::ZERO,
         roll: <V3<R> as Vector3<R>>::ZERO,
         twist: R::ZERO,
-        _pad: R::ZERO,
+        partner: 0,
     };
 }
 
@@ -465,8 +467,8 @@ pub fn twisting_torque<R: Scalar>(
 
 macro_rules! pod_f32 {
     ($($t:ident),*) => {$(
-        // SAFETY: every field is a 4-byte f32 or a glam Vec3 (3 x f32,
-        // align 4) under repr(C): no padding, and any bit pattern is valid.
+        // SAFETY: every field is a 4-byte f32 or u32, or a glam Vec3 (3 x
+        // f32, align 4), under repr(C): no padding, and any bit pattern is valid.
         unsafe impl bytemuck::Zeroable for $t<f32> {}
         unsafe impl bytemuck::Pod for $t<f32> {}
     )*};
@@ -919,7 +921,7 @@ mod tests {
             kn: 1e5,
             eta: 0.0,
             mu: 0.5,
-            gamma: 0.0,
+            ..ContactParams::default()
         };
         let mut c = hooke_with_history(&p, KT_OVER_KN_LAMMPS, GAMMAT_OVER_GAMMAN_LAMMPS);
         c.gamma_t = (c.kt * 2.0 * m / 7.0).sqrt(); // half critical for the rolling mode

@@ -5,10 +5,17 @@
 //! once from each side.
 //!
 //! `FRICTION` and `DRAG` are fixed per scene: a scene without friction or
-//! drag compiles to a pass without that work.
+//! drag compiles to a pass without that work. The contact store is a type
+//! parameter ([`ContactMemory`]): with [`NoMemory`] the passes are the
+//! history-free ones, with a [`Row`](crate::history::Row) the pairs whose
+//! law has a tangential spring (`kt > 0`) read and keep their history.
 
+use crate::contact_model::{
+    normal_force, rolling_cdt, tangential_force, ContactCoefficients, ContactHistory,
+};
 use crate::force_law::{contact_force, drag_force, predicted_velocity, ContactGeom};
 use crate::grid::{cell_key, for_each_neighbour};
+use crate::history::{particle_key, wall_key, ContactMemory, NoMemory};
 use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
 use crate::params::{
     pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane, Triangle, SHAPE_SPHERE,
@@ -79,6 +86,8 @@ pub struct StateView<'a, R: Scalar> {
     pub ptype: &'a [TypeId],
     /// Orientations; read only for polyhedra.
     pub quat: &'a [Q<R>],
+    /// Stable scene ids, the contact store's keys; read only with a store.
+    pub id: &'a [u32],
 }
 
 /// How the particle pass reads particles: the memory layout is the
@@ -90,6 +99,9 @@ pub trait ParticleSource<R: Scalar> {
     /// Velocity, last acceleration and angular velocity.
     fn motion(&self, k: usize) -> Option<(V3<R>, V3<R>, V3<R>)>;
     fn rot(&self, k: usize) -> Option<Q<R>>;
+    /// The contact store's key of the particle at `k`, from its stable
+    /// scene id.
+    fn key(&self, k: usize) -> u32;
 }
 
 impl<R: Scalar> ParticleSource<R> for StateView<'_, R> {
@@ -108,6 +120,10 @@ impl<R: Scalar> ParticleSource<R> for StateView<'_, R> {
     #[inline(always)]
     fn rot(&self, k: usize) -> Option<Q<R>> {
         self.quat.get(k).copied()
+    }
+    #[inline(always)]
+    fn key(&self, k: usize) -> u32 {
+        particle_key(self.id.get(k).copied().unwrap_or(k as u32))
     }
 }
 
@@ -136,6 +152,10 @@ impl<R: Scalar> ParticleSource<R> for Unsorted<'_, R> {
     fn rot(&self, k: usize) -> Option<Q<R>> {
         self.state.rot(k)
     }
+    #[inline(always)]
+    fn key(&self, k: usize) -> u32 {
+        self.state.key(k)
+    }
 }
 
 impl<R: Scalar> ParticleSource<R> for &[ParticleAos<R>] {
@@ -155,6 +175,11 @@ impl<R: Scalar> ParticleSource<R> for &[ParticleAos<R>] {
     #[inline(always)]
     fn rot(&self, _k: usize) -> Option<Q<R>> {
         Some(Q::<R>::IDENTITY)
+    }
+    /// The ablation runs without a contact store.
+    #[inline(always)]
+    fn key(&self, k: usize) -> u32 {
+        particle_key(k as u32)
     }
 }
 
@@ -237,36 +262,114 @@ fn point_velocity<R: Scalar, const SPIN: bool>(
     }
 }
 
-#[inline(always)]
-fn accumulate<R: Scalar, const FRICTION: bool, const SPIN: bool>(
-    sum: &mut ContactSum<R>,
-    c: &ContactGeom<R>,
-    centre: V3<R>,
+/// One contact as its law reads it.
+#[derive(Clone, Copy)]
+struct Touch<R: Scalar> {
+    geom: ContactGeom<R>,
+    /// Body 1's material point at the contact relative to body 2's.
     vel12: V3<R>,
+    /// Body 1's angular velocity relative to body 2's.
+    omega12: V3<R>,
+    /// The contact store's key of body 2.
+    partner: u32,
+}
+
+/// The force on body 1 of one contact, and the torque on it besides the
+/// force's moment (rolling resistance). With a store and a pair law with a
+/// tangential spring (`kt > 0`): the normal force of eq. 2, the spring of
+/// [`tangential_force`] with the pair's `gamma` as its damping, and, with
+/// `roll_mu > 0`, the `cdt` rolling torque; the new record is kept. Else
+/// the history-free law of eqs. 2-3 (a store still keeps the contact's key,
+/// so that every contact has its slot).
+#[inline(always)]
+fn contact_law<R: Scalar, const FRICTION: bool, M: ContactMemory<R>>(
+    t: &Touch<R>,
+    p: &ContactParams<R>,
+    mem: &mut M,
+    dt: R,
+) -> (V3<R>, V3<R>) {
+    let none = V3::<R>::ZERO;
+    if !M::ON {
+        return (contact_force::<R, FRICTION>(&t.geom, t.vel12, p), none);
+    }
+    if !(FRICTION && p.kt > R::ZERO) {
+        mem.keep(ContactHistory {
+            partner: t.partner,
+            ..ContactHistory::ZERO
+        });
+        return (contact_force::<R, FRICTION>(&t.geom, t.vel12, p), none);
+    }
+    let old = mem.recall(t.partner);
+    let n = t.geom.normal12;
+    let k = ContactCoefficients {
+        kn: p.kn,
+        kt: p.kt,
+        gamma_n: p.eta,
+        gamma_t: p.gamma,
+    };
+    let fn_mag = normal_force(&k, t.geom.depth, t.vel12.dot(n));
+    let step = if mem.advances() { dt } else { R::ZERO };
+    let tang = tangential_force(old.shear, n, t.vel12, step, &k, p.mu, fn_mag);
+    let roll = if p.roll_mu > R::ZERO {
+        rolling_cdt(t.omega12, n, p.kn * t.geom.depth, p.roll_mu, p.r_roll)
+    } else {
+        none
+    };
+    mem.keep(ContactHistory {
+        shear: tang.shear,
+        ..old
+    });
+    (n * (-fn_mag) + tang.force, roll)
+}
+
+/// Adds one contact's force and torque on body 1 (centre `centre`) to
+/// `sum`; returns the force and the rolling torque.
+#[inline(always)]
+fn accumulate<R: Scalar, const FRICTION: bool, const SPIN: bool, M: ContactMemory<R>>(
+    sum: &mut ContactSum<R>,
+    t: &Touch<R>,
+    centre: V3<R>,
     params: &ContactParams<R>,
-) {
-    let f = contact_force::<R, FRICTION>(c, vel12, params);
+    mem: &mut M,
+    dt: R,
+) -> (V3<R>, V3<R>) {
+    let (f, roll) = contact_law::<R, FRICTION, M>(t, params, mem, dt);
     sum.force += f;
     if SPIN {
         // eq. 4; a normal force through the centre of a sphere has no moment.
-        sum.torque += (c.point - centre).cross(f);
+        sum.torque += (t.geom.point - centre).cross(f) + roll;
     }
-    sum.max_overlap = sum.max_overlap.max(c.depth);
+    sum.max_overlap = sum.max_overlap.max(t.geom.depth);
+    (f, roll)
+}
+
+/// Body 1 of a wall contact, as every wall of its pass reads it.
+struct WallBody<R: Scalar> {
+    pos: V3<R>,
+    /// End-of-step predicted velocity.
+    vel: V3<R>,
+    w: V3<R>,
+    dt: R,
 }
 
 /// One wall contact of a particle: its force (and, with `SPIN`, torque) and
 /// count. `SPIN`: the contact feels rotation (friction, or a polyhedron).
 #[inline(always)]
-fn wall_hit<R: Scalar, const FRICTION: bool, const SPIN: bool>(
+fn wall_hit<R: Scalar, const FRICTION: bool, const SPIN: bool, M: ContactMemory<R>>(
     sum: &mut ContactSum<R>,
-    c: &ContactGeom<R>,
-    vel1: V3<R>,
-    w1: V3<R>,
-    pos1: V3<R>,
+    geom: ContactGeom<R>,
+    partner: u32,
+    b: &WallBody<R>,
     params: &ContactParams<R>,
+    mem: &mut M,
 ) {
-    let vel12 = point_velocity::<R, SPIN>(vel1, w1, pos1, c.point);
-    accumulate::<R, FRICTION, SPIN>(sum, c, pos1, vel12, params);
+    let t = Touch {
+        geom,
+        vel12: point_velocity::<R, SPIN>(b.vel, b.w, b.pos, geom.point),
+        omega12: b.w,
+        partner,
+    };
+    accumulate::<R, FRICTION, SPIN, M>(sum, &t, b.pos, params, mem, b.dt);
     sum.wall_contacts += 1;
 }
 
@@ -423,11 +526,18 @@ impl<R: Scalar> ContactSum<R> {
 
 /// The contact of particle `j` on `b`: narrow phase, then the force law.
 #[inline(always)]
-fn pair_on<R: Scalar, S: ParticleSource<R>, const FRICTION: bool, const POLY: bool>(
+fn pair_on<
+    R: Scalar,
+    S: ParticleSource<R>,
+    const FRICTION: bool,
+    const POLY: bool,
+    M: ContactMemory<R>,
+>(
     b: &Body<'_, R>,
     j: usize,
     src: &S,
     inp: &PairInputs<'_, R>,
+    mem: &mut M,
 ) -> Option<PairForce<R>> {
     let (pos2, t2) = src.pos_type(j)?;
     let type2 = inp.types.get(t2 as usize)?;
@@ -447,12 +557,19 @@ fn pair_on<R: Scalar, S: ParticleSource<R>, const FRICTION: bool, const POLY: bo
     } else {
         b.vel - vel2
     };
+    let t = Touch {
+        geom: c,
+        vel12,
+        omega12: b.w - w2,
+        partner: if M::ON { src.key(j) } else { 0 },
+    };
     let mut one = ContactSum::ZERO;
     let torque2 = if FRICTION || POLY {
-        accumulate::<R, FRICTION, true>(&mut one, &c, b.pos, vel12, params);
-        (c.point - pos2).cross(-one.force)
+        let (f, roll) =
+            accumulate::<R, FRICTION, true, M>(&mut one, &t, b.pos, params, mem, inp.dt);
+        (c.point - pos2).cross(-f) - roll
     } else {
-        accumulate::<R, FRICTION, false>(&mut one, &c, b.pos, vel12, params);
+        accumulate::<R, FRICTION, false, M>(&mut one, &t, b.pos, params, mem, inp.dt);
         V3::<R>::ZERO
     };
     Some(PairForce {
@@ -465,17 +582,20 @@ fn pair_on<R: Scalar, S: ParticleSource<R>, const FRICTION: bool, const POLY: bo
 }
 
 /// Sum of the contact forces of every other particle on particle `i` (an
-/// index of `src`). `POLY`: the scene has polyhedra.
+/// index of `src`). `POLY`: the scene has polyhedra. `mem`: particle `i`'s
+/// contact store, or [`NoMemory`].
 #[inline(always)]
 pub fn particle_contacts<
     R: Scalar,
     S: ParticleSource<R>,
     const FRICTION: bool,
     const POLY: bool,
+    M: ContactMemory<R>,
 >(
     i: usize,
     src: &S,
     inp: &PairInputs<'_, R>,
+    mem: &mut M,
 ) -> ContactSum<R> {
     let mut sum = ContactSum::ZERO;
     let Some(b) = Body::read::<S, POLY>(i, src, inp) else {
@@ -486,7 +606,7 @@ pub fn particle_contacts<
         if j == i {
             return;
         }
-        if let Some(p) = pair_on::<R, S, FRICTION, POLY>(&b, j, src, inp) {
+        if let Some(p) = pair_on::<R, S, FRICTION, POLY, M>(&b, j, src, inp, mem) {
             sum.add(&p);
         }
     });
@@ -539,7 +659,7 @@ pub fn particle_contacts_split<R: Scalar, S: ParticleSource<R>, const FRICTION: 
                 return;
             }
         }
-        if let Some(p) = pair_on::<R, S, FRICTION, true>(&b, j, src, inp) {
+        if let Some(p) = pair_on::<R, S, FRICTION, true, _>(&b, j, src, inp, &mut NoMemory) {
             sum.add(&p);
         }
     });
@@ -565,7 +685,7 @@ pub fn candidate_contact<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
     inp: &PairInputs<'_, R>,
 ) -> PairForce<R> {
     Body::read::<S, true>(i, src, inp)
-        .and_then(|b| pair_on::<R, S, FRICTION, true>(&b, j, src, inp))
+        .and_then(|b| pair_on::<R, S, FRICTION, true, _>(&b, j, src, inp, &mut NoMemory))
         .unwrap_or(PairForce::NONE)
 }
 
@@ -632,12 +752,22 @@ pub fn gather_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
 }
 
 /// Adds wall contacts and drag on particle `i` to `sum`. A polyhedron
-/// meets a wall at each vertex behind it.
+/// meets a wall at each vertex behind it. `mem`: particle `i`'s contact
+/// store, after its particle contacts, or [`NoMemory`]. Wall contacts are
+/// keyed by plane (or the plane count plus the mesh triangle) and feature:
+/// the polyhedron's vertex, or a triangle edge after the vertices.
 #[inline(always)]
-pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool, const POLY: bool>(
+pub fn world_contacts<
+    R: Scalar,
+    const FRICTION: bool,
+    const DRAG: bool,
+    const POLY: bool,
+    M: ContactMemory<R>,
+>(
     i: usize,
     mut sum: ContactSum<R>,
     inp: &WorldInputs<'_, R>,
+    mem: &mut M,
 ) -> ContactSum<R> {
     let s = &inp.state;
     let (Some(&pos1), Some(&v1), Some(&a1), Some(&w1), Some(&t1)) = (
@@ -652,7 +782,12 @@ pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool, const P
     let Some(type1) = inp.types.get(t1 as usize) else {
         return sum;
     };
-    let vel1 = predicted_velocity(v1, a1, inp.dt);
+    let b = WallBody {
+        pos: pos1,
+        vel: predicted_velocity(v1, a1, inp.dt),
+        w: w1,
+        dt: inp.dt,
+    };
     let poly = if POLY && type1.shape != SHAPE_SPHERE {
         inp.shapes.get(type1.shape as usize - 1)
     } else {
@@ -672,15 +807,17 @@ pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool, const P
                 if (pos1 - plane.point).dot(plane.normal) >= type1.radius {
                     continue;
                 }
-                contact_polyhedron_plane(shape, &pose1, plane, |c| {
-                    wall_hit::<R, FRICTION, true>(&mut sum, &c, vel1, w1, pos1, params)
+                contact_polyhedron_plane(shape, &pose1, plane, |k, c| {
+                    let key = wall_key(w as u32, k);
+                    wall_hit::<R, FRICTION, true, M>(&mut sum, c, key, &b, params, mem)
                 });
             }
             None => {
                 let Some(c) = contact_sphere_plane(pos1, type1.radius, plane) else {
                     continue;
                 };
-                wall_hit::<R, FRICTION, FRICTION>(&mut sum, &c, vel1, w1, pos1, params);
+                let key = wall_key(w as u32, 0);
+                wall_hit::<R, FRICTION, FRICTION, M>(&mut sum, c, key, &b, params, mem);
             }
         }
     }
@@ -697,20 +834,23 @@ pub fn world_contacts<R: Scalar, const FRICTION: bool, const DRAG: bool, const P
         else {
             continue;
         };
+        let item = inp.planes.len() as u32 + t;
         match poly {
-            Some(shape) => contact_polyhedron_triangle(shape, &pose1, tri, |c| {
-                wall_hit::<R, FRICTION, true>(&mut sum, &c, vel1, w1, pos1, params)
+            Some(shape) => contact_polyhedron_triangle(shape, &pose1, tri, |k, c| {
+                let key = wall_key(item, k);
+                wall_hit::<R, FRICTION, true, M>(&mut sum, c, key, &b, params, mem)
             }),
             None => {
                 let Some(c) = contact_sphere_triangle(pos1, type1.radius, tri) else {
                     continue;
                 };
-                wall_hit::<R, FRICTION, FRICTION>(&mut sum, &c, vel1, w1, pos1, params);
+                let key = wall_key(item, 0);
+                wall_hit::<R, FRICTION, FRICTION, M>(&mut sum, c, key, &b, params, mem);
             }
         }
     }
     if DRAG {
-        sum.force += drag_force(vel1, inp.drag);
+        sum.force += drag_force(b.vel, inp.drag);
     }
     sum
 }

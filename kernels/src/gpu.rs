@@ -13,6 +13,7 @@ use crate::args::{ContactArgs, DriftArgs, GridArgs, KickArgs, ScanArgs, StatsArg
 use crate::discharge::discharge_particle;
 use crate::forces::{particle_contacts, world_contacts, ParticleAos, Unsorted};
 use crate::grid::hash_position;
+use crate::history::NoMemory;
 use crate::integrate::{drift_compensated, kick_particle};
 use crate::sort::{chunk_scan, chunk_sum, insertion_sort};
 use crate::stats::chunk_partial;
@@ -204,10 +205,14 @@ entries!([] entry "blaze_gather" (a: GridArgs) {
     *d.id.at(i) = *s.id.at(o);
 });
 
-entries!([FRICTION "friction", POLY "poly"] entry "blaze_contacts" (a: ContactArgs) {
+entries!([FRICTION "friction", POLY "poly", HISTORY "history"] entry "blaze_contacts" (a: ContactArgs) {
     let Some(i) = item(a.state.n) else { return };
     let (view, inp) = (a.state.view(), a.tables.inputs());
-    *a.sums.at(i) = particle_contacts::<f32, _, FRICTION, POLY>(i, &view, &inp);
+    *a.sums.at(i) = if HISTORY {
+        particle_contacts::<f32, _, FRICTION, POLY, _>(i, &view, &inp, &mut a.history.row(i, 0))
+    } else {
+        particle_contacts::<f32, _, FRICTION, POLY, _>(i, &view, &inp, &mut NoMemory)
+    };
 });
 
 // Frictionless contacts with the state left in scene order: thread `i` is
@@ -219,7 +224,7 @@ entries!([] entry "blaze_contacts_unsorted" (a: ContactArgs) {
         order: a.order.slice(a.state.n),
     };
     let inp = a.tables.inputs();
-    *a.sums.at(i) = particle_contacts::<f32, _, false, false>(i, &src, &inp);
+    *a.sums.at(i) = particle_contacts::<f32, _, false, false, _>(i, &src, &inp, &mut NoMemory);
 });
 
 // Frictionless contacts reading an array-of-structures copy of the state.
@@ -227,7 +232,7 @@ entries!([] entry "blaze_contacts_aos" (a: ContactArgs) {
     let Some(i) = item(a.state.n) else { return };
     let src: &[ParticleAos<f32>] = a.aos.slice(a.state.n);
     let inp = a.tables.inputs();
-    *a.sums.at(i) = particle_contacts::<f32, _, false, false>(i, &src, &inp);
+    *a.sums.at(i) = particle_contacts::<f32, _, false, false, _>(i, &src, &inp, &mut NoMemory);
 });
 
 entries!([] entry "blaze_pack_aos" (a: ContactArgs) {
@@ -242,11 +247,20 @@ entries!([] entry "blaze_pack_aos" (a: ContactArgs) {
     };
 });
 
-entries!([FRICTION "friction", DRAG "drag", POLY "poly"] entry "blaze_world" (a: WorldArgs) {
+// With a contact store, the last pass over a particle's contacts: it
+// continues the row where the particle contacts left it, and frees the rest.
+entries!([FRICTION "friction", DRAG "drag", POLY "poly", HISTORY "history"] entry "blaze_world" (a: WorldArgs) {
     let Some(i) = item(a.state.n) else { return };
     let inp = a.inputs();
     let out = a.sums.at(i);
-    *out = world_contacts::<f32, FRICTION, DRAG, POLY>(i, *out, &inp);
+    *out = if HISTORY {
+        let mut row = a.history.row(i, (*out).contacts);
+        let sum = world_contacts::<f32, FRICTION, DRAG, POLY, _>(i, *out, &inp, &mut row);
+        row.close();
+        sum
+    } else {
+        world_contacts::<f32, FRICTION, DRAG, POLY, _>(i, *out, &inp, &mut NoMemory)
+    };
 });
 
 // Without polyhedra, inertia is isotropic and needs no body frame.

@@ -48,6 +48,7 @@ mod gpu_dynamic;
 #[cfg(any(target_arch = "nvptx64", feature = "gpu-lint"))]
 mod gpu_split;
 pub mod grid;
+pub mod history;
 pub mod integrate;
 #[cfg(feature = "std")]
 pub mod mass;

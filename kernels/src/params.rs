@@ -26,6 +26,8 @@ pub struct ParticleType<R: Scalar> {
 
 /// Linear spring-dashpot parameters of one contact pair (type-type or
 /// wall-type). Damping is already resolved for the pair's effective mass.
+/// `kt = 0`: the history-free tangential law of eq. 3; `kt > 0` (in a scene
+/// with a contact store): a tangential spring with history.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct ContactParams<R: Scalar> {
@@ -35,8 +37,16 @@ pub struct ContactParams<R: Scalar> {
     pub eta: R,
     /// Coulomb friction coefficient mu.
     pub mu: R,
-    /// Tangential viscous coefficient gamma (N s/m) of eq. 3.
+    /// Tangential viscous coefficient gamma (N s/m): of eq. 3, or the
+    /// tangential spring's dashpot.
     pub gamma: R,
+    /// Tangential spring stiffness k_t (N/m); 0 for the history-free law.
+    pub kt: R,
+    /// Rolling friction coefficient mu_r of the `cdt` torque; 0 for none.
+    pub roll_mu: R,
+    /// Rolling radius (m): the effective radius of the pair.
+    pub r_roll: R,
+    pub _pad: R,
 }
 
 /// An infinite plane wall. Particles live on the side `normal` points to.
@@ -154,7 +164,7 @@ pod_f32!(
 
 const _: () = {
     assert!(core::mem::size_of::<ParticleType<f32>>() == 44);
-    assert!(core::mem::size_of::<ContactParams<f32>>() == 16);
+    assert!(core::mem::size_of::<ContactParams<f32>>() == 32);
     assert!(core::mem::size_of::<Plane<f32>>() == 24);
     assert!(core::mem::size_of::<Triangle<f32>>() == 56);
     assert!(core::mem::size_of::<GridParams<f32>>() == 36);

@@ -24,13 +24,16 @@ impl Flags {
     pub const POLY: Flags = Flags(1 << 2);
     /// Angular velocity and orientation evolve.
     pub const ROTATION: Flags = Flags(1 << 3);
+    /// Some contact law has a tangential spring: the contact store.
+    pub const HISTORY: Flags = Flags(1 << 4);
 
     /// Each flag with its symbol suffix, in the order suffixes are written.
-    pub const NAMES: [(Flags, &'static str); 4] = [
+    pub const NAMES: [(Flags, &'static str); 5] = [
         (Flags::FRICTION, "friction"),
         (Flags::DRAG, "drag"),
         (Flags::POLY, "poly"),
         (Flags::ROTATION, "rotation"),
+        (Flags::HISTORY, "history"),
     ];
 
     pub const fn contains(self, f: Flags) -> bool {
@@ -147,8 +150,11 @@ impl Family {
     /// The flags the family is compiled over.
     pub const fn varies(self) -> Flags {
         match self {
-            Family::Contacts => Flags::FRICTION.union(Flags::POLY),
-            Family::World => Flags::FRICTION.union(Flags::DRAG).union(Flags::POLY),
+            Family::Contacts => Flags::FRICTION.union(Flags::POLY).union(Flags::HISTORY),
+            Family::World => Flags::FRICTION
+                .union(Flags::DRAG)
+                .union(Flags::POLY)
+                .union(Flags::HISTORY),
             // Without polyhedra the inertia is isotropic and needs no frame.
             Family::Kick => Flags::POLY.union(Flags::ROTATION),
             Family::SplitRows

@@ -3,6 +3,7 @@
 
 use crate::discharge::{below, REMOVED};
 use crate::forces::ContactSum;
+use crate::history::overflow;
 use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
 use crate::params::{ParticleType, Plane};
 
@@ -65,6 +66,10 @@ pub struct StatsPartial {
     /// Particles below the discharge plane or removed there, and their mass.
     pub discharged: u64,
     pub discharged_mass: f64,
+    /// Contacts that found no slot in the contact store (evaluated from a
+    /// fresh record, not kept), and the slot of one particle with one.
+    pub history_overflow: u64,
+    pub history_overflow_slot: u64,
 }
 
 // SAFETY: repr(C) of 8-byte fields only: no padding.
@@ -85,6 +90,8 @@ pub struct StatsInputs<'a, R: Scalar> {
     /// Particles below it count as discharged (when `count_discharge`).
     pub discharge: Plane<R>,
     pub count_discharge: bool,
+    /// Contact-store slots per particle; 0 without a store.
+    pub history_slots: u32,
 }
 
 /// Partial sums over particles `start..end`.
@@ -154,6 +161,13 @@ pub fn chunk_partial<R: Scalar>(
             p.near_parallel_slot = k as u64;
         }
         p.near_parallel += sum.near_parallel as u64;
+        if inp.history_slots > 0 {
+            let lost = overflow(sum.contacts, sum.wall_contacts, inp.history_slots);
+            if lost > 0 && p.history_overflow == 0 {
+                p.history_overflow_slot = k as u64;
+            }
+            p.history_overflow += lost as u64;
+        }
         let m = ty.mass.to_f64();
         p.mass += m;
         p.moment[0] += m * pos.x().to_f64();
@@ -195,4 +209,8 @@ pub fn merge_partial(a: &mut StatsPartial, b: &StatsPartial) {
     a.near_parallel += b.near_parallel;
     a.discharged += b.discharged;
     a.discharged_mass += b.discharged_mass;
+    if b.history_overflow > 0 && a.history_overflow == 0 {
+        a.history_overflow_slot = b.history_overflow_slot;
+    }
+    a.history_overflow += b.history_overflow;
 }

@@ -7,12 +7,14 @@
 
 use std::time::Instant;
 
+use blaze_kernels::contact_model::ContactHistory;
 use blaze_kernels::discharge::discharge_particle;
 use blaze_kernels::forces::{
     candidate_contact, evaluates, gather_contacts, particle_contacts, particle_contacts_split,
     world_contacts, CandidateRows, ContactSum, MeshView, PairForce, PairInputs, StateView,
     WorldInputs, MAX_CANDIDATES,
 };
+use blaze_kernels::history::{NoMemory, Row};
 use blaze_kernels::integrate::{acceleration, drift_compensated, kick_particle};
 use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
 use blaze_kernels::{with_flags, Scalar, Vector3};
@@ -20,9 +22,11 @@ use rayon::prelude::*;
 
 use super::tables::Tables;
 use super::{
-    reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK,
+    reduce_partials, step_stats, store_records, store_rows, Backend, ParticleRow, PhaseTimes,
+    StepStats, STATS_CHUNK,
 };
 use crate::engine::grid::Grid;
+use crate::engine::model::ContactRecord;
 use crate::engine::model::{Model, NarrowPhase};
 use crate::engine::state::{compensated_position, State};
 use crate::error::{Error, Result};
@@ -40,6 +44,8 @@ pub struct CpuBackend<R: Scalar> {
     /// The dynamic narrow phase's split, run with rayon in place of device
     /// launches (see [`NarrowPhase::Dynamic`]); `None`: the flat pass.
     split: Option<Split<R>>,
+    /// The contact store, for scenes with tangential history.
+    store: Option<Store<R>>,
     steps: u64,
     times: PhaseTimes,
     /// The mesh walls' gates, which open between steps.
@@ -54,10 +60,56 @@ pub struct CpuBackend<R: Scalar> {
 /// tested, 5-10 % slower (bench/RESULTS.md).
 pub fn splits(model: &Model) -> bool {
     model.flags.polyhedra
+        && !model.flags.history
         && match model.narrow_phase {
             NarrowPhase::Flat => false,
             NarrowPhase::Dynamic | NarrowPhase::Split | NarrowPhase::Auto => true,
         }
+}
+
+/// The contact store: `slots` records per particle, last step's rows
+/// (`old`) and this step's (`new`), swapped after each force evaluation.
+#[derive(Default)]
+struct Store<R: Scalar> {
+    old: Vec<ContactHistory<R>>,
+    new: Vec<ContactHistory<R>>,
+    slots: usize,
+    /// The grid was re-sorted since `old` was written: particle `i`'s old
+    /// row is that of slot `order[i]`.
+    remap: bool,
+    /// Springs grow in this evaluation (not in the initial one).
+    advance: bool,
+}
+
+impl<R: Scalar> Store<R> {
+    /// The store of `model`'s first state (its `initial_contacts`), rows
+    /// in scene order: the state's order before the first sort.
+    fn new(model: &Model, n: usize, slots: usize) -> Self {
+        Store {
+            old: store_rows(&model.initial_contacts, n, slots),
+            new: vec![ContactHistory::ZERO; n * slots],
+            slots,
+            remap: false,
+            advance: false,
+        }
+    }
+
+    /// Particle `i`'s old row and its new one, holding `n` contacts.
+    fn row<'a>(
+        old: &'a [ContactHistory<R>],
+        new: &'a mut [ContactHistory<R>],
+        from: usize,
+        n: u32,
+        advance: bool,
+    ) -> Row<'a, R> {
+        let s = new.len();
+        Row {
+            old: old.get(from * s..(from + 1) * s).unwrap_or(&[]),
+            new,
+            n,
+            advance,
+        }
+    }
 }
 
 /// The candidate rows and their forces, `MAX_CANDIDATES` per particle.
@@ -85,12 +137,16 @@ impl<R: Scalar> CpuBackend<R> {
                 n_cand: vec![0; n],
                 pair_out: vec![PairForce::NONE; n * MAX_CANDIDATES],
             }),
+            store: model
+                .flags
+                .history
+                .then(|| Store::new(model, n, model.contact_slots as usize)),
             steps: model.start_step,
             times: PhaseTimes::default(),
             mesh: model.mesh_grid.clone(),
         };
         b.rebuild_grid();
-        b.forces();
+        b.forces(false);
         let (types, gravity) = (&b.tables.types, b.tables.gravity);
         (
             b.state.acc.par_iter_mut(),
@@ -124,6 +180,9 @@ impl<R: Scalar> CpuBackend<R> {
 
     fn rebuild_grid(&mut self) {
         let t = Instant::now();
+        if let Some(st) = &mut self.store {
+            st.remap = true;
+        }
         self.grid.sort(&self.state.pos);
         self.scratch.gather_from(&self.state, &self.grid.order);
         std::mem::swap(&mut self.state, &mut self.scratch);
@@ -131,8 +190,17 @@ impl<R: Scalar> CpuBackend<R> {
         self.times.sort += t.elapsed();
     }
 
-    fn forces(&mut self) {
-        with_flags!(self.tables.flags; FRICTION, DRAG, POLY => self.forces_with::<FRICTION, DRAG, POLY>())
+    /// One force evaluation; `advance`: springs grow (every step's, not
+    /// the initial one, as LAMMPS' setup).
+    fn forces(&mut self, advance: bool) {
+        if let Some(st) = &mut self.store {
+            st.advance = advance;
+        }
+        with_flags!(self.tables.flags; FRICTION, DRAG, POLY => self.forces_with::<FRICTION, DRAG, POLY>());
+        if let Some(st) = &mut self.store {
+            std::mem::swap(&mut st.old, &mut st.new);
+            st.remap = false;
+        }
     }
 
     fn view(&self) -> StateView<'_, R> {
@@ -144,6 +212,7 @@ impl<R: Scalar> CpuBackend<R> {
             angvel: &s.angvel,
             ptype: &s.ptype,
             quat: &s.quat,
+            id: &s.id,
         }
     }
 
@@ -185,25 +254,71 @@ impl<R: Scalar> CpuBackend<R> {
         let t = Instant::now();
         let mut sums = std::mem::take(&mut self.sums);
         let mut split = self.split.take();
-        match (&mut split, POLY) {
-            (Some(sp), true) => self.split_contacts::<FRICTION>(&mut sums, sp),
+        let mut store = self.store.take();
+        match (&mut split, &mut store, POLY) {
+            (_, Some(st), _) => self.stored_contacts::<FRICTION, POLY>(&mut sums, st),
+            (Some(sp), None, true) => self.split_contacts::<FRICTION>(&mut sums, sp),
             _ => {
                 let (view, inp) = (self.view(), self.pair_inputs());
                 sums.par_iter_mut().enumerate().for_each(|(i, out)| {
-                    *out = particle_contacts::<R, _, FRICTION, POLY>(i, &view, &inp)
+                    *out =
+                        particle_contacts::<R, _, FRICTION, POLY, _>(i, &view, &inp, &mut NoMemory)
                 });
             }
         }
         let t2 = Instant::now();
         self.times.contact += t2 - t;
-        if self.tables.has_world() {
-            let winp = self.world_inputs();
-            sums.par_iter_mut().enumerate().for_each(|(i, out)| {
-                *out = world_contacts::<R, FRICTION, DRAG, POLY>(i, *out, &winp)
-            });
+        match &mut store {
+            Some(st) => self.stored_world::<FRICTION, DRAG, POLY>(&mut sums, st),
+            None if self.tables.has_world() => {
+                let winp = self.world_inputs();
+                sums.par_iter_mut().enumerate().for_each(|(i, out)| {
+                    *out =
+                        world_contacts::<R, FRICTION, DRAG, POLY, _>(i, *out, &winp, &mut NoMemory)
+                });
+            }
+            None => {}
         }
-        (self.sums, self.split) = (sums, split);
+        (self.sums, self.split, self.store) = (sums, split, store);
         self.times.world += t2.elapsed();
+    }
+
+    /// The flat contact pass with the contact store.
+    fn stored_contacts<const FRICTION: bool, const POLY: bool>(
+        &self,
+        sums: &mut [ContactSum<R>],
+        st: &mut Store<R>,
+    ) {
+        let (view, inp) = (self.view(), self.pair_inputs());
+        let (old, order, remap, advance) = (&st.old, &self.grid.order, st.remap, st.advance);
+        (sums.par_iter_mut(), st.new.par_chunks_mut(st.slots))
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(i, (out, new))| {
+                let from = if remap { order[i] as usize } else { i };
+                let mut row = Store::row(old, new, from, 0, advance);
+                *out = particle_contacts::<R, _, FRICTION, POLY, _>(i, &view, &inp, &mut row);
+            });
+    }
+
+    /// The world pass with the contact store: each particle's row goes on
+    /// from its particle contacts, and is closed.
+    fn stored_world<const FRICTION: bool, const DRAG: bool, const POLY: bool>(
+        &self,
+        sums: &mut [ContactSum<R>],
+        st: &mut Store<R>,
+    ) {
+        let winp = self.world_inputs();
+        let (old, order, remap, advance) = (&st.old, &self.grid.order, st.remap, st.advance);
+        (sums.par_iter_mut(), st.new.par_chunks_mut(st.slots))
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(i, (out, new))| {
+                let from = if remap { order[i] as usize } else { i };
+                let mut row = Store::row(old, new, from, out.contacts, advance);
+                *out = world_contacts::<R, FRICTION, DRAG, POLY, _>(i, *out, &winp, &mut row);
+                row.close();
+            });
     }
 
     /// The dynamic narrow phase's three stages with rayon.
@@ -358,7 +473,7 @@ impl<R: Scalar> Backend for CpuBackend<R> {
         if self.steps % self.sort_interval as u64 == 0 {
             self.rebuild_grid();
         }
-        self.forces();
+        self.forces(true);
         self.kick_all();
         self.steps += 1;
         Ok(())
@@ -378,6 +493,7 @@ impl<R: Scalar> Backend for CpuBackend<R> {
             gravity: self.tables.gravity,
             discharge: self.tables.discharge,
             count_discharge: self.tables.count_discharge,
+            history_slots: self.store.as_ref().map_or(0, |st| st.slots as u32),
         };
         let partials: Vec<StatsPartial> = (0..n.div_ceil(STATS_CHUNK))
             .into_par_iter()
@@ -455,6 +571,13 @@ impl<R: Scalar> Backend for CpuBackend<R> {
             self.tables.triangles = self.mesh.triangles_as::<R>();
         }
         Ok(())
+    }
+
+    fn contact_store(&mut self) -> Result<Vec<ContactRecord>> {
+        Ok(match &self.store {
+            Some(st) => store_records(&st.old, st.slots, &self.state.id),
+            None => Vec::new(),
+        })
     }
 
     fn set_gravity(&mut self, g: [f64; 3]) -> Result<()> {

@@ -18,9 +18,10 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use blaze_kernels::args::{
-    ContactArgs, DevPtr, DriftArgs, GridArgs, KickArgs, PairTables, ScanArgs, StatePtrs, StatsArgs,
-    WorldArgs,
+    ContactArgs, DevPtr, DriftArgs, GridArgs, HistoryArgs, KickArgs, PairTables, ScanArgs,
+    StatePtrs, StatsArgs, WorldArgs,
 };
+use blaze_kernels::contact_model::ContactHistory;
 use blaze_kernels::dynamic::{DynArgs, CHILD_BLOCK, PARENT_BLOCK, SPLIT_SPREAD};
 use blaze_kernels::forces::{ContactSum, ParticleAos};
 use blaze_kernels::params::{ContactParams, ParticleType, Plane, Triangle};
@@ -42,9 +43,11 @@ pub use super::cuda_module::{
 use super::device_buf::DeviceBuf;
 use super::tables::Tables;
 use super::{
-    reduce_partials, step_stats, Backend, ParticleRow, PhaseTimes, StepStats, STATS_CHUNK,
+    reduce_partials, step_stats, store_records, store_rows, Backend, ParticleRow, PhaseTimes,
+    StepStats, STATS_CHUNK,
 };
 use crate::engine::grid::Grid;
+use crate::engine::model::ContactRecord;
 use crate::engine::model::{Model, NarrowPhase};
 use crate::engine::state::{compensated_position, State};
 use crate::error::{Error, Result};
@@ -195,6 +198,22 @@ pub struct CudaBackend {
     dynamic: Option<DynamicPhase>,
     /// The split phase runs: the pair threads launched from the host.
     split: bool,
+    /// The contact store, for scenes with tangential history.
+    store: Option<DeviceStore>,
+}
+
+/// The contact store on the device: two sets of rows, `slots` records per
+/// particle; a force evaluation reads `rows[old]` and writes the other,
+/// then `old` flips. With a rebuild every step it flips with the state
+/// parity, so each captured graph holds the right pair.
+struct DeviceStore {
+    rows: [DeviceBuf<ContactHistory<f32>>; 2],
+    old: usize,
+    slots: u32,
+    /// The grid was re-sorted since `rows[old]` was written.
+    remap: bool,
+    /// Springs grow in this evaluation (not in the initial one).
+    advance: bool,
 }
 
 /// What a constructor failure at `what` means for the user.
@@ -261,6 +280,24 @@ impl CudaBackend {
         let sums = DeviceBuf::zeros(&stream, n).map_err(oom("the force sums", n))?;
         let partials =
             DeviceBuf::zeros(&stream, n.div_ceil(STATS_CHUNK)).map_err(oom("the statistics", n))?;
+        let store = match model.flags.history {
+            false => None,
+            true => {
+                let slots = model.contact_slots as usize;
+                let first = store_rows::<f32>(&model.initial_contacts, n, slots);
+                let err = oom("the contact store", n);
+                Some(DeviceStore {
+                    rows: [
+                        DeviceBuf::upload(&stream, &first).map_err(&err)?,
+                        DeviceBuf::zeros(&stream, n * slots).map_err(&err)?,
+                    ],
+                    old: 0,
+                    slots: model.contact_slots,
+                    remap: false,
+                    advance: false,
+                })
+            }
+        };
         let mut b = CudaBackend {
             device: loaded.device,
             ptx_target: loaded.ptx_target,
@@ -288,6 +325,7 @@ impl CudaBackend {
             use_graphs: true,
             dynamic: None,
             split: loaded.split,
+            store,
             _module: loaded.module,
             funcs,
             stream,
@@ -307,6 +345,9 @@ impl CudaBackend {
             .map_err(|e| b.launch_error("the initial grid", e))?;
         b.forces()
             .map_err(|e| b.launch_error("the initial forces", e))?;
+        if let Some(s) = &mut b.store {
+            s.advance = true;
+        }
         b.init_acceleration()
             .map_err(|e| b.launch_error("the initial forces", e))?;
         b.stream
@@ -369,6 +410,8 @@ impl CudaBackend {
                 order: g.order.ptr(st),
                 aos: DevPtr::NULL,
                 sums,
+                // Filled in at each launch (`history_args`).
+                history: bytemuck::Zeroable::zeroed(),
             },
             world: WorldArgs {
                 state,
@@ -380,6 +423,7 @@ impl CudaBackend {
                 mesh_cells: d.mesh_cells.ptr(st),
                 mesh_items: d.mesh_items.ptr(st),
                 sums,
+                history: bytemuck::Zeroable::zeroed(),
                 n_types,
                 n_planes: t.planes.len() as u32,
                 n_walls: t.n_walls,
@@ -411,8 +455,29 @@ impl CudaBackend {
                 count_discharge: t.count_discharge as u32,
                 gravity: t.gravity,
                 discharge: t.discharge,
-                _pad: 0,
+                history_slots: self.store.as_ref().map_or(0, |s| s.slots),
             },
+        }
+    }
+
+    /// The contact store's block for the next force evaluation (a null
+    /// one without a store).
+    fn history_args(&self) -> HistoryArgs {
+        use bytemuck::Zeroable;
+        let Some(s) = &self.store else {
+            return HistoryArgs::zeroed();
+        };
+        let st = &self.stream;
+        let mode =
+            (s.advance as u32) * HistoryArgs::ADVANCE + (s.remap as u32) * HistoryArgs::REMAP;
+        HistoryArgs {
+            old: s.rows[s.old].ptr(st),
+            new: s.rows[1 - s.old].ptr(st),
+            order: self.grid.order.ptr(st),
+            n: self.n as u32,
+            slots: s.slots,
+            mode,
+            _pad: 0,
         }
     }
 
@@ -629,6 +694,9 @@ impl CudaBackend {
             unsafe { self.launch(self.kernel(Family::Gather), grid_for(n), a) }?;
             self.cur ^= 1;
         }
+        if let Some(s) = &mut self.store {
+            s.remap = true;
+        }
         Ok(())
     }
 
@@ -640,9 +708,13 @@ impl CudaBackend {
             Layout::Sorted => Family::Contacts,
             Layout::Unsorted => Family::ContactsUnsorted,
         };
-        let a = self.blocks().contacts;
+        let a = ContactArgs {
+            history: self.history_args(),
+            ..self.blocks().contacts
+        };
         // SAFETY: blaze_contacts* and blaze_contacts_unsorted take
-        // ContactArgs of the current state.
+        // ContactArgs of the current state; the store's rows hold n * slots
+        // records and the order n slots.
         unsafe { self.launch(self.kernel(family), grid_for(self.n), a) }
     }
 
@@ -681,9 +753,19 @@ impl CudaBackend {
         if !self.tables.has_world() {
             return Ok(());
         }
-        let a = self.blocks().world;
-        // SAFETY: blaze_world* take WorldArgs of the current state.
-        unsafe { self.launch(self.kernel(Family::World), grid_for(self.n), a) }
+        let a = WorldArgs {
+            history: self.history_args(),
+            ..self.blocks().world
+        };
+        // SAFETY: blaze_world* take WorldArgs of the current state; the
+        // store's block as for the contacts.
+        unsafe { self.launch(self.kernel(Family::World), grid_for(self.n), a) }?;
+        // The world pass is the last to write the store this evaluation.
+        if let Some(s) = &mut self.store {
+            s.old ^= 1;
+            s.remap = false;
+        }
+        Ok(())
     }
 
     fn forces(&mut self) -> std::result::Result<(), DriverError> {
@@ -789,6 +871,9 @@ impl CudaBackend {
                 .map_err(|e| ("the CUDA graph of one step", e))?;
             self.graph_next ^= 1;
             self.cur ^= 1;
+            if let Some(s) = &mut self.store {
+                s.old ^= 1;
+            }
             return Ok(());
         }
         self.step_launches(rebuild)?;
@@ -1084,6 +1169,16 @@ impl Backend for CudaBackend {
 
     /// The kick and statistics blocks carry gravity by value, and captured
     /// graphs hold the blocks they were captured with: both are rebuilt.
+    fn contact_store(&mut self) -> Result<Vec<ContactRecord>> {
+        let Some(s) = &self.store else {
+            return Ok(Vec::new());
+        };
+        let e = |err| self.launch_error("reading back the contact store", err);
+        let rows = s.rows[s.old].download(&self.stream).map_err(e)?;
+        let id = self.states[self.cur].id.download(&self.stream).map_err(e)?;
+        Ok(store_records(&rows, s.slots as usize, &id))
+    }
+
     fn set_gravity(&mut self, g: [f64; 3]) -> Result<()> {
         let gravity = blaze_kernels::math::v3::<f32>(g);
         self.tables.gravity = gravity;

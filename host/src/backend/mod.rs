@@ -11,8 +11,13 @@ pub mod tables;
 
 use std::time::Duration;
 
+use blaze_kernels::contact_model::ContactHistory;
+use blaze_kernels::history::NO_PARTNER;
+use blaze_kernels::math::{to_f64x3, v3};
 use blaze_kernels::stats::{merge_partial, StatsPartial};
+use blaze_kernels::Scalar;
 
+use crate::engine::model::ContactRecord;
 use crate::error::Result;
 
 /// One particle's state in f64, in scene order.
@@ -62,6 +67,10 @@ pub struct StepStats {
     /// Device-side launches of the dynamic narrow phase that failed since
     /// the start (their pairs were evaluated by the parent instead).
     pub launch_failures: u64,
+    /// Contacts (counted from each particle's side) that found no slot in
+    /// the contact store, and the slot of one particle with one.
+    pub history_overflow: u64,
+    pub history_overflow_slot: u64,
 }
 
 /// Wall time spent in each phase of the step.
@@ -127,6 +136,8 @@ pub fn step_stats(t: &StatsPartial, n: usize, step: u64, dt: f64) -> StepStats {
         discharged_mass: t.discharged_mass,
         flow_rate: 0.0,
         launch_failures: 0,
+        history_overflow: t.history_overflow,
+        history_overflow_slot: t.history_overflow_slot,
     }
 }
 
@@ -153,4 +164,60 @@ pub trait Backend {
     fn open_gates_now(&mut self) -> Result<()>;
     /// Steering: gravity from the next step on (m/s²).
     fn set_gravity(&mut self, g: [f64; 3]) -> Result<()>;
+    /// The contact store's records, by particle id (none without one).
+    fn contact_store(&mut self) -> Result<Vec<ContactRecord>>;
+}
+
+/// The records of a contact store's rows (`slots` per state slot, `id`
+/// giving each slot's particle), sorted by particle id, in f64.
+pub fn store_records<R: Scalar>(
+    rows: &[ContactHistory<R>],
+    slots: usize,
+    id: &[u32],
+) -> Vec<ContactRecord> {
+    let mut out: Vec<ContactRecord> = rows
+        .chunks(slots.max(1))
+        .zip(id)
+        .flat_map(|(row, &id)| {
+            row.iter()
+                .filter(|h| h.partner != NO_PARTNER)
+                .map(move |h| ContactRecord {
+                    id,
+                    history: ContactHistory {
+                        shear: v3::<f64>(to_f64x3::<R>(h.shear)),
+                        roll: v3::<f64>(to_f64x3::<R>(h.roll)),
+                        twist: h.twist.to_f64(),
+                        partner: h.partner,
+                    },
+                })
+        })
+        .collect();
+    out.sort_by_key(|r| r.id);
+    out
+}
+
+/// Rows of `slots` records per particle in scene order, holding `records`
+/// (a particle's beyond `slots` are dropped, as a full row drops them).
+pub fn store_rows<R: Scalar>(
+    records: &[ContactRecord],
+    n: usize,
+    slots: usize,
+) -> Vec<ContactHistory<R>> {
+    let mut rows = vec![ContactHistory::<R>::ZERO; n * slots];
+    let mut used = vec![0usize; n];
+    for r in records {
+        let k = r.id as usize;
+        let Some(u) = used.get_mut(k) else { continue };
+        if *u < slots {
+            let h = &r.history;
+            rows[k * slots + *u] = ContactHistory {
+                shear: v3::<R>(to_f64x3::<f64>(h.shear)),
+                roll: v3::<R>(to_f64x3::<f64>(h.roll)),
+                twist: R::lit(h.twist),
+                partner: h.partner,
+            };
+            *u += 1;
+        }
+    }
+    rows
 }

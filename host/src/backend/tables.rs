@@ -63,9 +63,13 @@ impl<R: Scalar> Tables<R> {
         self.types.len() as u32
     }
 
-    /// Whether the world pass has anything to do.
+    /// Whether the world pass has anything to do: with a contact store it
+    /// always has, since it closes each particle's row.
     pub fn has_world(&self) -> bool {
-        !self.planes.is_empty() || !self.triangles.is_empty() || self.flags.contains(Flags::DRAG)
+        !self.planes.is_empty()
+            || !self.triangles.is_empty()
+            || self.flags.contains(Flags::DRAG)
+            || self.flags.contains(Flags::HISTORY)
     }
 }
 
@@ -76,6 +80,10 @@ fn contact_params<R: Scalar>(p: &ContactParams<f64>) -> ContactParams<R> {
         eta: R::lit(p.eta),
         mu: R::lit(p.mu),
         gamma: R::lit(p.gamma),
+        kt: R::lit(p.kt),
+        roll_mu: R::lit(p.roll_mu),
+        r_roll: R::lit(p.r_roll),
+        _pad: R::ZERO,
     }
 }
 
@@ -87,6 +95,7 @@ pub fn kernel_flags(f: &ModelFlags) -> Flags {
         (f.drag, Flags::DRAG),
         (f.polyhedra, Flags::POLY),
         (f.rotation, Flags::ROTATION),
+        (f.history, Flags::HISTORY),
     ]
     .into_iter()
     .filter(|(on, _)| *on)

@@ -50,6 +50,7 @@ pub struct Guard {
     /// Warnings so far (each cause once).
     pub warnings: Vec<String>,
     warned_parallel: bool,
+    warned_overflow: bool,
     warned_launches: bool,
 }
 
@@ -68,6 +69,7 @@ impl Guard {
                 .fold(f64::INFINITY, f64::min),
             warnings: Vec::new(),
             warned_parallel: false,
+            warned_overflow: false,
             warned_launches: false,
         }
     }
@@ -124,6 +126,15 @@ impl Guard {
                 "step {}: {} device-side launch(es) of the dynamic narrow phase failed; their pairs ran in \
                  the parent threads instead (correct, slower)",
                 s.step, s.launch_failures
+            ));
+        }
+        if s.history_overflow > 0 && !self.warned_overflow {
+            self.warned_overflow = true;
+            let r = b.row_at_slot(s.history_overflow_slot)?;
+            self.warnings.push(format!(
+                "step {}: {} contact(s) found no slot in the contact store (particle {} has more contacts than \
+                 simulation.contact_slots); they ran without tangential history this step. Raise contact_slots",
+                s.step, s.history_overflow, r.id
             ));
         }
         if s.near_parallel > 0 && !self.warned_parallel {

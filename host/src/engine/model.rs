@@ -9,6 +9,7 @@
 //! checks what it changes: the `with_*` methods here, and
 //! [`crate::engine::restart`]'s `stop_at` and `resume`.
 
+use blaze_kernels::contact_model::ContactHistory;
 use blaze_kernels::params::{ContactParams, ParticleType, Plane};
 use blaze_kernels::{Scalar, Vector3, V3};
 
@@ -116,6 +117,14 @@ pub struct ParticleInit {
     pub angvel: [f64; 3],
 }
 
+/// One contact-store record of particle `id` (`contacts.csv` of a
+/// checkpoint).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactRecord {
+    pub id: u32,
+    pub history: ContactHistory<f64>,
+}
+
 /// What physics a scene needs; a backend compiles in no more than this.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ModelFlags {
@@ -128,6 +137,8 @@ pub struct ModelFlags {
     pub rotation: bool,
     /// Some particle type is a polyhedron.
     pub polyhedra: bool,
+    /// Some contact law has a tangential spring: the contact store.
+    pub history: bool,
 }
 
 /// How the polyhedron narrow phase runs (`--narrow-phase`, or the scene's
@@ -214,6 +225,12 @@ pub struct Model {
     pub start_step: u64,
     pub sort_interval: u32,
     pub narrow_phase: NarrowPhase,
+    /// Contact-store slots per particle (`simulation.contact_slots`); 0
+    /// when no law has history.
+    pub contact_slots: u32,
+    /// The contact store the run starts from (a resumed run's; empty from
+    /// a scene), by particle id.
+    pub initial_contacts: Vec<ContactRecord>,
     pub cell_size: f64,
     pub domain: ([f64; 3], [f64; 3]),
     pub particles: Vec<ParticleInit>,
@@ -283,13 +300,27 @@ impl Model {
         Ok(Model { particles, ..self })
     }
 
-    /// The same model with another narrow phase (`--narrow-phase`); every
-    /// value is valid for every model.
-    pub fn with_narrow_phase(self, narrow_phase: NarrowPhase) -> Model {
-        Model {
+    /// The same model with another narrow phase (`--narrow-phase`). With
+    /// tangential history only the flat phase runs (`auto` is flat).
+    pub fn with_narrow_phase(self, narrow_phase: NarrowPhase) -> Result<Model> {
+        let narrow_phase = match (self.flags.history, narrow_phase) {
+            (false, np) => np,
+            (true, NarrowPhase::Auto | NarrowPhase::Flat) => NarrowPhase::Flat,
+            (true, np) => {
+                return Err(Error::BadOption {
+                    option: "--narrow-phase".into(),
+                    value: np.name().into(),
+                    reason: format!(
+                        "{} has tangential history, which runs the flat narrow phase only",
+                        self.source
+                    ),
+                })
+            }
+        };
+        Ok(Model {
             narrow_phase,
             ..self
-        }
+        })
     }
 
     fn bad(&self, field: &str, value: impl ToString, reason: impl Into<String>) -> Error {
@@ -302,7 +333,56 @@ impl Model {
     }
 }
 
+/// One contact law in words, for `blaze check`.
+fn law_words(p: &ContactParams<f64>) -> String {
+    let mut s = format!("linear K_N {:.3e} N/m", p.kn);
+    if p.mu == 0.0 {
+        s.push_str(", frictionless");
+    } else if p.kt > 0.0 {
+        s.push_str(&format!(
+            ", mu {}, tangential history (k_t {:.3e} N/m, gamma_t {:.3e} N s/m)",
+            p.mu, p.kt, p.gamma
+        ));
+        if p.roll_mu > 0.0 {
+            s.push_str(&format!(
+                ", rolling cdt (mu_r {}, R_r {:.3e} m)",
+                p.roll_mu, p.r_roll
+            ));
+        }
+    } else {
+        s.push_str(&format!(
+            ", mu {}, viscous tangential (gamma {:.3e} N s/m)",
+            p.mu, p.gamma
+        ));
+    }
+    s
+}
+
 impl Model {
+    /// The law of every type pair and wall-type pair, in words.
+    pub fn describe_laws(&self) -> Vec<String> {
+        let n = self.types.len();
+        let mut out = Vec::new();
+        for a in 0..n {
+            for b in a..n {
+                if let Some(p) = self.pair_params.get(a * n + b) {
+                    let (x, y) = (&self.types[a].name, &self.types[b].name);
+                    out.push(format!("{x} x {y}: {}", law_words(p)));
+                }
+            }
+        }
+        let walls = self.walls.iter().map(|w| w.name.clone());
+        let meshes = self.meshes.iter().map(|m| m.name.clone());
+        for (w, wall) in walls.chain(meshes).enumerate() {
+            for (t, ty) in self.types.iter().enumerate() {
+                if let Some(p) = self.wall_params.get(w * n + t) {
+                    out.push(format!("{} x wall {wall}: {}", ty.name, law_words(p)));
+                }
+            }
+        }
+        out
+    }
+
     /// The discharge plane (horizontal, facing up), and whether particles
     /// below it are counted and removed.
     pub fn discharge_plane<R: Scalar>(&self) -> (Plane<R>, bool, bool) {

@@ -39,10 +39,12 @@ pub enum StatKind {
     CentreOfMass,
     /// Needs a `[discharge]` section.
     Discharge,
+    /// Contacts without a slot in the contact store (scenes with history).
+    ContactOverflow,
 }
 
 impl StatKind {
-    pub const ALL: [StatKind; 11] = [
+    pub const ALL: [StatKind; 12] = [
         StatKind::KeTrans,
         StatKind::KeRot,
         StatKind::PeGrav,
@@ -54,6 +56,7 @@ impl StatKind {
         StatKind::MaxSpeed,
         StatKind::CentreOfMass,
         StatKind::Discharge,
+        StatKind::ContactOverflow,
     ];
 
     pub fn name(self) -> &'static str {
@@ -69,6 +72,7 @@ impl StatKind {
             StatKind::MaxSpeed => "max_speed",
             StatKind::CentreOfMass => "centre_of_mass",
             StatKind::Discharge => "discharge",
+            StatKind::ContactOverflow => "contact_overflow",
         }
     }
 
@@ -90,6 +94,7 @@ impl StatKind {
             StatKind::MaxSpeed => &["max_speed_m_per_s"],
             StatKind::CentreOfMass => &["com_x_m", "com_y_m", "com_z_m"],
             StatKind::Discharge => &["discharged", "discharged_mass_kg", "flow_rate_kg_per_s"],
+            StatKind::ContactOverflow => &["contact_overflow"],
         }
     }
 }

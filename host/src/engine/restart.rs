@@ -18,10 +18,11 @@ use blaze_kernels::stats::particle_energy;
 use blaze_kernels::{Rotation, Q};
 
 use crate::backend::ParticleRow;
-use crate::engine::model::{Model, ParticleInit};
+use crate::engine::model::{ContactRecord, Model, ParticleInit};
 use crate::engine::plan::OutputPlan;
-use crate::io::output::{read_particles, stats_header, StatsTable};
+use crate::io::output::{read_contacts, read_particles, stats_header, StatsTable};
 use crate::{Error, Result};
+use blaze_kernels::history::{NO_PARTNER, WALL_KEY};
 use blaze_kernels::math::v3;
 
 /// What a resumed run takes from the run it continues.
@@ -172,11 +173,74 @@ pub fn resume(model: Model, output: &OutputPlan, dir: &Path) -> Result<(Model, R
         _ => Vec::new(),
     };
 
+    let contacts = if model.flags.history {
+        checkpoint_contacts(&model, dir)?
+    } else {
+        Vec::new()
+    };
     let resume = Resume {
         stats_rows,
         discharge_history,
     };
-    Ok((resumed(model, &rows, step), resume))
+    let model = Model {
+        initial_contacts: contacts,
+        ..resumed(model, &rows, step)
+    };
+    Ok((model, resume))
+}
+
+/// The contact store a checkpoint of a scene with tangential history
+/// carries (`contacts.csv`), each record checked against the scene: a
+/// resumed bed keeps the springs that hold it.
+fn checkpoint_contacts(model: &Model, dir: &Path) -> Result<Vec<ContactRecord>> {
+    let path = dir.join("contacts.csv");
+    if !path.is_file() {
+        return Err(Error::BadOption {
+            option: "--resume".into(),
+            value: dir.display().to_string(),
+            reason: format!(
+                "no contacts.csv there: {} has tangential history, and a checkpoint of it carries its \
+                 contact store (a run without history, or a failed one, writes none)",
+                model.source
+            ),
+        });
+    }
+    let records = read_contacts(&path)?;
+    let n = model.particles.len() as u64;
+    let items = (model.walls.len() + model.mesh_grid.triangles.len()) as u64;
+    for (k, r) in records.iter().enumerate() {
+        let p = r.history.partner;
+        let partner_ok = if p & WALL_KEY != 0 {
+            u64::from((p & !WALL_KEY) >> 8) < items
+        } else {
+            p != NO_PARTNER && u64::from(p) <= n
+        };
+        let field = |what: &str| format!("line {}: {what}", k + 2);
+        let value = |field: String, value: String, reason: String| Error::SceneValue {
+            file: path.display().to_string(),
+            field,
+            value,
+            reason,
+        };
+        if u64::from(r.id) >= n {
+            return Err(value(
+                field("id"),
+                r.id.to_string(),
+                format!("{} has {n} particles", model.source),
+            ));
+        }
+        if !partner_ok {
+            return Err(value(
+                field("partner"),
+                p.to_string(),
+                format!(
+                    "names no particle (1..={n}) or wall feature of {}",
+                    model.source
+                ),
+            ));
+        }
+    }
+    Ok(records)
 }
 
 /// `model` from `step` on, in the state of `rows` (checked against it).

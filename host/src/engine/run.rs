@@ -11,7 +11,8 @@ use crate::engine::plan::OutputPlan;
 use crate::engine::sim::{build_backend, Device, Precision};
 use crate::error::{Error, Result};
 use crate::io::output::{
-    particle_line, stats_header, stats_line, write_atomic, AtomicFile, PARTICLE_HEADER,
+    particle_line, stats_header, stats_line, write_atomic, write_contacts, AtomicFile,
+    PARTICLE_HEADER,
 };
 
 #[derive(Clone, Debug)]
@@ -233,6 +234,9 @@ pub fn run_model_observed(
         t.commit()?;
     }
     write_final(&dir.join("final.csv"), backend.as_mut())?;
+    if model.flags.history {
+        write_contacts(&dir.join("contacts.csv"), &backend.contact_store()?)?;
+    }
     visuals.finish()?;
     crate::io::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots"))?;
     let steps = last_step - model.start_step;

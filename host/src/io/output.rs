@@ -6,7 +6,10 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use blaze_kernels::contact_model::ContactHistory;
+
 use crate::backend::{ParticleRow, StepStats};
+use crate::engine::model::ContactRecord;
 use crate::engine::plan::StatKind;
 use crate::error::{Error, Result};
 
@@ -154,6 +157,7 @@ pub fn stats_line(s: &StepStats, kinds: &[StatKind]) -> String {
                 format!("{:.9e}", s.discharged_mass),
                 format!("{:.6e}", s.flow_rate),
             ],
+            StatKind::ContactOverflow => vec![s.history_overflow.to_string()],
         };
         for v in vals {
             out.push(',');
@@ -243,4 +247,80 @@ pub fn read_particles(path: &Path) -> Result<Vec<ParticleRow>> {
         });
     }
     Ok(rows)
+}
+
+/// `contacts.csv` of a checkpoint: the contact store, a record a line.
+pub const CONTACTS_HEADER: &str =
+    "id,partner,shear_x_m,shear_y_m,shear_z_m,roll_x_Nm,roll_y_Nm,roll_z_Nm,twist_rad";
+
+/// Writes the contact store's records (`path` replaced atomically); each
+/// number in full, so that a resumed run reads back the same values.
+pub fn write_contacts(path: &Path, records: &[ContactRecord]) -> Result<()> {
+    let mut f = AtomicFile::create(path)?;
+    f.write_line(CONTACTS_HEADER)?;
+    for r in records {
+        let h = &r.history;
+        f.write_line(&format!(
+            "{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+            r.id, h.partner, h.shear.x, h.shear.y, h.shear.z, h.roll.x, h.roll.y, h.roll.z, h.twist
+        ))?;
+    }
+    f.commit()
+}
+
+/// Reads `contacts.csv`; the error names the file and the line.
+pub fn read_contacts(path: &Path) -> Result<Vec<ContactRecord>> {
+    let bad = |message: String| Error::SceneSyntax {
+        file: path.display().to_string(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let mut lines = text.lines();
+    if lines.next() != Some(CONTACTS_HEADER) {
+        return Err(bad(format!(
+            "not a blaze contact store: the first line must be {CONTACTS_HEADER}"
+        )));
+    }
+    let mut out = Vec::new();
+    for (k, l) in lines.enumerate() {
+        let v: Vec<&str> = l.split(',').collect();
+        if v.len() != 9 {
+            return Err(bad(format!(
+                "line {}: {} values, expected 9",
+                k + 2,
+                v.len()
+            )));
+        }
+        let num = |i: usize| -> Result<f64> {
+            v[i].parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    bad(format!(
+                        "line {}: column {} is not a finite number: {l}",
+                        k + 2,
+                        i + 1
+                    ))
+                })
+        };
+        let int = |i: usize| -> Result<u32> {
+            v[i].parse::<u32>().map_err(|_| {
+                bad(format!(
+                    "line {}: column {} is not an integer: {l}",
+                    k + 2,
+                    i + 1
+                ))
+            })
+        };
+        out.push(ContactRecord {
+            id: int(0)?,
+            history: ContactHistory {
+                partner: int(1)?,
+                shear: glam::DVec3::new(num(2)?, num(3)?, num(4)?),
+                roll: glam::DVec3::new(num(5)?, num(6)?, num(7)?),
+                twist: num(8)?,
+            },
+        });
+    }
+    Ok(out)
 }

@@ -195,6 +195,19 @@ impl Contact {
         self.0.set("tangential_damping", gamma);
         self
     }
+    /// A tangential spring with history (`tangential = "history"`).
+    pub fn history(mut self) -> Self {
+        self.0.set("tangential", "history");
+        self
+    }
+    pub fn tangential_stiffness(mut self, kt: f64) -> Self {
+        self.0.set("tangential_stiffness", kt);
+        self
+    }
+    pub fn rolling_friction(mut self, mu_r: f64) -> Self {
+        self.0.set("rolling_friction", mu_r);
+        self
+    }
     /// A line written verbatim into the section (a deliberately bad field).
     pub fn raw(mut self, line: &str) -> Self {
         self.0.raw.push(line.to_string());
@@ -565,6 +578,11 @@ impl SceneBuilder {
         self
     }
     /// `"flat"`, `"dynamic"`, `"split"` or `"auto"`.
+    pub fn contact_slots(mut self, n: u64) -> Self {
+        self.simulation.set("contact_slots", n);
+        self
+    }
+
     pub fn narrow_phase(mut self, how: &str) -> Self {
         self.simulation.set("narrow_phase", how);
         self

@@ -45,7 +45,7 @@ impl Resolver<'_> {
                 } else {
                     let mut hit = false;
                     if let Some(sh) = kshapes.get(ty.shape as usize - 1) {
-                        contact_polyhedron_plane(sh, &pose, plane, |_| hit = true);
+                        contact_polyhedron_plane(sh, &pose, plane, |_, _| hit = true);
                     }
                     hit
                 };
@@ -108,7 +108,7 @@ impl Resolver<'_> {
                 if ty.shape == 0 {
                     hit = contact_sphere_triangle(pos, ty.radius, tri).is_some();
                 } else if let Some(sh) = kshapes.get(ty.shape as usize - 1) {
-                    contact_polyhedron_triangle(sh, &pose, tri, |_| hit = true);
+                    contact_polyhedron_triangle(sh, &pose, tri, |_, _| hit = true);
                 }
                 if hit {
                     let wall = meshes

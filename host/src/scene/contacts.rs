@@ -32,6 +32,31 @@ pub(super) struct ContactSpec {
     friction: f64,
     #[serde(default)]
     tangential_damping: Option<f64>,
+    /// "viscous" (eq. 3, the default) or "history" (a tangential spring).
+    #[serde(default)]
+    tangential: Option<String>,
+    tangential_stiffness: Option<f64>,
+    /// mu_r of the `cdt` rolling torque (sphere contacts, with history).
+    rolling_friction: Option<f64>,
+}
+
+/// `kt / K_N` by default (LAMMPS' `gran/hooke/history`): a solid sphere's
+/// tangential mode then has the normal mode's period.
+const KT_OVER_KN: f64 = blaze_kernels::contact_model::KT_OVER_KN_LAMMPS;
+/// `gamma_t / eta` by default (LAMMPS' `gran/hooke/history`).
+const GAMMAT_OVER_ETA: f64 = blaze_kernels::contact_model::GAMMAT_OVER_GAMMAN_LAMMPS;
+
+/// Whether some resolved law has a tangential spring that can act (mu > 0):
+/// the scene then needs the contact store.
+pub(super) fn has_history(pairs: &[ContactParams<f64>], walls: &[ContactParams<f64>]) -> bool {
+    pairs.iter().chain(walls).any(|p| p.mu > 0.0 && p.kt > 0.0)
+}
+
+impl ContactSpec {
+    /// Whether the law has a tangential spring (checked by `check_contact`).
+    fn history(&self) -> bool {
+        self.tangential.as_deref() == Some("history")
+    }
 }
 
 /// The materials and the law of each pair of them; a law keeps the index
@@ -112,6 +137,7 @@ impl Resolver<'_> {
         if let Some(g) = c.tangential_damping {
             self.non_negative(&format!("contact[{i}].tangential_damping"), g)?;
         }
+        self.check_history(i, c)?;
         let given = [
             c.restitution.is_some(),
             c.damping_ratio.is_some(),
@@ -147,6 +173,35 @@ impl Resolver<'_> {
         Ok(())
     }
 
+    /// The tangential law's name, and the fields only a spring has.
+    fn check_history(&self, i: usize, c: &ContactSpec) -> Result<()> {
+        if let Some(t) = &c.tangential {
+            if t != "viscous" && t != "history" {
+                return Err(self.bad(
+                    format!("contact[{i}].tangential"),
+                    format!("{t:?}"),
+                    "must be \"viscous\" (eq. 3, no memory) or \"history\" (a tangential spring)",
+                ));
+            }
+        }
+        for (name, value) in [
+            ("tangential_stiffness", c.tangential_stiffness),
+            ("rolling_friction", c.rolling_friction),
+        ] {
+            let Some(v) = value else { continue };
+            let field = format!("contact[{i}].{name}");
+            if !c.history() {
+                return Err(self.bad(field, v, "needs tangential = \"history\""));
+            }
+            if name == "tangential_stiffness" {
+                self.positive(&field, v)?;
+            } else {
+                self.non_negative(&field, v)?;
+            }
+        }
+        Ok(())
+    }
+
     /// The law between materials `a` and `b`, which `field` needs.
     fn law_for<'s>(
         &self,
@@ -167,8 +222,16 @@ impl Resolver<'_> {
             })
     }
 
-    /// Law `c` (entry `ci`) at effective mass `m_eff`.
-    fn contact_params(&self, ci: usize, c: &ContactSpec, m_eff: f64) -> Result<ContactParams<f64>> {
+    /// Law `c` (entry `ci`) at effective mass `m_eff`; `r_roll`: the
+    /// effective radius of a contact with rolling resistance (a sphere's,
+    /// with a sphere or a wall), none for one with a polyhedron.
+    fn contact_params(
+        &self,
+        ci: usize,
+        c: &ContactSpec,
+        m_eff: f64,
+        r_roll: Option<f64>,
+    ) -> Result<ContactParams<f64>> {
         let zeta = match (c.restitution, c.damping_ratio, c.damping) {
             (Some(e), _, _) => closed_form::damping_ratio_from_restitution(e),
             (_, Some(z), _) => z,
@@ -182,9 +245,27 @@ impl Resolver<'_> {
                 format!("gives damping ratio {zeta:.3} >= 1 for effective mass {m_eff:.3e} kg: overdamped"),
             ));
         }
+        let eta = closed_form::damping_coefficient(zeta, c.stiffness, m_eff);
+        if c.history() {
+            let roll_mu = r_roll.and(c.rolling_friction).unwrap_or(0.0);
+            return Ok(ContactParams {
+                kn: c.stiffness,
+                eta,
+                mu: c.friction,
+                gamma: c.tangential_damping.unwrap_or(GAMMAT_OVER_ETA * eta),
+                kt: c.tangential_stiffness.unwrap_or(KT_OVER_KN * c.stiffness),
+                roll_mu,
+                r_roll: if roll_mu > 0.0 {
+                    r_roll.unwrap_or(0.0)
+                } else {
+                    0.0
+                },
+                _pad: 0.0,
+            });
+        }
         Ok(ContactParams {
             kn: c.stiffness,
-            eta: closed_form::damping_coefficient(zeta, c.stiffness, m_eff),
+            eta,
             mu: c.friction,
             // Default: critical damping of the pair, so the regularised
             // Coulomb law of eq. 3 reaches mu F_N at slip speeds of order
@@ -192,6 +273,7 @@ impl Resolver<'_> {
             gamma: c
                 .tangential_damping
                 .unwrap_or(2.0 * (c.stiffness * m_eff).sqrt()),
+            ..ContactParams::default()
         })
     }
 
@@ -212,7 +294,10 @@ impl Resolver<'_> {
                     types[b].material,
                 )?;
                 let m_eff = closed_form::effective_mass(types[a].mass, types[b].mass);
-                pair_params[a * n_types + b] = self.contact_params(ci, c, m_eff)?;
+                let (ta, tb) = (&types[a], &types[b]);
+                let r_roll = (ta.shape == 0 && tb.shape == 0)
+                    .then(|| ta.radius * tb.radius / (ta.radius + tb.radius));
+                pair_params[a * n_types + b] = self.contact_params(ci, c, m_eff, r_roll)?;
             }
         }
         Ok(pair_params)
@@ -244,7 +329,8 @@ impl Resolver<'_> {
                     *material,
                     ty.material,
                 )?;
-                wall_params.push(self.contact_params(ci, c, ty.mass)?);
+                let r_roll = (ty.shape == 0).then_some(ty.radius);
+                wall_params.push(self.contact_params(ci, c, ty.mass, r_roll)?);
             }
         }
         Ok(wall_params)

@@ -231,6 +231,7 @@ impl Resolver<'_> {
             discharge,
             domain,
             n_particles: placed.particles.len(),
+            history: contacts::has_history(&pair_params, &wall_params),
         };
         let output = self.output_plan(&s.output, &s.render, &cx)?;
 
@@ -258,6 +259,8 @@ impl Resolver<'_> {
             start_step: 0,
             sort_interval: s.simulation.sort_interval,
             narrow_phase: time.narrow_phase,
+            contact_slots: time.contact_slots,
+            initial_contacts: Vec::new(),
             cell_size,
             domain,
             particles: placed.particles,
@@ -279,7 +282,8 @@ fn flags(
     let friction = pair_params
         .iter()
         .chain(wall_params.iter())
-        .any(|p| p.mu > 0.0 && p.gamma > 0.0);
+        .any(|p| p.mu > 0.0 && (p.gamma > 0.0 || p.kt > 0.0));
+    let history = contacts::has_history(pair_params, wall_params);
     let spinning = placed
         .particles
         .iter()
@@ -290,5 +294,6 @@ fn flags(
         drag: drag > 0.0,
         rotation: friction || spinning || polyhedra,
         polyhedra,
+        history,
     }
 }

@@ -63,6 +63,8 @@ pub(super) struct Context<'a> {
     pub(super) discharge: Option<Discharge>,
     pub(super) domain: ([f64; 3], [f64; 3]),
     pub(super) n_particles: usize,
+    /// Some contact law has tangential history (a contact store).
+    pub(super) history: bool,
 }
 
 impl Resolver<'_> {
@@ -76,7 +78,7 @@ impl Resolver<'_> {
         if out.stats_interval == 0 {
             return Err(self.bad("output.stats_interval", 0, "must be at least 1"));
         }
-        let stats = self.stats(out, cx.discharge)?;
+        let stats = self.stats(out, cx.discharge, cx.history)?;
         for (f, v) in [
             ("output.frame_interval", out.frame_interval),
             ("output.vtk_interval", out.vtk_interval),
@@ -99,13 +101,20 @@ impl Resolver<'_> {
     }
 
     /// The statistics columns: all (discharge only with a `[discharge]`
-    /// section) or those named, each once.
-    fn stats(&self, out: &OutputSpec, discharge: Option<Discharge>) -> Result<Vec<StatKind>> {
+    /// section, the contact store's overflow only with one) or those
+    /// named, each once.
+    fn stats(
+        &self,
+        out: &OutputSpec,
+        discharge: Option<Discharge>,
+        history: bool,
+    ) -> Result<Vec<StatKind>> {
         let Some(names) = &out.stats else {
             return Ok(StatKind::ALL
                 .iter()
                 .copied()
                 .filter(|k| *k != StatKind::Discharge || discharge.is_some())
+                .filter(|k| *k != StatKind::ContactOverflow || history)
                 .collect());
         };
         let mut v = Vec::new();

@@ -31,6 +31,17 @@ pub(super) struct SimulationSpec {
     dt_safety: f64,
     #[serde(default)]
     narrow_phase: Option<String>,
+    /// Contact-store slots per particle (scenes with tangential history).
+    #[serde(default = "default_contact_slots")]
+    contact_slots: u32,
+}
+
+/// Contact-store slots per particle: a sphere in a dense bed touches about
+/// 6 to 12 others, a resting polyhedron a wall at up to 4 vertices per
+/// face, and a small grain among large ones more; 16 fits these.
+pub const DEFAULT_CONTACT_SLOTS: u32 = 16;
+fn default_contact_slots() -> u32 {
+    DEFAULT_CONTACT_SLOTS
 }
 
 #[derive(Debug, Deserialize)]
@@ -61,6 +72,8 @@ pub(super) struct Time {
     pub(super) dt: f64,
     pub(super) dt_critical: f64,
     pub(super) steps: u64,
+    /// 0 when no law has history.
+    pub(super) contact_slots: u32,
 }
 
 /// The contact tables the critical step is taken over.
@@ -80,7 +93,15 @@ impl Resolver<'_> {
     ) -> Result<Time> {
         let gravity = self.finite3("simulation.gravity", sim.gravity)?;
         let drag = self.non_negative("simulation.drag", sim.drag)?;
-        let narrow_phase = self.narrow_phase(sim)?;
+        let history = super::contacts::has_history(contacts.pair_params, contacts.wall_params);
+        let narrow_phase = self.narrow_phase(sim, history)?;
+        if !(1..=256).contains(&sim.contact_slots) {
+            return Err(self.bad(
+                "simulation.contact_slots",
+                sim.contact_slots,
+                "must lie in 1..=256",
+            ));
+        }
         if sim.sort_interval == 0 {
             return Err(self.bad("simulation.sort_interval", 0, "must be at least 1"));
         }
@@ -103,19 +124,32 @@ impl Resolver<'_> {
             dt,
             dt_critical,
             steps,
+            contact_slots: if history { sim.contact_slots } else { 0 },
         })
     }
 
-    fn narrow_phase(&self, sim: &SimulationSpec) -> Result<NarrowPhase> {
-        match &sim.narrow_phase {
-            None => Ok(NarrowPhase::Auto),
+    /// The narrow phase; with tangential history only the flat one, which
+    /// evaluates each contact from both sides, each keeping its record.
+    fn narrow_phase(&self, sim: &SimulationSpec, history: bool) -> Result<NarrowPhase> {
+        let np = match &sim.narrow_phase {
+            None => NarrowPhase::Auto,
             Some(v) => NarrowPhase::parse(v).ok_or_else(|| {
                 self.bad(
                     "simulation.narrow_phase",
                     format!("{v:?}"),
                     "must be \"flat\", \"dynamic\", \"split\" or \"auto\"",
                 )
-            }),
+            })?,
+        };
+        match (history, np) {
+            (false, np) => Ok(np),
+            (true, NarrowPhase::Auto | NarrowPhase::Flat) => Ok(NarrowPhase::Flat),
+            (true, np) => Err(self.bad(
+                "simulation.narrow_phase",
+                format!("{:?}", np.name()),
+                "a scene with tangential history runs the flat narrow phase only (the split \
+                 evaluates each pair once and has no contact store yet)",
+            )),
         }
     }
 
@@ -193,15 +227,28 @@ pub fn critical_step(
             t.mass.min(i_min / (t.radius * t.radius))
         }
     };
+    // A tangential spring k_t at the surface moves the contact point with
+    // mass 1 / (1/m + R^2/I): 2/7 m for a solid sphere.
+    let sliding = |t: &TypeDef| {
+        let i_min = t.inertia.iter().cloned().fold(f64::INFINITY, f64::min);
+        1.0 / (1.0 / t.mass + t.radius * t.radius / i_min)
+    };
+    let step = |p: &ContactParams<f64>, m: f64, m_t: f64| {
+        let normal =
+            closed_form::critical_time_step(p.kn, m, closed_form::damping_ratio(p.eta, p.kn, m));
+        if p.kt > 0.0 {
+            let z = closed_form::damping_ratio(p.gamma, p.kt, m_t);
+            normal.min(closed_form::critical_time_step(p.kt, m_t, z))
+        } else {
+            normal
+        }
+    };
     for a in 0..n {
         for b in a..n {
             let p = &pairs[a * n + b];
             let m = closed_form::effective_mass(modal(&types[a]), modal(&types[b]));
-            let dt = closed_form::critical_time_step(
-                p.kn,
-                m,
-                closed_form::damping_ratio(p.eta, p.kn, m),
-            );
+            let m_t = closed_form::effective_mass(sliding(&types[a]), sliding(&types[b]));
+            let dt = step(p, m, m_t);
             if dt < best.0 {
                 best = (dt, format!("contact {} x {}", types[a].name, types[b].name));
             }
@@ -212,12 +259,7 @@ pub fn critical_step(
             let Some(p) = wall_params.get(w * n + t) else {
                 continue;
             };
-            let m = modal(ty);
-            let dt = closed_form::critical_time_step(
-                p.kn,
-                m,
-                closed_form::damping_ratio(p.eta, p.kn, m),
-            );
+            let dt = step(p, modal(ty), sliding(ty));
             if dt < best.0 {
                 best = (dt, format!("contact {} x wall {}", ty.name, wall));
             }

@@ -95,6 +95,45 @@ impl Packing {
     }
 }
 
+/// The benchmark's tangential law.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BenchLaw {
+    /// Eq. 3, no memory (the paper's).
+    Viscous,
+    /// A tangential spring with history: the contact store.
+    History,
+    /// History and the `cdt` rolling torque (mu_r = 0.1, spheres).
+    Rolling,
+}
+
+impl BenchLaw {
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "viscous" => Some(BenchLaw::Viscous),
+            "history" => Some(BenchLaw::History),
+            "rolling" => Some(BenchLaw::Rolling),
+            _ => None,
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            BenchLaw::Viscous => "viscous",
+            BenchLaw::History => "history",
+            BenchLaw::Rolling => "history + rolling",
+        }
+    }
+
+    fn contact(self, mu: f64) -> Contact {
+        let law = Contact::linear(1.0e4).restitution(0.5).friction(mu);
+        match self {
+            BenchLaw::Viscous => law,
+            BenchLaw::History => law.history(),
+            BenchLaw::Rolling => law.history().rolling_friction(0.1),
+        }
+    }
+}
+
 /// The benchmark packing of `n` particles of `shape`.
 pub fn packing_scene_of(n: usize, shape: BenchShape, packing: Packing) -> String {
     packing_builder(n, shape, packing).to_toml()
@@ -102,11 +141,11 @@ pub fn packing_scene_of(n: usize, shape: BenchShape, packing: Packing) -> String
 
 /// [`packing_scene_of`] as a builder, for variants of it.
 pub fn packing_builder(n: usize, shape: BenchShape, packing: Packing) -> SceneBuilder {
-    packing_with_friction(n, shape, packing, 0.4)
+    packing_with_law(n, shape, packing, BenchLaw::Viscous.contact(0.4))
 }
 
-/// The benchmark packing with Coulomb coefficient `mu` on every contact.
-fn packing_with_friction(n: usize, shape: BenchShape, packing: Packing, mu: f64) -> SceneBuilder {
+/// The benchmark packing with the contact law `law` on every contact.
+fn packing_with_law(n: usize, shape: BenchShape, packing: Packing, law: Contact) -> SceneBuilder {
     let nx = ((n as f64 / 2.0).cbrt().ceil() as usize).max(1);
     let nz = n.div_ceil(nx * nx);
     let r = 0.005;
@@ -118,7 +157,6 @@ fn packing_with_friction(n: usize, shape: BenchShape, packing: Packing, mu: f64)
     let w = [0, 1].map(|k| nx as f64 * spacing[k] + 2.0 * margin);
     let h = nz as f64 * spacing[2] + 2.0 * margin + 0.03;
     let (nx, nz) = (nx as u64, nz as u64);
-    let law = Contact::linear(1.0e4).restitution(0.5).friction(mu);
     let bead = ParticleType::new(
         "bead",
         Shape::Builtin(shape.builtin().into(), r),
@@ -177,8 +215,18 @@ pub fn bench_model(n: usize) -> Result<Model> {
 }
 
 pub fn bench_model_of(n: usize, shape: BenchShape, packing: Packing) -> Result<Model> {
+    bench_model_with(n, shape, packing, BenchLaw::Viscous)
+}
+
+/// The benchmark packing under the tangential law `law` (mu = 0.4).
+pub fn bench_model_with(
+    n: usize,
+    shape: BenchShape,
+    packing: Packing,
+    law: BenchLaw,
+) -> Result<Model> {
     parse_scene(
-        &packing_scene_of(n, shape, packing),
+        &packing_with_law(n, shape, packing, law.contact(0.4)).to_toml(),
         &format!("<bench:packing-{n}>"),
         &LoadOptions::default(),
     )
@@ -195,6 +243,7 @@ pub struct BenchSpec {
     pub shape: BenchShape,
     pub packing: Packing,
     pub narrow_phase: NarrowPhase,
+    pub law: BenchLaw,
 }
 
 /// Runs `warmup` untimed steps, then `steps` timed ones. On the GPU the
@@ -211,9 +260,13 @@ pub fn run_bench(spec: &BenchSpec) -> Result<BenchResult> {
         shape,
         packing,
         narrow_phase,
+        law,
     } = *spec;
-    let model = bench_model_of(n, shape, packing)?.with_narrow_phase(narrow_phase);
-    let scene = format!("gravity packing, {}, {}", shape.label(), packing.label());
+    let model = bench_model_with(n, shape, packing, law)?.with_narrow_phase(narrow_phase)?;
+    let mut scene = format!("gravity packing, {}, {}", shape.label(), packing.label());
+    if law != BenchLaw::Viscous {
+        scene.push_str(&format!(", {}", law.label()));
+    }
     let on_gpu = device == Device::Gpu
         || (device == Device::Auto && precision == Precision::F32 && gpu_available());
     if on_gpu {
@@ -310,7 +363,8 @@ impl Ablation {
 /// grid placement shuffled before the scene is resolved, so the model is
 /// built with that order and never rewritten).
 pub fn ablation_model(n: usize) -> Result<Model> {
-    let text = packing_with_friction(n, BenchShape::Sphere, Packing::Loose, 0.0).to_toml();
+    let frictionless = Contact::linear(1.0e4).restitution(0.5);
+    let text = packing_with_law(n, BenchShape::Sphere, Packing::Loose, frictionless).to_toml();
     let name = format!("<bench:ablation-{n}>");
     let placed = parse_scene(&text, &name, &LoadOptions::default())?;
     let mut list = placed.particles.clone();

@@ -68,13 +68,14 @@ impl Check {
 }
 
 /// The cases `blaze validate` knows, in the order it runs them.
-pub const CASES: [&str; 7] = [
+pub const CASES: [&str; 8] = [
     "free-fall-drag",
     "impact-sphere-sphere",
     "impact-sphere-wall",
     "grid-brute-force",
     "cube-at-rest",
     "cube-on-incline",
+    "static-incline",
     "hopper-beverloo",
 ];
 
@@ -87,6 +88,7 @@ pub fn run_case(name: &str, device: Device) -> Result<Vec<Check>> {
         "grid-brute-force" => grid_brute_force(device),
         "cube-at-rest" => cube_at_rest(device),
         "cube-on-incline" => cube_on_incline(device),
+        "static-incline" => static_incline(device),
         "hopper-beverloo" => beverloo(device),
         _ => Err(Error::BadOption {
             option: "--case".into(),
@@ -461,16 +463,28 @@ fn cube_scene(
     mu: f64,
     steps: u64,
 ) -> String {
+    cube_scene_with(
+        plane_normal,
+        q,
+        centre,
+        Contact::linear(CUBE_K).restitution(CUBE_E).friction(mu),
+        steps,
+    )
+}
+
+fn cube_scene_with(
+    plane_normal: [f64; 3],
+    q: [f64; 4],
+    centre: [f64; 3],
+    law: Contact,
+    steps: u64,
+) -> String {
     SceneBuilder::new()
         .dt_auto()
         .steps(steps)
         .stats_interval(1000)
         .material("glass")
-        .contact(
-            "glass",
-            "glass",
-            Contact::linear(CUBE_K).restitution(CUBE_E).friction(mu),
-        )
+        .contact("glass", "glass", law)
         .particle_type(ParticleType::new(
             "cube",
             Shape::Box([CUBE_HALF; 3]),
@@ -661,6 +675,137 @@ pub fn cube_on_incline_with(device: Device, precision: Precision) -> Result<Vec<
         }
     }
     Ok(checks)
+}
+
+/// The cube of the incline cases with a tangential spring at each corner
+/// (`tangential = "history"`, k_t = 2/7 K_N), settled flat on a level
+/// plane, then gravity tilted to theta (the plane inclined) with mu = 0.5,
+/// slowly (over 0.1 s, many tangential periods), so that the statics hold
+/// at every angle on the way. Below the friction angle (10, 15, 20
+/// degrees) the springs hold it: it comes to rest (speed along the plane
+/// below 1e-7 m/s), displaced down the slope by the corner springs'
+/// deflection plus the rocking of its normal springs. The friction at the
+/// base, `m g sin` at a lever arm equal to the half-width, tilts it by
+/// `m g sin / (4 K)` at the centre and moves `m g sin / 4` of normal load
+/// from each uphill corner to each downhill one; an uphill corner's
+/// spring takes `m g sin / 4` until that reaches `mu m g (cos - sin) / 4`
+/// (above 18.4 degrees), then slides and the downhill pair takes the rest.
+/// There (20 degrees) the rest state depends on the path (how far each
+/// ramp step's small transient relaxed the sliding corners from their
+/// cap), and is checked to lie between the uphill pair at its cap and the
+/// uphill pair carrying nothing. Above the friction angle (35 degrees) it
+/// slides at `g (sin - mu cos)`.
+pub fn static_incline(device: Device) -> Result<Vec<Check>> {
+    static_incline_with(device, precisions(device)[0])
+}
+
+/// [`static_incline`] in a chosen precision.
+pub fn static_incline_with(device: Device, precision: Precision) -> Result<Vec<Check>> {
+    const CASE: &str = "static-incline";
+    let (g, mu) = (9.81, 0.5);
+    let m = 2500.0 * (2.0 * CUBE_HALF).powi(3);
+    let kt = blaze_kernels::contact_model::KT_OVER_KN_LAMMPS * CUBE_K;
+    let law = Contact::linear(CUBE_K)
+        .restitution(CUBE_E)
+        .friction(mu)
+        .history();
+    let text = cube_scene_with(
+        [0.0, 0.0, 1.0],
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, CUBE_HALF + 2e-6],
+        law,
+        1,
+    );
+    let model = scene(&text, CASE)?;
+    let steps = |t: f64| (t / model.dt).round() as u64;
+    let tag = precision_name(precision);
+    let mut checks = Vec::new();
+    for theta_deg in [10.0f64, 15.0, 20.0, 35.0] {
+        let th = theta_deg.to_radians();
+        let mut b = build_backend(&model, device, precision)?;
+        for _ in 0..steps(0.1) {
+            b.step()?;
+        }
+        let x0 = b.snapshot()?[0].pos[0];
+        // Downhill is +x.
+        const RAMP: u32 = 200;
+        for k in 1..=RAMP {
+            let a = th * f64::from(k) / f64::from(RAMP);
+            b.set_gravity([g * a.sin(), 0.0, -g * a.cos()])?;
+            for _ in 0..steps(0.1 / f64::from(RAMP)) {
+                b.step()?;
+            }
+        }
+        if th.tan() > mu {
+            let (t1, t2) = (0.05, 0.15);
+            for _ in 0..steps(t1) {
+                b.step()?;
+            }
+            let v1 = b.snapshot()?[0].vel[0];
+            for _ in 0..steps(t2 - t1) {
+                b.step()?;
+            }
+            let v2 = b.snapshot()?[0].vel[0];
+            checks.push(Check {
+                case: CASE.into(),
+                quantity: format!("sliding acceleration (m/s^2), theta={theta_deg} deg, {tag}"),
+                measured: (v2 - v1) / (t2 - t1),
+                expected: g * (th.sin() - mu * th.cos()),
+                criterion: Criterion::RelErr(2e-3),
+            });
+            continue;
+        }
+        for _ in 0..steps(0.2) {
+            b.step()?;
+        }
+        let mut speed = 0.0f64;
+        for _ in 0..steps(0.05) {
+            b.step()?;
+            let r = b.snapshot()?[0];
+            speed = speed.max(r.vel[0].hypot(r.vel[1]));
+        }
+        let r = b.snapshot()?[0];
+        checks.push(Check {
+            case: CASE.into(),
+            quantity: format!(
+                "speed along the slope, last 0.05 s (m/s), theta={theta_deg} deg, {tag}"
+            ),
+            measured: speed,
+            expected: 0.0,
+            criterion: Criterion::AbsErr(1e-7),
+        });
+        let (low, high) = incline_rest_displacement(m, th, mu, kt);
+        let (expected, bound) = if high == low {
+            (low, 1e-3)
+        } else {
+            ((low + high) / 2.0, (high - low) / (high + low))
+        };
+        checks.push(Check {
+            case: CASE.into(),
+            quantity: format!("displacement down the slope (m), theta={theta_deg} deg, {tag}"),
+            measured: r.pos[0] - x0,
+            expected,
+            criterion: Criterion::RelErr(bound),
+        });
+    }
+    Ok(checks)
+}
+
+/// The static displacement of [`static_incline`]'s cube at `theta`: exact
+/// while every corner sticks (the two values equal), else the bracket
+/// from the uphill corners at their Coulomb cap to their carrying nothing.
+fn incline_rest_displacement(m: f64, theta: f64, mu: f64, kt: f64) -> (f64, f64) {
+    let w = m * 9.81;
+    let (sin, cos) = theta.sin_cos();
+    let rock = w * sin / (4.0 * CUBE_K);
+    let at = |uphill: f64| (w * sin - 2.0 * uphill) / (2.0 * kt) + rock;
+    let share = w * sin / 4.0;
+    let cap = mu * w * (cos - sin) / 4.0;
+    if share <= cap {
+        (at(share), at(share))
+    } else {
+        (at(cap), at(0.0))
+    }
 }
 
 /// Beverloo's correlation for the discharge of coarse, cohesionless grains

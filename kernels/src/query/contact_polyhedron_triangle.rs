@@ -2,7 +2,7 @@ use super::Pose;
 use crate::force_law::ContactGeom;
 use crate::math::{Rotation, Scalar, Vector3, V3};
 use crate::params::{Triangle, TRI_EDGE_ABOVE0, TRI_EDGE_BELOW0, TRI_EDGE_FLAT0, TRI_OWNS_EDGE0};
-use crate::shape::ConvexShape;
+use crate::shape::{ConvexShape, MAX_VERTICES};
 
 /// Contacts of a polyhedron (body 1) with a triangle of a mesh wall
 /// (body 2), each reported to `f`:
@@ -30,8 +30,11 @@ use crate::shape::ConvexShape;
 ///   falling past the rim within its depth of the edge and threw it back up
 ///   (the corn hopper's blow-up when its gate opened). A shared convex edge
 ///   is tested by the triangle that owns it.
+///
+/// Each contact comes with its feature: the vertex's index, or
+/// `MAX_VERTICES` plus the edge's.
 #[inline(always)]
-pub fn contact_polyhedron_triangle<R: Scalar, F: FnMut(ContactGeom<R>)>(
+pub fn contact_polyhedron_triangle<R: Scalar, F: FnMut(u32, ContactGeom<R>)>(
     s1: &ConvexShape<R>,
     pose1: &Pose<R>,
     tri: &Triangle<R>,
@@ -92,11 +95,14 @@ pub fn contact_polyhedron_triangle<R: Scalar, F: FnMut(ContactGeom<R>)>(
                     depth,
                 );
             if through {
-                f(ContactGeom {
-                    normal12: -n,
-                    depth,
-                    point: w + n * (depth * R::HALF),
-                });
+                f(
+                    k as u32,
+                    ContactGeom {
+                        normal12: -n,
+                        depth,
+                        point: w + n * (depth * R::HALF),
+                    },
+                );
             }
         }
         k += 1;
@@ -107,7 +113,7 @@ pub fn contact_polyhedron_triangle<R: Scalar, F: FnMut(ContactGeom<R>)>(
         if tri.flags & (TRI_OWNS_EDGE0 << k) != 0 && !neighbour {
             if let (Some(&p), Some(&q)) = (corners.get(k), corners.get((k + 1) % 3)) {
                 if let Some(c) = edge_in_polyhedron(s1, pose1, p, q) {
-                    f(c);
+                    f((MAX_VERTICES + k) as u32, c);
                 }
             }
         }
