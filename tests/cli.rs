@@ -440,16 +440,34 @@ fn check_prints_each_contact_law() {
     let path = write_scene(&dir, "laws.toml", &text);
     let (code, out, err) = blaze(&["check", path.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
-    assert!(out.contains("bead x bead: linear K_N 1.000e4 N/m, mu 0.5, tangential history"), "{out}");
+    assert!(
+        out.contains("bead x bead: linear K_N 1.000e4 N/m, mu 0.5, tangential history"),
+        "{out}"
+    );
     assert!(out.contains("rolling cdt (mu_r 0.1"), "{out}");
-    assert!(out.contains("contact store: 16 slots per particle"), "{out}");
-    let (code, out, _) = blaze(&["check", write_scene(&dir, "base.toml", &base()).to_str().unwrap()]);
+    assert!(
+        out.contains("contact store: 16 slots per particle"),
+        "{out}"
+    );
+    let (code, out, _) = blaze(&[
+        "check",
+        write_scene(&dir, "base.toml", &base()).to_str().unwrap(),
+    ]);
     assert_eq!(code, 0);
-    assert!(out.contains("viscous tangential") && !out.contains("contact store"), "{out}");
+    assert!(
+        out.contains("viscous tangential") && !out.contains("contact store"),
+        "{out}"
+    );
     let bad = scene(Parts {
-        law: Contact::linear(1.0e4).restitution(0.5).raw("tangential = \"spring\""),
+        law: Contact::linear(1.0e4)
+            .restitution(0.5)
+            .raw("tangential = \"spring\""),
         ..Parts::default()
     })
     .to_toml();
-    rejects("bad-tangential", &bad, &["contact[0].tangential", "\"spring\""]);
+    rejects(
+        "bad-tangential",
+        &bad,
+        &["contact[0].tangential", "\"spring\""],
+    );
 }

@@ -416,3 +416,52 @@ fn a_resumed_bed_keeps_its_springs(d: Device) {
     }
 }
 test_device!(resume, a_resumed_bed_keeps_its_springs);
+
+/// The validate case: Hertz impacts against Hertz theory (largest overlap
+/// and duration at three speeds) and the restitution the damping was set
+/// for.
+fn hertz_impacts_follow_hertz_theory(d: Device) {
+    assert_checks(&run_case("hertz-impact", d).expect("case runs"));
+}
+test_device!(hertz_impact, hertz_impacts_follow_hertz_theory);
+
+#[test]
+fn bad_hertz_fields_are_named() {
+    let bead = |law: Contact, elastic: bool| {
+        let b = SceneBuilder::new().dt(1e-7).steps(10);
+        let b = if elastic {
+            b.elastic_material("m", 1e9, 0.3)
+        } else {
+            b.material("m")
+        };
+        b.contact("m", "m", law)
+            .sphere_type("ball", R, RHO, "m")
+            .particles(Particles::list("ball").at([0.0; 3]))
+            .to_toml()
+    };
+    let hertz = Contact::hertz().restitution(0.5).friction(0.5);
+    let (field, reason) = scene_error(&bead(hertz.clone(), false));
+    assert_eq!(field, "contact[0].materials[0]");
+    assert!(reason.contains("youngs_modulus"), "{reason}");
+    let (field, _) = scene_error(&bead(hertz.clone().raw("stiffness = 1000.0"), true));
+    assert_eq!(field, "contact[0].stiffness");
+    // Hertz with the history-free tangential law.
+    let viscous = bead(hertz.clone().raw("tangential = \"viscous\""), true)
+        .replace("tangential = \"history\"\n", "");
+    let (field, reason) = scene_error(&viscous);
+    assert_eq!(field, "contact[0].tangential", "{reason}");
+    let (field, _) = scene_error(&bead(
+        Contact::linear(K).restitution(0.5).raw("normal = \"dmt\""),
+        true,
+    ));
+    assert_eq!(field, "contact[0].normal");
+    let (field, _) = scene_error(
+        &bead(Contact::linear(K).restitution(0.5), true)
+            .replace("poisson_ratio = 0.3", "poisson_ratio = 0.7"),
+    );
+    assert_eq!(field, "material[0].poisson_ratio");
+    // A valid Hertz scene compiles the store's variants in, even without friction.
+    let m = load(&bead(Contact::hertz().restitution(0.5), true));
+    assert!(m.flags.history && !m.flags.friction);
+    assert!(m.pair_params[0].y_eff > 0.0 && m.pair_params[0].kn == 0.0);
+}

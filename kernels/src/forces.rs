@@ -11,7 +11,8 @@
 //! law has a tangential spring (`kt > 0`) read and keep their history.
 
 use crate::contact_model::{
-    normal_force, rolling_cdt, tangential_force, ContactCoefficients, ContactHistory,
+    hertz_mindlin, normal_force, rolling_cdt, tangential_force, ContactCoefficients,
+    ContactHistory, HertzPair,
 };
 use crate::force_law::{contact_force, drag_force, predicted_velocity, ContactGeom};
 use crate::grid::{cell_key, for_each_neighbour};
@@ -276,9 +277,10 @@ struct Touch<R: Scalar> {
 
 /// The force on body 1 of one contact, and the torque on it besides the
 /// force's moment (rolling resistance). With a store and a pair law with a
-/// tangential spring (`kt > 0`): the normal force of eq. 2, the spring of
-/// [`tangential_force`] with the pair's `gamma` as its damping, and, with
-/// `roll_mu > 0`, the `cdt` rolling torque; the new record is kept. Else
+/// tangential spring (`kt > 0`): the normal force of eq. 2 (or Hertz's,
+/// [`coefficients`]), the spring of [`tangential_force`] with the pair's
+/// `gamma` as its damping, and, with `roll_mu > 0`, the `cdt` rolling
+/// torque; the new record is kept. Else
 /// the history-free law of eqs. 2-3 (a store still keeps the contact's key,
 /// so that every contact has its slot).
 #[inline(always)]
@@ -292,7 +294,7 @@ fn contact_law<R: Scalar, const FRICTION: bool, M: ContactMemory<R>>(
     if !M::ON {
         return (contact_force::<R, FRICTION>(&t.geom, t.vel12, p), none);
     }
-    if !(FRICTION && p.kt > R::ZERO) {
+    if !(FRICTION && p.kt > R::ZERO || p.y_eff > R::ZERO) {
         mem.keep(ContactHistory {
             partner: t.partner,
             ..ContactHistory::ZERO
@@ -301,17 +303,12 @@ fn contact_law<R: Scalar, const FRICTION: bool, M: ContactMemory<R>>(
     }
     let old = mem.recall(t.partner);
     let n = t.geom.normal12;
-    let k = ContactCoefficients {
-        kn: p.kn,
-        kt: p.kt,
-        gamma_n: p.eta,
-        gamma_t: p.gamma,
-    };
+    let k = coefficients(p, t.geom.depth);
     let fn_mag = normal_force(&k, t.geom.depth, t.vel12.dot(n));
     let step = if mem.advances() { dt } else { R::ZERO };
     let tang = tangential_force(old.shear, n, t.vel12, step, &k, p.mu, fn_mag);
     let roll = if p.roll_mu > R::ZERO {
-        rolling_cdt(t.omega12, n, p.kn * t.geom.depth, p.roll_mu, p.r_roll)
+        rolling_cdt(t.omega12, n, k.kn * t.geom.depth, p.roll_mu, p.r_roll)
     } else {
         none
     };
@@ -320,6 +317,28 @@ fn contact_law<R: Scalar, const FRICTION: bool, M: ContactMemory<R>>(
         ..old
     });
     (n * (-fn_mag) + tang.force, roll)
+}
+
+/// A law with a tangential spring at overlap `depth`: Hertz-Mindlin's
+/// (`y_eff > 0`) or the linear law's constants.
+#[inline(always)]
+fn coefficients<R: Scalar>(p: &ContactParams<R>, depth: R) -> ContactCoefficients<R> {
+    if p.y_eff > R::ZERO {
+        let pair = HertzPair {
+            y_eff: p.y_eff,
+            g_eff: p.g_eff,
+            r_eff: p.r_roll,
+            m_eff: p.m_eff,
+            zeta: p.zeta,
+        };
+        return hertz_mindlin(&pair, depth);
+    }
+    ContactCoefficients {
+        kn: p.kn,
+        kt: p.kt,
+        gamma_n: p.eta,
+        gamma_t: p.gamma,
+    }
 }
 
 /// Adds one contact's force and torque on body 1 (centre `centre`) to

@@ -24,10 +24,13 @@ pub struct ParticleType<R: Scalar> {
     pub material: u32,
 }
 
-/// Linear spring-dashpot parameters of one contact pair (type-type or
-/// wall-type). Damping is already resolved for the pair's effective mass.
-/// `kt = 0`: the history-free tangential law of eq. 3; `kt > 0` (in a scene
-/// with a contact store): a tangential spring with history.
+/// Spring-dashpot parameters of one contact pair (type-type or wall-type).
+/// Damping is already resolved for the pair's effective mass. `kt = 0`:
+/// the history-free tangential law of eq. 3; `kt > 0` (in a scene with a
+/// contact store): a tangential spring with history. `y_eff > 0`: the
+/// Hertz-Mindlin law (with history), whose stiffnesses and dampings follow
+/// the overlap (`contact_model::hertz_mindlin`) in place of `kn`, `eta`,
+/// `kt` and `gamma`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct ContactParams<R: Scalar> {
@@ -44,8 +47,15 @@ pub struct ContactParams<R: Scalar> {
     pub kt: R,
     /// Rolling friction coefficient mu_r of the `cdt` torque; 0 for none.
     pub roll_mu: R,
-    /// Rolling radius (m): the effective radius of the pair.
+    /// Effective radius R* of the pair (m): the rolling radius, and
+    /// Hertz's.
     pub r_roll: R,
+    /// Hertz-Mindlin: effective Young's and shear moduli (Pa; 0 for the
+    /// linear law), effective mass (kg) and damping ratio.
+    pub y_eff: R,
+    pub g_eff: R,
+    pub m_eff: R,
+    pub zeta: R,
     pub _pad: R,
 }
 
@@ -164,7 +174,7 @@ pod_f32!(
 
 const _: () = {
     assert!(core::mem::size_of::<ParticleType<f32>>() == 44);
-    assert!(core::mem::size_of::<ContactParams<f32>>() == 32);
+    assert!(core::mem::size_of::<ContactParams<f32>>() == 48);
     assert!(core::mem::size_of::<Plane<f32>>() == 24);
     assert!(core::mem::size_of::<Triangle<f32>>() == 56);
     assert!(core::mem::size_of::<GridParams<f32>>() == 36);

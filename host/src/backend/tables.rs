@@ -83,6 +83,10 @@ fn contact_params<R: Scalar>(p: &ContactParams<f64>) -> ContactParams<R> {
         kt: R::lit(p.kt),
         roll_mu: R::lit(p.roll_mu),
         r_roll: R::lit(p.r_roll),
+        y_eff: R::lit(p.y_eff),
+        g_eff: R::lit(p.g_eff),
+        m_eff: R::lit(p.m_eff),
+        zeta: R::lit(p.zeta),
         _pad: R::ZERO,
     }
 }

@@ -335,9 +335,18 @@ impl Model {
 
 /// One contact law in words, for `blaze check`.
 fn law_words(p: &ContactParams<f64>) -> String {
-    let mut s = format!("linear K_N {:.3e} N/m", p.kn);
+    let mut s = if p.y_eff > 0.0 {
+        format!(
+            "hertz Y* {:.3e} Pa, G* {:.3e} Pa, R* {:.3e} m, zeta {:.3}",
+            p.y_eff, p.g_eff, p.r_roll, p.zeta
+        )
+    } else {
+        format!("linear K_N {:.3e} N/m", p.kn)
+    };
     if p.mu == 0.0 {
         s.push_str(", frictionless");
+    } else if p.y_eff > 0.0 {
+        s.push_str(&format!(", mu {}, tangential history (Mindlin)", p.mu));
     } else if p.kt > 0.0 {
         s.push_str(&format!(
             ", mu {}, tangential history (k_t {:.3e} N/m, gamma_t {:.3e} N s/m)",

@@ -175,6 +175,14 @@ impl Contact {
         t.set("stiffness", stiffness);
         Contact(t)
     }
+    /// Hertz-Mindlin (`normal = "hertz"`, with history), from the
+    /// materials' moduli.
+    pub fn hertz() -> Self {
+        let mut t = Table::default();
+        t.set("normal", "hertz");
+        t.set("tangential", "history");
+        Contact(t)
+    }
     pub fn restitution(mut self, e: f64) -> Self {
         self.0.set("restitution", e);
         self
@@ -525,7 +533,8 @@ pub struct SceneBuilder {
     grid: Table,
     output: Table,
     discharge: Option<Discharge>,
-    materials: Vec<String>,
+    /// Names, with Young's modulus and Poisson's ratio where given.
+    materials: Vec<(String, Option<(f64, f64)>)>,
     contacts: Vec<Table>,
     types: Vec<ParticleType>,
     walls: Vec<Wall>,
@@ -578,6 +587,12 @@ impl SceneBuilder {
         self
     }
     /// `"flat"`, `"dynamic"`, `"split"` or `"auto"`.
+    /// The largest impact speed expected (m/s), which bounds Hertz's step.
+    pub fn impact_velocity(mut self, v: f64) -> Self {
+        self.simulation.set("impact_velocity", v);
+        self
+    }
+
     pub fn contact_slots(mut self, n: u64) -> Self {
         self.simulation.set("contact_slots", n);
         self
@@ -620,7 +635,13 @@ impl SceneBuilder {
 /// Materials, contact laws, types, walls, placements.
 impl SceneBuilder {
     pub fn material(mut self, name: &str) -> Self {
-        self.materials.push(name.to_string());
+        self.materials.push((name.to_string(), None));
+        self
+    }
+    /// A material with Young's modulus (Pa) and Poisson's ratio (Hertz).
+    pub fn elastic_material(mut self, name: &str, youngs: f64, poisson: f64) -> Self {
+        self.materials
+            .push((name.to_string(), Some((youngs, poisson))));
         self
     }
     /// The force law between materials `a` and `b`.
@@ -671,8 +692,11 @@ impl SceneBuilder {
         let mut out = String::new();
         self.simulation.write_section("simulation", &mut out);
         self.write_settings(&mut out);
-        for name in &self.materials {
+        for (name, elastic) in &self.materials {
             let _ = writeln!(out, "[[material]]\nname = {}", quoted(name));
+            if let Some((y, nu)) = elastic {
+                let _ = writeln!(out, "youngs_modulus = {y:?}\npoisson_ratio = {nu:?}");
+            }
         }
         for c in &self.contacts {
             c.write_array_entry("contact", &mut out);

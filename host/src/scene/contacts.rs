@@ -6,6 +6,8 @@
 use std::collections::HashMap;
 
 use blaze_kernels::closed_form;
+use blaze_kernels::contact_model::time_scales::rayleigh_time;
+use blaze_kernels::contact_model::{effective_shear, effective_youngs, ElasticMaterial};
 use blaze_kernels::params::ContactParams;
 use serde::Deserialize;
 
@@ -18,13 +20,18 @@ use crate::scene::mesh::MeshWall;
 #[serde(deny_unknown_fields)]
 pub(super) struct MaterialSpec {
     name: String,
+    /// Young's modulus (Pa) and Poisson's ratio: the Hertz law's.
+    youngs_modulus: Option<f64>,
+    poisson_ratio: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct ContactSpec {
     materials: [String; 2],
-    stiffness: f64,
+    /// "linear" (the default) or "hertz".
+    normal: Option<String>,
+    stiffness: Option<f64>,
     restitution: Option<f64>,
     damping_ratio: Option<f64>,
     damping: Option<f64>,
@@ -46,10 +53,14 @@ const KT_OVER_KN: f64 = blaze_kernels::contact_model::KT_OVER_KN_LAMMPS;
 /// `gamma_t / eta` by default (LAMMPS' `gran/hooke/history`).
 const GAMMAT_OVER_ETA: f64 = blaze_kernels::contact_model::GAMMAT_OVER_GAMMAN_LAMMPS;
 
-/// Whether some resolved law has a tangential spring that can act (mu > 0):
-/// the scene then needs the contact store.
+/// Whether some resolved law has a tangential spring that can act (mu > 0)
+/// or is Hertz's (which runs in the kernels' variants with the store): the
+/// scene then needs the contact store.
 pub(super) fn has_history(pairs: &[ContactParams<f64>], walls: &[ContactParams<f64>]) -> bool {
-    pairs.iter().chain(walls).any(|p| p.mu > 0.0 && p.kt > 0.0)
+    pairs
+        .iter()
+        .chain(walls)
+        .any(|p| p.mu > 0.0 && p.kt > 0.0 || p.y_eff > 0.0)
 }
 
 impl ContactSpec {
@@ -57,13 +68,66 @@ impl ContactSpec {
     fn history(&self) -> bool {
         self.tangential.as_deref() == Some("history")
     }
+
+    fn hertz(&self) -> bool {
+        self.normal.as_deref() == Some("hertz")
+    }
+
+    /// The linear law's stiffness (`check_contact` insists on it).
+    fn kn(&self) -> f64 {
+        self.stiffness.unwrap_or(0.0)
+    }
 }
 
 /// The materials and the law of each pair of them; a law keeps the index
 /// of the `[[contact]]` entry it came from, for messages.
 pub(super) struct Laws<'s> {
     pub(super) materials: Vec<String>,
+    /// Each material's elastic moduli, where given.
+    elastic: Vec<Option<ElasticMaterial<f64>>>,
     by_pair: HashMap<(usize, usize), (usize, &'s ContactSpec)>,
+}
+
+impl Laws<'_> {
+    /// The smallest Rayleigh time of a sphere type with a Hertz contact
+    /// (LIGGGHTS' `fix check/timestep/gran` criterion), none without one.
+    pub(super) fn rayleigh(
+        &self,
+        types: &[TypeDef],
+        pairs: &[ContactParams<f64>],
+        walls: &[ContactParams<f64>],
+    ) -> Option<f64> {
+        let n = types.len();
+        let hertz = |t: usize| {
+            (0..n).any(|u| pairs.get(t * n + u).is_some_and(|p| p.y_eff > 0.0))
+                || walls
+                    .iter()
+                    .skip(t)
+                    .step_by(n.max(1))
+                    .any(|p| p.y_eff > 0.0)
+        };
+        types
+            .iter()
+            .enumerate()
+            .filter(|&(t, ty)| ty.shape == 0 && hertz(t))
+            .filter_map(|(_, ty)| {
+                let m = self.elastic.get(ty.material).copied()??;
+                Some(rayleigh_time(ty.radius, ty.density, m))
+            })
+            .reduce(f64::min)
+    }
+
+    /// Both materials' moduli, where both have them.
+    fn pair_moduli(
+        &self,
+        a: usize,
+        b: usize,
+    ) -> Option<(ElasticMaterial<f64>, ElasticMaterial<f64>)> {
+        Some((
+            self.elastic.get(a).copied()??,
+            self.elastic.get(b).copied()??,
+        ))
+    }
 }
 
 impl Resolver<'_> {
@@ -98,10 +162,49 @@ impl Resolver<'_> {
         })
     }
 
+    /// Each material's Young's modulus and Poisson's ratio, both or none.
+    pub(super) fn elastic(
+        &self,
+        specs: &[MaterialSpec],
+    ) -> Result<Vec<Option<ElasticMaterial<f64>>>> {
+        specs
+            .iter()
+            .enumerate()
+            .map(|(i, m)| match (m.youngs_modulus, m.poisson_ratio) {
+                (None, None) => Ok(None),
+                (Some(y), Some(nu)) => {
+                    self.positive(&format!("material[{i}].youngs_modulus"), y)?;
+                    if !(-1.0 < nu && nu < 0.5) {
+                        return Err(self.bad(
+                            format!("material[{i}].poisson_ratio"),
+                            nu,
+                            "must lie in (-1, 0.5)",
+                        ));
+                    }
+                    Ok(Some(ElasticMaterial {
+                        youngs: y,
+                        poisson: nu,
+                    }))
+                }
+                (Some(_), None) => Err(self.bad(
+                    format!("material[{i}].poisson_ratio"),
+                    "(missing)",
+                    "give it with youngs_modulus",
+                )),
+                (None, Some(_)) => Err(self.bad(
+                    format!("material[{i}].youngs_modulus"),
+                    "(missing)",
+                    "give it with poisson_ratio",
+                )),
+            })
+            .collect()
+    }
+
     /// Every `[[contact]]` checked, at most one per material pair.
     pub(super) fn laws<'s>(
         &self,
         materials: Vec<String>,
+        elastic: Vec<Option<ElasticMaterial<f64>>>,
         specs: &'s [ContactSpec],
     ) -> Result<Laws<'s>> {
         let mut by_pair = HashMap::new();
@@ -117,6 +220,17 @@ impl Resolver<'_> {
                 &c.materials[1],
             )?;
             self.check_contact(i, c)?;
+            if c.hertz() {
+                for (k, &m) in [a, b].iter().enumerate() {
+                    if elastic.get(m).copied().flatten().is_none() {
+                        return Err(self.bad(
+                            format!("contact[{i}].materials[{k}]"),
+                            format!("\"{}\"", materials[m]),
+                            "normal = \"hertz\" needs this material's youngs_modulus and poisson_ratio",
+                        ));
+                    }
+                }
+            }
             let key = (a.min(b), a.max(b));
             if let Some((j, _)) = by_pair.insert(key, (i, c)) {
                 return Err(self.bad(
@@ -126,13 +240,17 @@ impl Resolver<'_> {
                 ));
             }
         }
-        Ok(Laws { materials, by_pair })
+        Ok(Laws {
+            materials,
+            elastic,
+            by_pair,
+        })
     }
 
     /// One law's own values: stiffness, friction, and exactly one way of
     /// giving the normal damping, in its range.
     fn check_contact(&self, i: usize, c: &ContactSpec) -> Result<()> {
-        self.positive(&format!("contact[{i}].stiffness"), c.stiffness)?;
+        self.check_normal(i, c)?;
         self.non_negative(&format!("contact[{i}].friction"), c.friction)?;
         if let Some(g) = c.tangential_damping {
             self.non_negative(&format!("contact[{i}].tangential_damping"), g)?;
@@ -171,6 +289,60 @@ impl Resolver<'_> {
             self.non_negative(&format!("contact[{i}].damping"), eta)?;
         }
         Ok(())
+    }
+
+    /// The normal law: linear with its stiffness, or Hertz without one
+    /// (its stiffness follows from the moduli), with history and
+    /// restitution or a damping ratio.
+    fn check_normal(&self, i: usize, c: &ContactSpec) -> Result<()> {
+        match c.normal.as_deref() {
+            None | Some("linear") => match c.stiffness {
+                Some(k) => self
+                    .positive(&format!("contact[{i}].stiffness"), k)
+                    .map(|_| ()),
+                None => Err(self.bad(
+                    format!("contact[{i}].stiffness"),
+                    "(missing)",
+                    "the linear law needs its normal stiffness K_N (N/m)",
+                )),
+            },
+            Some("hertz") => {
+                let field = |f: &str| format!("contact[{i}].{f}");
+                if let Some(k) = c.stiffness {
+                    return Err(self.bad(
+                        field("stiffness"),
+                        k,
+                        "normal = \"hertz\" takes its stiffness from the materials' moduli",
+                    ));
+                }
+                if !c.history() {
+                    return Err(self.bad(
+                        field("tangential"),
+                        format!("{:?}", c.tangential.as_deref().unwrap_or("viscous")),
+                        "normal = \"hertz\" runs with tangential = \"history\" (Mindlin's spring)",
+                    ));
+                }
+                for (name, v) in [
+                    ("damping", c.damping),
+                    ("tangential_stiffness", c.tangential_stiffness),
+                    ("tangential_damping", c.tangential_damping),
+                ] {
+                    if let Some(v) = v {
+                        return Err(self.bad(
+                            field(name),
+                            v,
+                            "normal = \"hertz\" sets it from the moduli and the restitution",
+                        ));
+                    }
+                }
+                Ok(())
+            }
+            Some(other) => Err(self.bad(
+                format!("contact[{i}].normal"),
+                format!("{other:?}"),
+                "must be \"linear\" or \"hertz\"",
+            )),
+        }
     }
 
     /// The tangential law's name, and the fields only a spring has.
@@ -223,19 +395,29 @@ impl Resolver<'_> {
     }
 
     /// Law `c` (entry `ci`) at effective mass `m_eff`; `r_roll`: the
-    /// effective radius of a contact with rolling resistance (a sphere's,
-    /// with a sphere or a wall), none for one with a polyhedron.
+    /// effective radius of a contact of spheres (with a sphere or a wall),
+    /// none for one with a polyhedron; `elastic`: the two materials'
+    /// moduli, for Hertz. `what` names the pair for messages.
     fn contact_params(
         &self,
         ci: usize,
         c: &ContactSpec,
         m_eff: f64,
         r_roll: Option<f64>,
+        elastic: Option<(ElasticMaterial<f64>, ElasticMaterial<f64>)>,
+        what: &str,
     ) -> Result<ContactParams<f64>> {
+        if c.hertz() && r_roll.is_none() {
+            return Err(self.bad(
+                format!("contact[{ci}].normal"),
+                "\"hertz\"",
+                format!("{what}: Hertz's law is for spheres, and this pair has a polyhedron"),
+            ));
+        }
         let zeta = match (c.restitution, c.damping_ratio, c.damping) {
             (Some(e), _, _) => closed_form::damping_ratio_from_restitution(e),
             (_, Some(z), _) => z,
-            (_, _, Some(eta)) => closed_form::damping_ratio(eta, c.stiffness, m_eff),
+            (_, _, Some(eta)) => closed_form::damping_ratio(eta, c.kn(), m_eff),
             _ => 0.0,
         };
         if zeta >= 1.0 {
@@ -245,34 +427,45 @@ impl Resolver<'_> {
                 format!("gives damping ratio {zeta:.3} >= 1 for effective mass {m_eff:.3e} kg: overdamped"),
             ));
         }
-        let eta = closed_form::damping_coefficient(zeta, c.stiffness, m_eff);
+        if let (true, Some((a, b)), Some(r)) = (c.hertz(), elastic, r_roll) {
+            return Ok(ContactParams {
+                mu: c.friction,
+                roll_mu: c.rolling_friction.unwrap_or(0.0),
+                r_roll: r,
+                y_eff: effective_youngs(a, b),
+                g_eff: effective_shear(a, b),
+                m_eff,
+                zeta,
+                ..ContactParams::default()
+            });
+        }
+        let kn = c.kn();
+        let eta = closed_form::damping_coefficient(zeta, kn, m_eff);
         if c.history() {
             let roll_mu = r_roll.and(c.rolling_friction).unwrap_or(0.0);
             return Ok(ContactParams {
-                kn: c.stiffness,
+                kn,
                 eta,
                 mu: c.friction,
                 gamma: c.tangential_damping.unwrap_or(GAMMAT_OVER_ETA * eta),
-                kt: c.tangential_stiffness.unwrap_or(KT_OVER_KN * c.stiffness),
+                kt: c.tangential_stiffness.unwrap_or(KT_OVER_KN * kn),
                 roll_mu,
                 r_roll: if roll_mu > 0.0 {
                     r_roll.unwrap_or(0.0)
                 } else {
                     0.0
                 },
-                _pad: 0.0,
+                ..ContactParams::default()
             });
         }
         Ok(ContactParams {
-            kn: c.stiffness,
+            kn,
             eta,
             mu: c.friction,
             // Default: critical damping of the pair, so the regularised
             // Coulomb law of eq. 3 reaches mu F_N at slip speeds of order
             // mu delta w0, far below those of flow.
-            gamma: c
-                .tangential_damping
-                .unwrap_or(2.0 * (c.stiffness * m_eff).sqrt()),
+            gamma: c.tangential_damping.unwrap_or(2.0 * (kn * m_eff).sqrt()),
             ..ContactParams::default()
         })
     }
@@ -287,17 +480,15 @@ impl Resolver<'_> {
         let mut pair_params = vec![ContactParams::<f64>::default(); n_types * n_types];
         for a in 0..n_types {
             for b in 0..n_types {
-                let (ci, c) = self.law_for(
-                    laws,
-                    format!("particle_type[{a}] x particle_type[{b}]"),
-                    types[a].material,
-                    types[b].material,
-                )?;
-                let m_eff = closed_form::effective_mass(types[a].mass, types[b].mass);
+                let what = format!("particle_type[{a}] x particle_type[{b}]");
                 let (ta, tb) = (&types[a], &types[b]);
+                let (ci, c) = self.law_for(laws, what.clone(), ta.material, tb.material)?;
+                let m_eff = closed_form::effective_mass(ta.mass, tb.mass);
                 let r_roll = (ta.shape == 0 && tb.shape == 0)
                     .then(|| ta.radius * tb.radius / (ta.radius + tb.radius));
-                pair_params[a * n_types + b] = self.contact_params(ci, c, m_eff, r_roll)?;
+                let elastic = laws.pair_moduli(ta.material, tb.material);
+                pair_params[a * n_types + b] =
+                    self.contact_params(ci, c, m_eff, r_roll, elastic, &what)?;
             }
         }
         Ok(pair_params)
@@ -323,14 +514,11 @@ impl Resolver<'_> {
             .collect();
         for (what, material) in &wall_rows {
             for (t, ty) in types.iter().enumerate() {
-                let (ci, c) = self.law_for(
-                    laws,
-                    format!("{what} x particle_type[{t}]"),
-                    *material,
-                    ty.material,
-                )?;
+                let what = format!("{what} x particle_type[{t}]");
+                let (ci, c) = self.law_for(laws, what.clone(), *material, ty.material)?;
                 let r_roll = (ty.shape == 0).then_some(ty.radius);
-                wall_params.push(self.contact_params(ci, c, ty.mass, r_roll)?);
+                let elastic = laws.pair_moduli(*material, ty.material);
+                wall_params.push(self.contact_params(ci, c, ty.mass, r_roll, elastic, &what)?);
             }
         }
         Ok(wall_params)

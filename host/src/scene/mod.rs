@@ -184,7 +184,8 @@ impl Resolver<'_> {
     /// several faults is refused for the same one every time.
     fn resolve(&self, s: SceneFile, opts: &LoadOptions) -> Result<(Model, OutputPlan)> {
         let materials = self.materials(&s.material)?;
-        let laws = self.laws(materials, &s.contact)?;
+        let elastic = self.elastic(&s.material)?;
+        let laws = self.laws(materials, elastic, &s.contact)?;
         let types = self.particle_types(&s.particle_type, &laws.materials)?;
         let pair_params = self.pair_params(&laws, &types.types)?;
         let mut world = self.walls(&s.wall, &laws.materials)?;
@@ -214,6 +215,7 @@ impl Resolver<'_> {
                 .chain(world.meshes.iter().map(|m| m.name.clone()))
                 .collect(),
             wall_params: &wall_params,
+            rayleigh: laws.rayleigh(&types.types, &pair_params, &wall_params),
         };
         let time = self.time(&s.simulation, &contacts, opts)?;
         let cell_size = self.cell_size(&s.grid, &types.types)?;

@@ -4,6 +4,8 @@
 //! the step count (from the duration or given).
 
 use blaze_kernels::closed_form;
+use blaze_kernels::contact_model::time_scales::{hertz_critical_time_step, hertz_max_overlap};
+use blaze_kernels::contact_model::{hertz_mindlin, HertzPair};
 use blaze_kernels::params::ContactParams;
 use serde::Deserialize;
 
@@ -34,6 +36,8 @@ pub(super) struct SimulationSpec {
     /// Contact-store slots per particle (scenes with tangential history).
     #[serde(default = "default_contact_slots")]
     contact_slots: u32,
+    /// The largest impact speed expected (m/s): bounds Hertz stiffness.
+    impact_velocity: Option<f64>,
 }
 
 /// Contact-store slots per particle: a sphere in a dense bed touches about
@@ -82,6 +86,8 @@ pub(super) struct Contacts<'a> {
     pub(super) pair_params: &'a [ContactParams<f64>],
     pub(super) wall_names: Vec<String>,
     pub(super) wall_params: &'a [ContactParams<f64>],
+    /// The smallest Rayleigh time of a sphere with Hertz contacts, if any.
+    pub(super) rayleigh: Option<f64>,
 }
 
 impl Resolver<'_> {
@@ -109,11 +115,19 @@ impl Resolver<'_> {
         if !(dt_safety > 0.0 && dt_safety <= 1.0) {
             return Err(self.bad("simulation.dt_safety", dt_safety, "must lie in (0, 1]"));
         }
+        let hertz = match (sim.impact_velocity, contacts.rayleigh) {
+            (Some(v), _) => {
+                HertzBound::ImpactVelocity(self.positive("simulation.impact_velocity", v)?)
+            }
+            (None, Some(t)) => HertzBound::Rayleigh(t),
+            (None, None) => HertzBound::Rayleigh(f64::INFINITY),
+        };
         let (dt_critical, crit_pair) = critical_step(
             contacts.types,
             contacts.pair_params,
             &contacts.wall_names,
             contacts.wall_params,
+            hertz,
         );
         let dt = self.time_step(&sim.dt, dt_safety, dt_critical, &crit_pair, opts)?;
         let steps = self.step_count(sim, dt)?;
@@ -206,6 +220,32 @@ impl Resolver<'_> {
     }
 }
 
+/// What bounds a Hertz contact's stiffness: the largest impact speed the
+/// scene states (`simulation.impact_velocity`), or, without one, the
+/// Rayleigh time of its spheres.
+#[derive(Clone, Copy, Debug)]
+pub enum HertzBound {
+    ImpactVelocity(f64),
+    /// The smallest Rayleigh time of a sphere with Hertz contacts (s).
+    Rayleigh(f64),
+}
+
+/// Critical step of a Hertz contact at its stiffest: at the largest
+/// overlap of an impact at `v`, the normal mode (tangent stiffness) and the
+/// tangential one (Mindlin's k_t on the sliding mass `m_t`).
+fn hertz_step(p: &ContactParams<f64>, v: f64, m_t: f64) -> f64 {
+    let pair = HertzPair {
+        y_eff: p.y_eff,
+        g_eff: p.g_eff,
+        r_eff: p.r_roll,
+        m_eff: p.m_eff,
+        zeta: p.zeta,
+    };
+    let k = hertz_mindlin(&pair, hertz_max_overlap(v, &pair));
+    let z_t = closed_form::damping_ratio(k.gamma_t, k.kt, m_t);
+    hertz_critical_time_step(v, &pair).min(closed_form::critical_time_step(k.kt, m_t, z_t))
+}
+
 /// Smallest critical step over every type-type and wall-type contact, and a
 /// description of the pair that sets it.
 pub fn critical_step(
@@ -213,6 +253,7 @@ pub fn critical_step(
     pairs: &[ContactParams<f64>],
     wall_names: &[String],
     wall_params: &[ContactParams<f64>],
+    hertz: HertzBound,
 ) -> (f64, String) {
     let n = types.len();
     let mut best = (f64::INFINITY, String::from("no contact"));
@@ -234,6 +275,12 @@ pub fn critical_step(
         1.0 / (1.0 / t.mass + t.radius * t.radius / i_min)
     };
     let step = |p: &ContactParams<f64>, m: f64, m_t: f64| {
+        if p.y_eff > 0.0 {
+            return match hertz {
+                HertzBound::ImpactVelocity(v) => hertz_step(p, v, m_t),
+                HertzBound::Rayleigh(t) => t,
+            };
+        }
         let normal =
             closed_form::critical_time_step(p.kn, m, closed_form::damping_ratio(p.eta, p.kn, m));
         if p.kt > 0.0 {

@@ -68,10 +68,11 @@ impl Check {
 }
 
 /// The cases `blaze validate` knows, in the order it runs them.
-pub const CASES: [&str; 8] = [
+pub const CASES: [&str; 9] = [
     "free-fall-drag",
     "impact-sphere-sphere",
     "impact-sphere-wall",
+    "hertz-impact",
     "grid-brute-force",
     "cube-at-rest",
     "cube-on-incline",
@@ -85,6 +86,7 @@ pub fn run_case(name: &str, device: Device) -> Result<Vec<Check>> {
         "free-fall-drag" => free_fall_drag(device),
         "impact-sphere-sphere" => impacts(device, false),
         "impact-sphere-wall" => impacts(device, true),
+        "hertz-impact" => hertz_impacts(device),
         "grid-brute-force" => grid_brute_force(device),
         "cube-at-rest" => cube_at_rest(device),
         "cube-on-incline" => cube_on_incline(device),
@@ -448,6 +450,99 @@ pub fn contact_pairs_grid_vs_brute(seed: u64, n: usize) -> Result<(PairSet, Pair
         });
     }
     Ok((found, brute))
+}
+
+/// Head-on impacts of two equal elastic spheres under Hertz's law
+/// (`normal = "hertz"`), against Hertz theory: at approach speeds 0.1, 1
+/// and 3 m/s, the largest overlap `(15 m* v^2 / (16 Y* sqrt(R*)))^(2/5)`
+/// and the contact duration `2.9432 delta_max / v`; then, at 1 m/s, the
+/// restitution coefficient the damping was set for (0.5 and 0.9).
+pub fn hertz_impacts(device: Device) -> Result<Vec<Check>> {
+    let mut checks = Vec::new();
+    for p in precisions(device) {
+        for v in [0.1, 1.0, 3.0] {
+            checks.extend(hertz_impact(device, p, v, 1.0)?);
+        }
+        for e in [0.5, 0.9] {
+            checks.extend(hertz_impact(device, p, 1.0, e)?);
+        }
+    }
+    Ok(checks)
+}
+
+/// One [`hertz_impacts`] impact at approach speed `v` and restitution `e`.
+fn hertz_impact(device: Device, precision: Precision, v: f64, e: f64) -> Result<Vec<Check>> {
+    use blaze_kernels::contact_model::time_scales::{hertz_contact_duration, hertz_max_overlap};
+    use blaze_kernels::contact_model::{ElasticMaterial, HertzPair};
+    const CASE: &str = "hertz-impact";
+    let (r, density, youngs, poisson) = (0.005_f64, 2500.0_f64, 5.0e8_f64, 0.3_f64);
+    let mass = density * 4.0 / 3.0 * PI * r * r * r;
+    let m = ElasticMaterial { youngs, poisson };
+    let pair = HertzPair::new(m, m, r / 2.0, mass / 2.0, 0.0);
+    let (d_max, t_c) = (
+        hertz_max_overlap(v, &pair),
+        hertz_contact_duration(v, &pair),
+    );
+    let steps_per_contact = if precision == Precision::F64 {
+        4000.0
+    } else {
+        400.0
+    };
+    let dt = t_c / steps_per_contact;
+    let gap = d_max;
+    let text = SceneBuilder::new()
+        .dt(dt)
+        .duration(gap / v + 1.5 * t_c)
+        .gravity([0.0; 3])
+        .stats_interval(1)
+        .impact_velocity(2.0 * v)
+        .elastic_material("glass", youngs, poisson)
+        .contact("glass", "glass", Contact::hertz().restitution(e))
+        .sphere_type("bead", r, density, "glass")
+        .particles(
+            Particles::list("bead")
+                .with(Particle::at([-(r + gap / 2.0), 0.0, 0.0]).velocity([v / 2.0, 0.0, 0.0]))
+                .with(Particle::at([r + gap / 2.0, 0.0, 0.0]).velocity([-v / 2.0, 0.0, 0.0])),
+        )
+        .to_toml();
+    let model = scene(&text, CASE)?;
+    let mut b = build_backend(&model, device, precision)?;
+    let (mut in_contact, mut deepest) = (0u64, 0.0_f64);
+    for _ in 0..model.steps {
+        b.step()?;
+        let s = b.stats()?;
+        if s.contacts > 0 {
+            in_contact += 1;
+            deepest = deepest.max(s.max_overlap);
+        }
+    }
+    let rows = b.snapshot()?;
+    let e_meas = (rows[1].vel[0] - rows[0].vel[0]) / v;
+    let tag = format!("v={v} m/s, e={e}, {}", precision_name(precision));
+    let mut checks = vec![Check {
+        case: CASE.into(),
+        quantity: format!("restitution, {tag}"),
+        measured: e_meas,
+        expected: e,
+        criterion: Criterion::RelErr(5e-3),
+    }];
+    if e == 1.0 {
+        checks.push(Check {
+            case: CASE.into(),
+            quantity: format!("max overlap (m), {tag}"),
+            measured: deepest,
+            expected: d_max,
+            criterion: Criterion::RelErr(2.0 * PI / steps_per_contact),
+        });
+        checks.push(Check {
+            case: CASE.into(),
+            quantity: format!("contact duration (s), {tag}"),
+            measured: in_contact as f64 * dt,
+            expected: t_c,
+            criterion: Criterion::RelErr(2.0 / steps_per_contact),
+        });
+    }
+    Ok(checks)
 }
 
 /// The cube of the polyhedron cases: half-size 1 cm, 2,500 kg/m^3.
