@@ -183,6 +183,48 @@ test_device!(
     rolling_resistance_decelerates_at_its_closed_form
 );
 
+/// `epsd2`, the elastic-plastic rolling spring: while the sphere rolls the
+/// spring sits at its cap `mu_r R F_n`, so the deceleration is cdt's
+/// `5/7 mu_r g`; once stopped the spring holds it, without cdt's chatter
+/// (a torque that flips with the spin, of speed about `a dt`): what is
+/// left is the spring's own small oscillation, which only the tangential
+/// dashpot damps (epsd2 has none of its own).
+fn rolling_spring_stops_the_sphere(d: Device) {
+    let (mu_r, v0, g) = (0.05, 0.1, 9.81);
+    let a = 5.0 / 7.0 * mu_r * g;
+    let t_stop = v0 / a;
+    let law = Contact::linear(K)
+        .restitution(0.5)
+        .friction(0.5)
+        .history()
+        .rolling_friction(mu_r)
+        .rolling("epsd2");
+    let dt = 1e-5;
+    let model = load(&rolling_scene(law, dt, 2.0 * t_stop, v0, v0 / R));
+    let mut b = build_backend(&model, d, common::best_precision(d)).expect("backend");
+    let (t1, t2) = (0.2 * t_stop, 0.7 * t_stop);
+    run_steps(&mut b, (t1 / dt) as u64);
+    let v1 = b.snapshot().expect("snapshot")[0].vel[0];
+    run_steps(&mut b, ((t2 - t1) / dt) as u64);
+    let v2 = b.snapshot().expect("snapshot")[0].vel[0];
+    let decel = (v1 - v2) / (t2 - t1);
+    eprintln!("epsd2 deceleration {decel:.6e} m/s^2, closed form {a:.6e}");
+    assert!(
+        (decel / a - 1.0).abs() < 1e-2,
+        "deceleration {decel}, expected {a}"
+    );
+    run_steps(&mut b, model.steps - (t2 / dt) as u64);
+    let p = b.snapshot().expect("snapshot")[0];
+    eprintln!("at rest: v {:e} m/s, w {:e} rad/s", p.vel[0], p.angvel[1]);
+    let chatter = a * dt;
+    assert!(
+        p.vel[0].abs() < 0.25 * chatter,
+        "still moving at {} m/s",
+        p.vel[0]
+    );
+}
+test_device!(rolling_spring, rolling_spring_stops_the_sphere);
+
 /// A frictional gas with history and no walls or gravity: every contact
 /// force is applied to both particles with opposite signs (each side keeps
 /// its own spring, updated from negated inputs), so the total momentum

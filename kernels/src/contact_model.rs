@@ -128,8 +128,29 @@ pub fn tangential_force<R: Scalar>(
     mu: R,
     fn_mag: R,
 ) -> Tangential<R> {
+    tangential_force_slip(shear_old, n12, vt, vt * dt, c, mu, fn_mag)
+}
+
+/// [`tangential_force`] with the spring grown by `slip`, the contact
+/// points' relative displacement over the step (its part along `n12`
+/// ignored), where the dashpot reads the velocity `vt`. An integrator
+/// whose positions advance by `(v + a dt/2) dt` must grow the spring by
+/// the same, not by `dt` times a velocity predicted at the step's end: the
+/// difference, `a dt^2 / 2` a step, feeds the spring's own oscillation and
+/// lowers its stability limit (a settling bed at 5 steps per contact never
+/// came to rest that way, where LIGGGHTS' did).
+#[inline(always)]
+pub fn tangential_force_slip<R: Scalar>(
+    shear_old: V3<R>,
+    n12: V3<R>,
+    vt: V3<R>,
+    slip: V3<R>,
+    c: &ContactCoefficients<R>,
+    mu: R,
+    fn_mag: R,
+) -> Tangential<R> {
     let vt = tangential_part::<R>(vt, n12);
-    let shear = rotate_into_plane::<R>(shear_old, n12) + vt * dt;
+    let shear = rotate_into_plane::<R>(shear_old, n12) + tangential_part::<R>(slip, n12);
     let damping = vt * c.gamma_t;
     let trial = <V3<R> as Vector3<R>>::ZERO - shear * c.kt - damping;
     let limit = mu * fn_mag.abs();

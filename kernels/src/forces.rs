@@ -11,16 +11,16 @@
 //! law has a tangential spring (`kt > 0`) read and keep their history.
 
 use crate::contact_model::{
-    hertz_mindlin, normal_force, rolling_cdt, tangential_force, ContactCoefficients,
-    ContactHistory, HertzPair,
+    epsd2_spring, hertz_mindlin, normal_force, rolling_cdt, rolling_spring_torque,
+    tangential_force_slip, ContactCoefficients, ContactHistory, HertzPair,
 };
 use crate::force_law::{contact_force, drag_force, predicted_velocity, ContactGeom};
 use crate::grid::{cell_key, for_each_neighbour};
 use crate::history::{particle_key, wall_key, ContactMemory, NoMemory};
 use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
 use crate::params::{
-    pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane, Triangle, SHAPE_SPHERE,
-    TRI_ENABLED,
+    pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane, Triangle, ROLL_EPSD2,
+    SHAPE_SPHERE, TRI_ENABLED,
 };
 use crate::query::{
     contact_polyhedron_plane, contact_polyhedron_polyhedron_flagged, contact_polyhedron_triangle,
@@ -269,6 +269,9 @@ struct Touch<R: Scalar> {
     geom: ContactGeom<R>,
     /// Body 1's material point at the contact relative to body 2's.
     vel12: V3<R>,
+    /// The same at the velocities the last drift moved the bodies by: the
+    /// rate a tangential spring grows at (with a store only).
+    slip12: V3<R>,
     /// Body 1's angular velocity relative to body 2's.
     omega12: V3<R>,
     /// The contact store's key of body 2.
@@ -280,7 +283,7 @@ struct Touch<R: Scalar> {
 /// tangential spring (`kt > 0`): the normal force of eq. 2 (or Hertz's,
 /// [`coefficients`]), the spring of [`tangential_force`] with the pair's
 /// `gamma` as its damping, and, with `roll_mu > 0`, the `cdt` rolling
-/// torque; the new record is kept. Else
+/// torque or the `epsd2` rolling spring; the new record is kept. Else
 /// the history-free law of eqs. 2-3 (a store still keeps the contact's key,
 /// so that every contact has its slot).
 #[inline(always)]
@@ -306,14 +309,27 @@ fn contact_law<R: Scalar, const FRICTION: bool, M: ContactMemory<R>>(
     let k = coefficients(p, t.geom.depth);
     let fn_mag = normal_force(&k, t.geom.depth, t.vel12.dot(n));
     let step = if mem.advances() { dt } else { R::ZERO };
-    let tang = tangential_force(old.shear, n, t.vel12, step, &k, p.mu, fn_mag);
-    let roll = if p.roll_mu > R::ZERO {
-        rolling_cdt(t.omega12, n, k.kn * t.geom.depth, p.roll_mu, p.r_roll)
-    } else {
-        none
+    // The dashpot reads the velocity the last drift moved the contact by,
+    // as velocity Verlet's half-step velocity (LIGGGHTS' nve/sphere): at the
+    // end-of-step prediction, a grain's spin damped by a dozen contacts
+    // at 5 steps per contact overshoots its explicit bound and a bed never
+    // settles.
+    let tang = tangential_force_slip(old.shear, n, t.slip12, t.slip12 * step, &k, p.mu, fn_mag);
+    let (roll, spring) = match (p.roll_mu > R::ZERO, p.rolling) {
+        (false, _) => (none, old.roll),
+        (true, ROLL_EPSD2) => {
+            let s = epsd2_spring(k.kt, p.roll_mu, p.r_roll, fn_mag);
+            let r = rolling_spring_torque(old.roll, t.omega12, n, step, &s);
+            (r.torque, r.spring)
+        }
+        (true, _) => (
+            rolling_cdt(t.omega12, n, k.kn * t.geom.depth, p.roll_mu, p.r_roll),
+            old.roll,
+        ),
     };
     mem.keep(ContactHistory {
         shear: tang.shear,
+        roll: spring,
         ..old
     });
     (n * (-fn_mag) + tang.force, roll)
@@ -367,6 +383,8 @@ struct WallBody<R: Scalar> {
     pos: V3<R>,
     /// End-of-step predicted velocity.
     vel: V3<R>,
+    /// The velocity the last drift moved it by.
+    drift: V3<R>,
     w: V3<R>,
     dt: R,
 }
@@ -385,6 +403,11 @@ fn wall_hit<R: Scalar, const FRICTION: bool, const SPIN: bool, M: ContactMemory<
     let t = Touch {
         geom,
         vel12: point_velocity::<R, SPIN>(b.vel, b.w, b.pos, geom.point),
+        slip12: if M::ON {
+            point_velocity::<R, SPIN>(b.drift, b.w, b.pos, geom.point)
+        } else {
+            V3::<R>::ZERO
+        },
         omega12: b.w,
         partner,
     };
@@ -458,7 +481,16 @@ struct Body<'a, R: Scalar> {
     rot: Q<R>,
     /// End-of-step predicted velocity.
     vel: V3<R>,
+    /// The velocity the last drift moved it by, `v + a dt/2`.
+    drift: V3<R>,
     w: V3<R>,
+}
+
+/// The velocity a drift moves a body by, `v + a dt/2`: what grows a
+/// tangential spring (`tangential_force_slip`).
+#[inline(always)]
+fn drift_velocity<R: Scalar>(v: V3<R>, a: V3<R>, dt: R) -> V3<R> {
+    v + a * (dt * R::HALF)
 }
 
 impl<'a, R: Scalar> Body<'a, R> {
@@ -483,6 +515,7 @@ impl<'a, R: Scalar> Body<'a, R> {
             ty,
             rot,
             vel: predicted_velocity(v, a, inp.dt),
+            drift: drift_velocity(v, a, inp.dt),
             w,
         })
     }
@@ -576,9 +609,16 @@ fn pair_on<
     } else {
         b.vel - vel2
     };
+    let slip12 = if M::ON {
+        point_velocity::<R, true>(b.drift, b.w, b.pos, c.point)
+            - point_velocity::<R, true>(drift_velocity(v2, a2, inp.dt), w2, pos2, c.point)
+    } else {
+        V3::<R>::ZERO
+    };
     let t = Touch {
         geom: c,
         vel12,
+        slip12,
         omega12: b.w - w2,
         partner: if M::ON { src.key(j) } else { 0 },
     };
@@ -804,6 +844,7 @@ pub fn world_contacts<
     let b = WallBody {
         pos: pos1,
         vel: predicted_velocity(v1, a1, inp.dt),
+        drift: drift_velocity(v1, a1, inp.dt),
         w: w1,
         dt: inp.dt,
     };

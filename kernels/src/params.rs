@@ -56,8 +56,14 @@ pub struct ContactParams<R: Scalar> {
     pub g_eff: R,
     pub m_eff: R,
     pub zeta: R,
-    pub _pad: R,
+    /// The rolling model with `roll_mu > 0`: [`ROLL_CDT`] or [`ROLL_EPSD2`].
+    pub rolling: u32,
 }
+
+/// LIGGGHTS' `rolling_model cdt`: a constant torque against the relative spin.
+pub const ROLL_CDT: u32 = 0;
+/// LIGGGHTS' `rolling_model epsd2`: an elastic-plastic rolling spring.
+pub const ROLL_EPSD2: u32 = 1;
 
 /// An infinite plane wall. Particles live on the side `normal` points to.
 #[repr(C)]

@@ -87,7 +87,7 @@ fn contact_params<R: Scalar>(p: &ContactParams<f64>) -> ContactParams<R> {
         g_eff: R::lit(p.g_eff),
         m_eff: R::lit(p.m_eff),
         zeta: R::lit(p.zeta),
-        _pad: R::ZERO,
+        rolling: p.rolling,
     }
 }
 

@@ -333,6 +333,21 @@ impl Model {
     }
 }
 
+/// A law's rolling resistance in words, if it has one.
+fn rolling_words(p: &ContactParams<f64>, s: &mut String) {
+    if p.roll_mu > 0.0 {
+        let model = if p.rolling == blaze_kernels::params::ROLL_EPSD2 {
+            "epsd2"
+        } else {
+            "cdt"
+        };
+        s.push_str(&format!(
+            ", rolling {model} (mu_r {}, R_r {:.3e} m)",
+            p.roll_mu, p.r_roll
+        ));
+    }
+}
+
 /// One contact law in words, for `blaze check`.
 fn law_words(p: &ContactParams<f64>) -> String {
     let mut s = if p.y_eff > 0.0 {
@@ -347,17 +362,13 @@ fn law_words(p: &ContactParams<f64>) -> String {
         s.push_str(", frictionless");
     } else if p.y_eff > 0.0 {
         s.push_str(&format!(", mu {}, tangential history (Mindlin)", p.mu));
+        rolling_words(p, &mut s);
     } else if p.kt > 0.0 {
         s.push_str(&format!(
             ", mu {}, tangential history (k_t {:.3e} N/m, gamma_t {:.3e} N s/m)",
             p.mu, p.kt, p.gamma
         ));
-        if p.roll_mu > 0.0 {
-            s.push_str(&format!(
-                ", rolling cdt (mu_r {}, R_r {:.3e} m)",
-                p.roll_mu, p.r_roll
-            ));
-        }
+        rolling_words(p, &mut s);
     } else {
         s.push_str(&format!(
             ", mu {}, viscous tangential (gamma {:.3e} N s/m)",

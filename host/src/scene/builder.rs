@@ -216,6 +216,11 @@ impl Contact {
         self.0.set("rolling_friction", mu_r);
         self
     }
+    /// The rolling model: `"cdt"` or `"epsd2"`.
+    pub fn rolling(mut self, model: &str) -> Self {
+        self.0.set("rolling", model);
+        self
+    }
     /// A line written verbatim into the section (a deliberately bad field).
     pub fn raw(mut self, line: &str) -> Self {
         self.0.raw.push(line.to_string());

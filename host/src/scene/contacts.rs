@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use blaze_kernels::closed_form;
 use blaze_kernels::contact_model::time_scales::rayleigh_time;
 use blaze_kernels::contact_model::{effective_shear, effective_youngs, ElasticMaterial};
-use blaze_kernels::params::ContactParams;
+use blaze_kernels::params::{ContactParams, ROLL_CDT, ROLL_EPSD2};
 use serde::Deserialize;
 
 use super::Resolver;
@@ -43,8 +43,10 @@ pub(super) struct ContactSpec {
     #[serde(default)]
     tangential: Option<String>,
     tangential_stiffness: Option<f64>,
-    /// mu_r of the `cdt` rolling torque (sphere contacts, with history).
+    /// mu_r of the rolling resistance (sphere contacts, with history).
     rolling_friction: Option<f64>,
+    /// The rolling model: "cdt" (the default) or "epsd2".
+    rolling: Option<String>,
 }
 
 /// `kt / K_N` by default (LAMMPS' `gran/hooke/history`): a solid sphere's
@@ -71,6 +73,14 @@ impl ContactSpec {
 
     fn hertz(&self) -> bool {
         self.normal.as_deref() == Some("hertz")
+    }
+
+    /// The rolling model's code (checked by `check_history`).
+    fn rolling_model(&self) -> u32 {
+        match self.rolling.as_deref() {
+            Some("epsd2") => ROLL_EPSD2,
+            _ => ROLL_CDT,
+        }
     }
 
     /// The linear law's stiffness (`check_contact` insists on it).
@@ -347,6 +357,15 @@ impl Resolver<'_> {
 
     /// The tangential law's name, and the fields only a spring has.
     fn check_history(&self, i: usize, c: &ContactSpec) -> Result<()> {
+        if let Some(r) = &c.rolling {
+            let field = format!("contact[{i}].rolling");
+            if r != "cdt" && r != "epsd2" {
+                return Err(self.bad(field, format!("{r:?}"), "must be \"cdt\" or \"epsd2\""));
+            }
+            if c.rolling_friction.is_none() {
+                return Err(self.bad(field, format!("{r:?}"), "needs rolling_friction (mu_r)"));
+            }
+        }
         if let Some(t) = &c.tangential {
             if t != "viscous" && t != "history" {
                 return Err(self.bad(
@@ -431,6 +450,7 @@ impl Resolver<'_> {
             return Ok(ContactParams {
                 mu: c.friction,
                 roll_mu: c.rolling_friction.unwrap_or(0.0),
+                rolling: c.rolling_model(),
                 r_roll: r,
                 y_eff: effective_youngs(a, b),
                 g_eff: effective_shear(a, b),
@@ -450,6 +470,7 @@ impl Resolver<'_> {
                 gamma: c.tangential_damping.unwrap_or(GAMMAT_OVER_ETA * eta),
                 kt: c.tangential_stiffness.unwrap_or(KT_OVER_KN * kn),
                 roll_mu,
+                rolling: c.rolling_model(),
                 r_roll: if roll_mu > 0.0 {
                     r_roll.unwrap_or(0.0)
                 } else {
