@@ -125,6 +125,32 @@ fn overlap_too_deep_is_caught() {
     assert!(step <= 4 + GUARD_INTERVAL, "caught only at step {step}");
 }
 
+/// The limit is the scene's: the same sinking bead is caught later under
+/// a limit of half its radius, and rests, 2.6 radii deep (m g / K), under
+/// a limit of six radii (on the way it overshoots to at most twice that).
+#[test]
+fn the_overlap_limit_is_a_scene_setting() {
+    let bead = |limit: f64| {
+        common::one_bead(1.0, [0.0, 0.0, 0.00501], [0.0; 3], true)
+            .dt_auto()
+            .duration(1.0)
+            .overlap_limit(limit)
+            .to_toml()
+    };
+    let (_, msg) = failure("deep-half", &bead(0.5), false);
+    assert!(msg.contains("limit 0.5, simulation.overlap_limit"), "{msg}");
+    let Scene { model, output } =
+        Scene::parse(&bead(6.0), "deep-six", &LoadOptions::default()).expect("scene loads");
+    let opts = RunOptions {
+        out_dir: common::scratch_dir("deep-six").join("o"),
+        device: Device::Cpu,
+        precision: Precision::F32,
+        resume: None,
+        wall_limit: None,
+    };
+    run_model(&model, &output, &opts, &mut |_| {}).expect("runs under a limit of 6 radii");
+}
+
 #[test]
 fn non_finite_state_is_caught() {
     // Drag of 100 kg/m on a 1.3 g bead at dt = 1e-4 overshoots by a factor

@@ -38,7 +38,9 @@ pub const ROUNDING_SLACK: f64 = 1e-6;
 /// Largest step-wise travel, as a fraction of the smallest radius.
 pub const TRAVEL_LIMIT: f64 = 0.5;
 /// Deepest overlap, as a fraction of the radius, before the contact model
-/// is no longer a binary contact of two slightly deformed bodies.
+/// is no longer a binary contact of two slightly deformed bodies: the
+/// default of `simulation.overlap_limit` (soft benchmark scenes, MFIX's
+/// DEM01/02, run near a radius on purpose).
 pub const OVERLAP_LIMIT: f64 = 0.25;
 
 pub struct Guard {
@@ -47,6 +49,7 @@ pub struct Guard {
     scale: f64,
     dt: f64,
     min_radius: f64,
+    overlap_limit: f64,
     /// Warnings so far (each cause once).
     pub warnings: Vec<String>,
     warned_parallel: bool,
@@ -67,6 +70,7 @@ impl Guard {
                 .iter()
                 .map(|t| t.radius)
                 .fold(f64::INFINITY, f64::min),
+            overlap_limit: model.overlap_limit,
             warnings: Vec::new(),
             warned_parallel: false,
             warned_overflow: false,
@@ -109,14 +113,14 @@ impl Guard {
                 ),
             });
         }
-        if s.max_overlap_ratio > OVERLAP_LIMIT {
+        if s.max_overlap_ratio > self.overlap_limit {
             let r = b.row_at_slot(s.deepest_slot)?;
             return Err(Error::Simulation {
                 step: s.step,
                 reason: format!(
-                    "overlap too deep: particle {} overlaps by {:.3} of its radius (limit {OVERLAP_LIMIT}); the \
+                    "overlap too deep: particle {} overlaps by {:.3} of its radius (limit {}, simulation.overlap_limit); the \
                      binary-contact model no longer holds. Stiffen the contacts or reduce the load",
-                    r.id, s.max_overlap_ratio
+                    r.id, s.max_overlap_ratio, self.overlap_limit
                 ),
             });
         }

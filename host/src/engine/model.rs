@@ -228,6 +228,9 @@ pub struct Model {
     /// Contact-store slots per particle (`simulation.contact_slots`); 0
     /// when no law has history.
     pub contact_slots: u32,
+    /// The overlap guard's limit, a fraction of the radius
+    /// (`simulation.overlap_limit`).
+    pub overlap_limit: f64,
     /// The contact store the run starts from (a resumed run's; empty from
     /// a scene), by particle id.
     pub initial_contacts: Vec<ContactRecord>,

@@ -598,6 +598,12 @@ impl SceneBuilder {
         self
     }
 
+    /// The overlap guard's limit, a fraction of the radius.
+    pub fn overlap_limit(mut self, f: f64) -> Self {
+        self.simulation.set("overlap_limit", f);
+        self
+    }
+
     pub fn contact_slots(mut self, n: u64) -> Self {
         self.simulation.set("contact_slots", n);
         self

@@ -38,6 +38,13 @@ pub(super) struct SimulationSpec {
     contact_slots: u32,
     /// The largest impact speed expected (m/s): bounds Hertz stiffness.
     impact_velocity: Option<f64>,
+    /// The overlap guard's limit, a fraction of the radius.
+    #[serde(default = "default_overlap_limit")]
+    overlap_limit: f64,
+}
+
+fn default_overlap_limit() -> f64 {
+    crate::engine::guard::OVERLAP_LIMIT
 }
 
 /// Contact-store slots per particle: a sphere in a dense bed touches about
@@ -78,6 +85,7 @@ pub(super) struct Time {
     pub(super) steps: u64,
     /// 0 when no law has history.
     pub(super) contact_slots: u32,
+    pub(super) overlap_limit: f64,
 }
 
 /// The contact tables the critical step is taken over.
@@ -139,6 +147,7 @@ impl Resolver<'_> {
             dt_critical,
             steps,
             contact_slots: if history { sim.contact_slots } else { 0 },
+            overlap_limit: self.positive("simulation.overlap_limit", sim.overlap_limit)?,
         })
     }
 
