@@ -9,23 +9,11 @@ use blaze_host::engine::model::Model;
 use blaze_host::engine::sim::{build_backend, Device, Precision};
 use blaze_host::scene::builder::{Contact, Particle, Particles, SceneBuilder, Wall};
 use blaze_host::scene::{parse_scene, LoadOptions};
-use blaze_host::tools::validate::{run_case, static_incline_with, Check};
+use blaze_host::tools::validate::{run_case, static_incline_with};
 use blaze_host::Error;
 
 fn load(text: &str) -> Model {
     parse_scene(text, "history-test", &LoadOptions::default()).expect("scene")
-}
-
-fn assert_checks(checks: &[Check]) {
-    for c in checks {
-        eprintln!("{}: {:e} ({})", c.quantity, c.measured, c.bound_text());
-    }
-    let failed: Vec<String> = checks
-        .iter()
-        .filter(|c| !c.pass())
-        .map(|c| format!("{}: {:e} ({})", c.quantity, c.measured, c.bound_text()))
-        .collect();
-    assert!(failed.is_empty(), "{failed:?}");
 }
 
 fn run_steps(b: &mut Box<dyn Backend>, n: u64) {
@@ -34,17 +22,27 @@ fn run_steps(b: &mut Box<dyn Backend>, n: u64) {
     }
 }
 
+/// The mean deceleration of particle 0 along x between times `t1` and `t2`
+/// (from now, steps of `dt`).
+fn deceleration(b: &mut Box<dyn Backend>, dt: f64, t1: f64, t2: f64) -> f64 {
+    run_steps(b, (t1 / dt) as u64);
+    let v1 = b.snapshot().expect("snapshot")[0].vel[0];
+    run_steps(b, ((t2 - t1) / dt) as u64);
+    let v2 = b.snapshot().expect("snapshot")[0].vel[0];
+    (v1 - v2) / (t2 - t1)
+}
+
 /// The validate case: a cube held on 10, 15 and 20 degree slopes by its
 /// corner springs, sliding at 35.
 fn cube_holds_below_the_friction_angle(d: Device) {
-    assert_checks(&run_case("static-incline", d).expect("case runs"));
+    common::assert_checks(&run_case("static-incline", d).expect("case runs"));
 }
 test_device!(static_incline, cube_holds_below_the_friction_angle);
 
 /// The GPU runs f32: the same case in f32 here.
 #[test]
 fn cube_holds_in_f32() {
-    assert_checks(&static_incline_with(Device::Cpu, Precision::F32).expect("case runs"));
+    common::assert_checks(&static_incline_with(Device::Cpu, Precision::F32).expect("case runs"));
 }
 
 const R: f64 = 0.01;
@@ -160,11 +158,7 @@ fn rolling_resistance_decelerates_at_its_closed_form(d: Device) {
     let model = load(&rolling_scene(law, dt, 1.5 * t_stop, v0, v0 / R));
     let mut b = build_backend(&model, d, common::best_precision(d)).expect("backend");
     let (t1, t2) = (0.2 * t_stop, 0.7 * t_stop);
-    run_steps(&mut b, (t1 / dt) as u64);
-    let v1 = b.snapshot().expect("snapshot")[0].vel[0];
-    run_steps(&mut b, ((t2 - t1) / dt) as u64);
-    let v2 = b.snapshot().expect("snapshot")[0].vel[0];
-    let decel = (v1 - v2) / (t2 - t1);
+    let decel = deceleration(&mut b, dt, t1, t2);
     eprintln!("deceleration {decel:.6e} m/s^2, closed form {a:.6e}");
     assert!(
         (decel / a - 1.0).abs() < 1e-2,
@@ -203,11 +197,7 @@ fn rolling_spring_stops_the_sphere(d: Device) {
     let model = load(&rolling_scene(law, dt, 2.0 * t_stop, v0, v0 / R));
     let mut b = build_backend(&model, d, common::best_precision(d)).expect("backend");
     let (t1, t2) = (0.2 * t_stop, 0.7 * t_stop);
-    run_steps(&mut b, (t1 / dt) as u64);
-    let v1 = b.snapshot().expect("snapshot")[0].vel[0];
-    run_steps(&mut b, ((t2 - t1) / dt) as u64);
-    let v2 = b.snapshot().expect("snapshot")[0].vel[0];
-    let decel = (v1 - v2) / (t2 - t1);
+    let decel = deceleration(&mut b, dt, t1, t2);
     eprintln!("epsd2 deceleration {decel:.6e} m/s^2, closed form {a:.6e}");
     assert!(
         (decel / a - 1.0).abs() < 1e-2,
@@ -463,7 +453,7 @@ test_device!(resume, a_resumed_bed_keeps_its_springs);
 /// and duration at three speeds) and the restitution the damping was set
 /// for.
 fn hertz_impacts_follow_hertz_theory(d: Device) {
-    assert_checks(&run_case("hertz-impact", d).expect("case runs"));
+    common::assert_checks(&run_case("hertz-impact", d).expect("case runs"));
 }
 test_device!(hertz_impact, hertz_impacts_follow_hertz_theory);
 

@@ -30,31 +30,18 @@ fn cube_slides_only_above_the_friction_angle(d: Device) {
 }
 test_device!(incline, cube_slides_only_above_the_friction_angle);
 
-/// Every check of `checks` passes; prints them all.
-fn assert_checks(checks: &[Check]) {
-    for c in checks {
-        eprintln!("{}: {:e} ({})", c.quantity, c.measured, c.bound_text());
-    }
-    let failed: Vec<String> = checks
-        .iter()
-        .filter(|c| !c.pass())
-        .map(|c| format!("{}: {:e} ({})", c.quantity, c.measured, c.bound_text()))
-        .collect();
-    assert!(failed.is_empty(), "{failed:?}");
-}
-
 /// The GPU runs f32: the same cases in f32 on the CPU check the f32 bounds
 /// here too (the GPU's rounding differs: it fuses multiply-adds).
 #[test]
 fn cube_on_incline_in_f32() {
-    assert_checks(
+    common::assert_checks(
         &blaze_host::tools::validate::cube_on_incline_with(Device::Cpu, Precision::F32).unwrap(),
     );
 }
 
 #[test]
 fn cube_at_rest_in_f32() {
-    assert_checks(
+    common::assert_checks(
         &blaze_host::tools::validate::cube_at_rest_with(Device::Cpu, Precision::F32).unwrap(),
     );
 }

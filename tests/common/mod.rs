@@ -9,6 +9,7 @@ use std::path::PathBuf;
 
 use blaze_host::engine::sim::{Device, Precision};
 use blaze_host::scene::builder::{Contact, Particle, Particles, SceneBuilder, Wall};
+use blaze_host::tools::validate::Check;
 
 #[allow(dead_code)]
 mod ptx {
@@ -74,4 +75,17 @@ pub fn one_bead(kn: f64, position: [f64; 3], velocity: [f64; 3], wall: bool) -> 
     } else {
         scene
     }
+}
+
+/// Every check of `checks` passes; prints them all.
+pub fn assert_checks(checks: &[Check]) {
+    for c in checks {
+        eprintln!("{}: {:e} ({})", c.quantity, c.measured, c.bound_text());
+    }
+    let failed: Vec<String> = checks
+        .iter()
+        .filter(|c| !c.pass())
+        .map(|c| format!("{}: {:e} ({})", c.quantity, c.measured, c.bound_text()))
+        .collect();
+    assert!(failed.is_empty(), "{failed:?}");
 }
