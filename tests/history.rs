@@ -426,13 +426,25 @@ fn a_resumed_bed_keeps_its_springs(d: Device) {
         4,
         "a cube resting flat has four corner contacts"
     );
+    let whole_final = read_particles(&dir.join("whole/final.csv")).expect("whole");
+    // From checkpoint.bin: the same to the bit.
+    let second = scene();
+    let (model, r) = resume(second.model, &second.output, &dir.join("a")).expect("resume");
+    run_model(&model, &second.output, &opts("b", Some(r)), &mut |_| {}).expect("run");
+    let b = read_particles(&dir.join("b/final.csv")).expect("pieces");
+    assert_eq!(
+        whole_final, b,
+        "resumed from its checkpoint, the cube ends where the unbroken one does"
+    );
+    // From final.csv and contacts.csv alone (a run without a checkpoint):
+    // the springs carry over, to the rounding of the files.
+    std::fs::remove_file(dir.join("a/checkpoint.bin")).expect("rm");
     let second = scene();
     let (model, r) = resume(second.model, &second.output, &dir.join("a")).expect("resume");
     assert_eq!(model.initial_contacts, store);
-    run_model(&model, &second.output, &opts("b", Some(r)), &mut |_| {}).expect("run");
-    let a = read_particles(&dir.join("whole/final.csv")).expect("whole")[0];
-    let b = read_particles(&dir.join("b/final.csv")).expect("pieces")[0];
-    let slip = (b.pos[0] - a.pos[0]).abs();
+    run_model(&model, &second.output, &opts("c", Some(r)), &mut |_| {}).expect("run");
+    let c = read_particles(&dir.join("c/final.csv")).expect("pieces")[0];
+    let slip = (c.pos[0] - whole_final[0].pos[0]).abs();
     assert!(
         slip < 1e-8,
         "the resumed cube ends {slip:e} m from the unbroken one"

@@ -8,6 +8,7 @@
 mod common;
 
 use std::path::Path;
+use std::process::Command;
 use std::time::Duration;
 
 use blaze_host::engine::restart::{resume, stop_at, Resume};
@@ -296,85 +297,137 @@ fn discharge_pieces(device: Device) {
         .any(|r| r[0] > 3000.0 && r[0] < 3500.0 && r[3] > 0.0));
 }
 
+/// The refusal `resumed(scene, dir)` gives: (file, field, value, reason).
+fn refusal(scene: Scene, dir: &Path) -> (String, String, String, String) {
+    match resumed(scene, dir) {
+        Err(Error::SceneValue {
+            file,
+            field,
+            value,
+            reason,
+        }) => (file, field, value, reason),
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+}
+
 #[test]
 fn resume_names_what_it_cannot_carry() {
     let dir = common::scratch_dir("restart-refusals");
     let first = until(load(&flight(0.2), "flight"), 0.05).expect("inside");
     run(Device::Cpu, &first, &dir.join("a"), None);
 
-    // A snapshot with removed particles, for a scene that removes none.
+    // A checkpoint with removed particles, for a scene that removes none.
     let d = until(load_drop(&dir.join("drop"), &drop_through(0.5, true)), 0.3).expect("inside");
     run(Device::Cpu, &d, &dir.join("d"), None);
-    let keeps = load_drop(&dir.join("keeps"), &drop_through(0.5, false));
-    match resumed(keeps, &dir.join("d")) {
-        Err(Error::SceneValue {
-            field,
-            value,
-            reason,
-            ..
-        }) => {
-            assert_eq!(field, "line 2: type");
-            assert_eq!(value, (REMOVED).to_string());
-            assert!(reason.contains("removes none"), "{reason}");
-        }
-        other => panic!("expected a refusal, got {other:?}"),
-    }
+    let keeps = || load_drop(&dir.join("keeps"), &drop_through(0.5, false));
+    let (file, field, value, reason) = refusal(keeps(), &dir.join("d"));
+    assert!(file.ends_with("checkpoint.bin"), "{file}");
+    assert_eq!(field, "particle 0 type");
+    assert_eq!(value, REMOVED.to_string());
+    assert!(reason.contains("removes none"), "{reason}");
 
-    // Another scene's snapshot: the particle count differs.
+    // Another scene's checkpoint: the particle count differs.
     let text = flight(0.2);
     let fewer = flight_with(0.2, &flight_beads()[..1]);
     assert_ne!(fewer, text);
-    let other = load(&fewer, "fewer");
-    match resumed(other, &dir.join("a")) {
-        Err(Error::SceneValue {
-            file, field, value, ..
-        }) => {
-            assert!(file.ends_with("final.csv"), "{file}");
-            assert_eq!(field, "rows");
-            assert_eq!(value, "4");
+    let (file, field, value, _) = refusal(load(&fewer, "fewer"), &dir.join("a"));
+    assert!(file.ends_with("checkpoint.bin"), "{file}");
+    assert_eq!((field.as_str(), value.as_str()), ("particles", "4"));
+
+    // Another step: a resumed run keeps the checkpoint's.
+    let finer = text.replace("dt = 0.0001", "dt = 0.00005");
+    assert_ne!(finer, text);
+    let (_, field, value, _) = refusal(load(&finer, "finer"), &dir.join("a"));
+    assert_eq!((field.as_str(), value.as_str()), ("dt", "1e-4"));
+
+    // A checkpoint cut short, or a stats.csv from another run beside it.
+    let cut = dir.join("cut");
+    std::fs::create_dir_all(&cut).expect("mkdir");
+    let bytes = std::fs::read(dir.join("a/checkpoint.bin")).expect("checkpoint");
+    std::fs::write(cut.join("checkpoint.bin"), &bytes[..bytes.len() / 2]).expect("write");
+    std::fs::copy(dir.join("a/stats.csv"), cut.join("stats.csv")).expect("copy");
+    match resumed(load(&text, "flight"), &cut) {
+        Err(Error::SceneSyntax { file, message }) => {
+            assert!(file.ends_with("checkpoint.bin"), "{file}");
+            assert!(message.contains("checksum"), "{message}");
+        }
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+    let later = until(load(&text, "flight"), 0.08).expect("inside");
+    run(Device::Cpu, &later, &dir.join("b"), None);
+    let mixed = dir.join("mixed");
+    std::fs::create_dir_all(&mixed).expect("mkdir");
+    std::fs::copy(dir.join("b/checkpoint.bin"), mixed.join("checkpoint.bin")).expect("copy");
+    std::fs::copy(dir.join("a/stats.csv"), mixed.join("stats.csv")).expect("copy");
+    match resumed(load(&text, "flight"), &mixed) {
+        Err(Error::SceneSyntax { file, message }) => {
+            assert!(file.ends_with("stats.csv"), "{file}");
+            assert!(message.contains("end before step 800"), "{message}");
         }
         other => panic!("expected a refusal, got {other:?}"),
     }
 
+    // Stopping before the resumed start, or past nothing.
+    let (second, _) = resumed(load(&text, "flight"), &dir.join("a")).expect("resumes");
+    assert!(matches!(until(second, 0.01), Err(Error::BadOption { .. })));
+    let (_, field, _, reason) = refusal(load(&flight(0.05), "short"), &dir.join("a"));
+    assert_eq!(field, "step");
+    assert!(reason.contains("nothing left to run"), "{reason}");
+    // No checkpoint and no final.csv (a missing run, or one killed before
+    // its first checkpoint).
+    assert!(matches!(
+        resumed(load(&text, "flight"), &dir.join("missing")),
+        Err(Error::BadOption { .. })
+    ));
+}
+
+/// The same refusals for a run without `checkpoint.bin` (its `final.csv`
+/// and `stats.csv`, as runs wrote them before checkpoints).
+#[test]
+fn a_resume_from_final_csv_names_what_it_cannot_carry() {
+    let dir = common::scratch_dir("restart-refusals-final");
+    let text = flight(0.2);
+    let piece = |t: f64, name: &str| {
+        run(
+            Device::Cpu,
+            &until(load(&text, "flight"), t).expect("inside"),
+            &dir.join(name),
+            None,
+        );
+        std::fs::remove_file(dir.join(name).join("checkpoint.bin")).expect("rm");
+    };
+    piece(0.05, "a");
+    let d = until(load_drop(&dir.join("drop"), &drop_through(0.5, true)), 0.3).expect("inside");
+    run(Device::Cpu, &d, &dir.join("d"), None);
+    std::fs::remove_file(dir.join("d/checkpoint.bin")).expect("rm");
+    let keeps = load_drop(&dir.join("keeps"), &drop_through(0.5, false));
+    let (_, field, value, reason) = refusal(keeps, &dir.join("d"));
+    assert_eq!(field, "line 2: type");
+    assert_eq!(value, REMOVED.to_string());
+    assert!(reason.contains("removes none"), "{reason}");
+
+    let fewer = flight_with(0.2, &flight_beads()[..1]);
+    let (file, field, value, _) = refusal(load(&fewer, "fewer"), &dir.join("a"));
+    assert!(file.ends_with("final.csv"), "{file}");
+    assert_eq!((field.as_str(), value.as_str()), ("rows", "4"));
+
     // A checkpoint put together from two runs: a later final.csv beside
     // the earlier run's stats.csv, whose last row would name the step.
-    let later = until(load(&flight(0.2), "flight"), 0.08).expect("inside");
-    run(Device::Cpu, &later, &dir.join("b"), None);
+    piece(0.08, "b");
     let mixed = dir.join("mixed");
     std::fs::create_dir_all(&mixed).expect("mkdir");
     std::fs::copy(dir.join("b/final.csv"), mixed.join("final.csv")).expect("copy");
     std::fs::copy(dir.join("a/stats.csv"), mixed.join("stats.csv")).expect("copy");
-    let mixed_model = load(&flight(0.2), "flight");
-    match resumed(mixed_model, &mixed) {
-        Err(Error::SceneValue {
-            file,
-            field,
-            reason,
-            ..
-        }) => {
-            assert!(file.ends_with("stats.csv"), "{file}");
-            assert!(field.starts_with("last row (step 500)"), "{field}");
-            assert!(reason.contains("not of the same step"), "{reason}");
-        }
-        other => panic!("expected a refusal, got {other:?}"),
-    }
+    let (file, field, _, reason) = refusal(load(&text, "flight"), &mixed);
+    assert!(file.ends_with("stats.csv"), "{file}");
+    assert!(field.starts_with("last row (step 500)"), "{field}");
+    assert!(reason.contains("not of the same step"), "{reason}");
     // Each run's own pair resumes.
-    let (own, _) =
-        resumed(load(&flight(0.2), "flight"), &dir.join("b")).expect("its own files agree");
+    let (own, _) = resumed(load(&text, "flight"), &dir.join("b")).expect("its own files agree");
     assert_eq!(own.model.start_step, 800);
-
-    // Stopping before the resumed start, or past nothing.
-    let (second, _) = resumed(load(&flight(0.2), "flight"), &dir.join("a")).expect("resumes");
-    assert!(matches!(until(second, 0.01), Err(Error::BadOption { .. })));
     let done = load(&flight(0.05), "short");
     assert!(matches!(
         resumed(done, &dir.join("a")),
-        Err(Error::BadOption { .. })
-    ));
-    // No final.csv (a missing or stopped run).
-    let none = load(&flight(0.2), "flight");
-    assert!(matches!(
-        resumed(none, &dir.join("missing")),
         Err(Error::BadOption { .. })
     ));
 }
@@ -447,3 +500,141 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
     );
     assert!(!q.exists(), "nothing written for a refused checkpoint");
 }
+
+/// 512 beads dropped on a grid into a 10 cm box: by 0.06 s the bottom
+/// layers are in contact and the bed is still settling, every contact
+/// open. With `history`, the Cundall–Strack spring and a rolling spring,
+/// both in the contact store; without, viscous friction.
+fn bed(duration: f64, history: bool) -> String {
+    let law = Contact::linear(2.0e3).restitution(0.3).friction(0.5);
+    let law = match history {
+        true => law.history().rolling_friction(0.1).rolling("epsd2"),
+        false => law,
+    };
+    SceneBuilder::new()
+        .dt(2.0e-5)
+        .duration(duration)
+        .gravity([0.0, 0.0, -9.81])
+        .stats_interval(100)
+        .trace(&[0, 300])
+        .material("m")
+        .contact("m", "m", law)
+        .sphere_type("bead", 0.005, 2500.0, "m")
+        .wall(Wall::boxed([-0.05, -0.05, 0.0], [0.05, 0.05, 0.3], "m"))
+        .particles(
+            Particles::grid("bead", [-0.04, -0.04, 0.006], 0.0105, [8, 8, 8])
+                .jitter(0.3)
+                .velocity_jitter(0.05)
+                .seed(7),
+        )
+        .to_toml()
+}
+
+/// The files of a run that a resumed run must equal byte for byte.
+const SAME_FILES: [&str; 3] = ["final.csv", "stats.csv", "trace.csv"];
+
+fn same_files(a: &Path, b: &Path, what: &str) {
+    for f in SAME_FILES {
+        let (x, y) = (std::fs::read(a.join(f)), std::fs::read(b.join(f)));
+        assert!(
+            x.as_ref().expect("unbroken") == y.as_ref().expect("resumed"),
+            "{what}: {f} differs from the unbroken run's"
+        );
+    }
+}
+
+test_device!(a_settling_bed_resumes_bit_for_bit, bed_pieces);
+fn bed_pieces(device: Device) {
+    let dir = common::scratch_dir(&format!("restart-bed-{device:?}"));
+    for history in [false, true] {
+        let d = dir.join(format!("history-{history}"));
+        let text = bed(0.1, history);
+        run(device, &load(&text, "bed"), &d.join("whole"), None);
+        // Cut at a statistics row, so the pieces' rows are the whole run's.
+        let first = until(load(&text, "bed"), 0.06).expect("inside");
+        run(device, &first, &d.join("a"), None);
+        let open = columns(&d.join("a"), &["contacts"]);
+        let at_cut = open.last().map_or(0.0, |r| r[0]);
+        assert!(at_cut > 200.0, "{at_cut} contacts open at the cut");
+        let (second, r) = resumed(load(&text, "bed"), &d.join("a")).expect("resumes");
+        run(device, &second, &d.join("b"), Some(r));
+        same_files(
+            &d.join("whole"),
+            &d.join("b"),
+            &format!("history {history}"),
+        );
+        if history {
+            assert_eq!(
+                std::fs::read(d.join("whole/contacts.csv")).expect("whole"),
+                std::fs::read(d.join("b/contacts.csv")).expect("pieces"),
+                "the contact store ends as the unbroken run's"
+            );
+        }
+    }
+}
+
+/// A run killed (SIGKILL) at a random moment after its first checkpoint,
+/// resumed from what it left, ends byte for byte as the unbroken run: its
+/// final state, every statistics and trace row.
+fn killed_and_resumed(device: Device) {
+    let dir = common::scratch_dir(&format!("restart-kill-{device:?}"));
+    let scene = dir.join("bed.toml");
+    let text = bed(0.1, true).replace(
+        "stats_interval = 100",
+        "stats_interval = 100\ncheckpoint_interval = 500",
+    );
+    assert!(text.contains("checkpoint_interval"), "{text}");
+    std::fs::write(&scene, &text).expect("scene");
+    let blaze = |args: &[&str]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_blaze"));
+        c.arg("run").arg(&scene).args(["--quiet", "--device"]);
+        c.arg(if device == Device::Gpu { "gpu" } else { "cpu" });
+        c.args(args);
+        c
+    };
+    let out = |name: &str| dir.join(name).display().to_string();
+    let t0 = std::time::Instant::now();
+    let whole = blaze(&["--out", &out("whole")]).output().expect("runs");
+    assert!(whole.status.success(), "{whole:?}");
+    let wall = t0.elapsed();
+
+    // A moment drawn from the clock (printed, to replay a failure), in the
+    // first half of the run after the first checkpoint.
+    let seed = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.subsec_nanos() as u64);
+    let delay = wall.mul_f64((seed % 1000) as f64 / 2000.0);
+    eprintln!("killing {delay:?} after the first checkpoint (run takes {wall:?})");
+    let mut child = blaze(&["--out", &out("killed")]).spawn().expect("starts");
+    let first = dir.join("killed/checkpoint.bin");
+    while !first.exists() {
+        assert!(
+            child.try_wait().expect("waits").is_none(),
+            "ended before a checkpoint"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(delay);
+    assert!(
+        child.try_wait().expect("waits").is_none(),
+        "ended before the kill"
+    );
+    child.kill().expect("SIGKILL");
+    let _ = child.wait();
+    assert!(
+        !dir.join("killed/final.csv").exists(),
+        "killed before its end"
+    );
+    let resumed = blaze(&["--resume", &out("killed"), "--out", &out("resumed")])
+        .output()
+        .expect("runs");
+    assert!(resumed.status.success(), "{resumed:?}");
+    let said = String::from_utf8_lossy(&resumed.stderr);
+    assert!(said.contains("resuming at step"), "{said}");
+    same_files(
+        &dir.join("whole"),
+        &dir.join("resumed"),
+        "killed and resumed",
+    );
+}
+test_device!(a_killed_run_resumes_bit_for_bit, killed_and_resumed);

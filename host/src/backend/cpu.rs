@@ -25,6 +25,7 @@ use super::{
     reduce_partials, step_stats, store_records, store_rows, Backend, ParticleRow, PhaseTimes,
     StepStats, STATS_CHUNK,
 };
+use crate::engine::checkpoint::{Capture, Checkpoint};
 use crate::engine::grid::Grid;
 use crate::engine::model::ContactRecord;
 use crate::engine::model::{Model, NarrowPhase};
@@ -121,10 +122,11 @@ struct Split<R: Scalar> {
 
 impl<R: Scalar> CpuBackend<R> {
     /// Loads the model and evaluates the forces of the initial state, so
-    /// that the first step has `a_0`.
+    /// that the first step has `a_0`; or, for a model resumed from a
+    /// checkpoint, loads that as it is (see [`Self::restore`]).
     pub fn new(model: &Model) -> Result<Self> {
         let n = model.n_particles();
-        let mut b = CpuBackend {
+        let b = CpuBackend {
             tables: Tables::new(model),
             dt_f64: model.dt,
             sort_interval: model.sort_interval,
@@ -145,6 +147,15 @@ impl<R: Scalar> CpuBackend<R> {
             times: PhaseTimes::default(),
             mesh: model.mesh_grid.clone(),
         };
+        match &model.checkpoint {
+            Some(ck) => b.restore(ck),
+            None => Ok(b.start()),
+        }
+    }
+
+    /// The initial grid and forces, and `a_0` from them.
+    fn start(mut self) -> Self {
+        let b = &mut self;
         b.rebuild_grid();
         b.forces(false);
         let (types, gravity) = (&b.tables.types, b.tables.gravity);
@@ -160,7 +171,34 @@ impl<R: Scalar> CpuBackend<R> {
                 }
             });
         b.times = PhaseTimes::default();
-        Ok(b)
+        self
+    }
+
+    /// The backend as the checkpoint left it: its state in its slot order,
+    /// its sums and its store. No forces are evaluated and no grid is
+    /// built: the checkpoint's step is one after which the grid is rebuilt,
+    /// so the first step sorts, as the unbroken run's did.
+    fn restore(mut self, ck: &Checkpoint) -> Result<Self> {
+        let width = std::mem::size_of::<R>() as u32;
+        let slots = self.store.as_ref().map_or(0, |st| st.slots as u32);
+        if ck.width != width || ck.particles.len() != self.state.len() || ck.slots != slots {
+            return Err(Error::Backend(format!(
+                "the checkpoint holds {} particles in f{} with {} store slots; this run has {} in {} with {slots}",
+                ck.particles.len(),
+                ck.width * 8,
+                ck.slots,
+                self.state.len(),
+                R::NAME
+            )));
+        }
+        self.state = ck.state();
+        self.sums = ck.sums();
+        self.tables.gravity = blaze_kernels::math::v3::<R>(ck.gravity);
+        if let Some(st) = &mut self.store {
+            st.old = ck.store_rows();
+            st.remap = false;
+        }
+        Ok(self)
     }
 
     /// The grid the last force pass used (for tests of the broad phase).
@@ -583,5 +621,16 @@ impl<R: Scalar> Backend for CpuBackend<R> {
     fn set_gravity(&mut self, g: [f64; 3]) -> Result<()> {
         self.tables.gravity = blaze_kernels::math::v3::<R>(g);
         Ok(())
+    }
+
+    fn checkpoint(&mut self) -> Result<Checkpoint> {
+        Ok(Checkpoint::capture(Capture {
+            step: self.steps,
+            dt: self.dt_f64,
+            gravity: to_f64x3::<R>(self.tables.gravity),
+            state: &self.state,
+            sums: &self.sums,
+            store: self.store.as_ref().map(|st| (&st.old[..], st.slots as u32)),
+        }))
     }
 }

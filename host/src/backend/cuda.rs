@@ -46,12 +46,14 @@ use super::{
     reduce_partials, step_stats, store_records, store_rows, Backend, ParticleRow, PhaseTimes,
     StepStats, STATS_CHUNK,
 };
+use crate::engine::checkpoint::{Capture, Checkpoint};
 use crate::engine::grid::Grid;
 use crate::engine::model::ContactRecord;
 use crate::engine::model::{Model, NarrowPhase};
 use crate::engine::state::{compensated_position, State};
 use crate::error::{Error, Result};
 use crate::scene::mesh::MeshGrid;
+use blaze_kernels::math::to_f64x3;
 
 /// A `Pod` value passed to a kernel by value.
 #[repr(transparent)]
@@ -270,21 +272,43 @@ impl CudaBackend {
         let mesh = model.mesh_grid.clone();
         let host_grid = Grid::<f32>::new(model.domain, model.cell_size, n);
         let n_cells = host_grid.n_cells();
-        let host = State::<f32>::from_model(model);
+        // A resumed run's exact state, in its slot order, or the scene's.
+        let ck = model.checkpoint.as_deref();
+        if let Some(c) = ck.filter(|c| c.width != 4 || c.particles.len() != n) {
+            return Err(Error::Backend(format!(
+                "the checkpoint holds {} particles in f{}; this run has {n} in f32",
+                c.particles.len(),
+                c.width * 8
+            )));
+        }
+        let host = ck.map_or_else(|| State::<f32>::from_model(model), |c| c.state());
         let states = [
             DeviceState::upload(&stream, &host).map_err(oom("the particle state", n))?,
             DeviceState::upload(&stream, &host).map_err(oom("the particle state", n))?,
         ];
         let dev_tables = upload_tables(&stream, &tables, &mesh).map_err(oom("the tables", n))?;
         let grid = device_grid(&stream, n, n_cells).map_err(oom("the grid", n))?;
-        let sums = DeviceBuf::zeros(&stream, n).map_err(oom("the force sums", n))?;
+        let sums = match ck {
+            Some(c) => DeviceBuf::upload(&stream, &c.sums::<f32>()),
+            None => DeviceBuf::zeros(&stream, n),
+        }
+        .map_err(oom("the force sums", n))?;
         let partials =
             DeviceBuf::zeros(&stream, n.div_ceil(STATS_CHUNK)).map_err(oom("the statistics", n))?;
         let store = match model.flags.history {
             false => None,
             true => {
                 let slots = model.contact_slots as usize;
-                let first = store_rows::<f32>(&model.initial_contacts, n, slots);
+                let first = match ck {
+                    Some(c) => c.store_rows::<f32>(),
+                    None => store_rows::<f32>(&model.initial_contacts, n, slots),
+                };
+                if first.len() != n * slots {
+                    return Err(Error::Backend(format!(
+                        "the checkpoint's contact store has {} slots per particle; this run has {slots}",
+                        ck.map_or(0, |c| c.slots)
+                    )));
+                }
                 let err = oom("the contact store", n);
                 Some(DeviceStore {
                     rows: [
@@ -340,20 +364,30 @@ impl CudaBackend {
         if loaded.dynamic || b.split {
             b.start_dynamic()?;
         }
-        // Initial grid and forces, so the first step has a_0.
-        b.rebuild_grid()
-            .map_err(|e| b.launch_error("the initial grid", e))?;
-        b.forces()
-            .map_err(|e| b.launch_error("the initial forces", e))?;
+        match ck {
+            // As the checkpoint left it: no forces, no grid until the first
+            // step sorts (see `CpuBackend::restore`).
+            Some(c) => b.set_gravity(c.gravity)?,
+            None => b.start()?,
+        }
         if let Some(s) = &mut b.store {
             s.advance = true;
         }
-        b.init_acceleration()
-            .map_err(|e| b.launch_error("the initial forces", e))?;
         b.stream
             .synchronize()
             .map_err(|e| b.launch_error("set-up", e))?;
         Ok(b)
+    }
+
+    /// Initial grid and forces, so the first step has a_0 (the store's
+    /// springs do not grow in them).
+    fn start(&mut self) -> Result<()> {
+        self.rebuild_grid()
+            .map_err(|e| self.launch_error("the initial grid", e))?;
+        self.forces()
+            .map_err(|e| self.launch_error("the initial forces", e))?;
+        self.init_acceleration()
+            .map_err(|e| self.launch_error("the initial forces", e))
     }
 
     pub fn ptx_target(&self) -> u32 {
@@ -1177,6 +1211,34 @@ impl Backend for CudaBackend {
         let rows = s.rows[s.old].download(&self.stream).map_err(e)?;
         let id = self.states[self.cur].id.download(&self.stream).map_err(e)?;
         Ok(store_records(&rows, s.slots as usize, &id))
+    }
+
+    fn checkpoint(&mut self) -> Result<Checkpoint> {
+        let e = |err| self.launch_error("reading back the state for a checkpoint", err);
+        let (s, st) = (&self.states[self.cur], &self.stream);
+        let state = State::<f32> {
+            pos: s.pos.download(st).map_err(e)?,
+            pos_carry: s.carry.download(st).map_err(e)?,
+            vel: s.vel.download(st).map_err(e)?,
+            acc: s.acc.download(st).map_err(e)?,
+            quat: s.quat.download(st).map_err(e)?,
+            angvel: s.angvel.download(st).map_err(e)?,
+            ptype: s.ptype.download(st).map_err(e)?,
+            id: s.id.download(st).map_err(e)?,
+        };
+        let sums = self.sums.download(st).map_err(e)?;
+        let rows = match &self.store {
+            Some(d) => Some((d.rows[d.old].download(st).map_err(e)?, d.slots)),
+            None => None,
+        };
+        Ok(Checkpoint::capture(Capture {
+            step: self.steps,
+            dt: self.dt_f64,
+            gravity: to_f64x3::<f32>(self.tables.gravity),
+            state: &state,
+            sums: &sums,
+            store: rows.as_ref().map(|(r, k)| (&r[..], *k)),
+        }))
     }
 
     fn set_gravity(&mut self, g: [f64; 3]) -> Result<()> {

@@ -17,6 +17,7 @@ use blaze_kernels::math::{to_f64x3, v3};
 use blaze_kernels::stats::{merge_partial, StatsPartial};
 use blaze_kernels::Scalar;
 
+use crate::engine::checkpoint::Checkpoint;
 use crate::engine::model::ContactRecord;
 use crate::error::Result;
 
@@ -166,6 +167,9 @@ pub trait Backend {
     fn set_gravity(&mut self, g: [f64; 3]) -> Result<()>;
     /// The contact store's records, by particle id (none without one).
     fn contact_store(&mut self) -> Result<Vec<ContactRecord>>;
+    /// Everything the next step depends on, as it is now (see
+    /// [`crate::engine::checkpoint`]); taken after a step.
+    fn checkpoint(&mut self) -> Result<Checkpoint>;
 }
 
 /// The records of a contact store's rows (`slots` per state slot, `id`

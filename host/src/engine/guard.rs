@@ -16,6 +16,7 @@
 //!   that pair is ambiguous.
 
 use crate::backend::{Backend, StepStats};
+use crate::engine::checkpoint::GuardBalance;
 use crate::engine::model::Model;
 use crate::error::{Error, Result};
 
@@ -76,6 +77,21 @@ impl Guard {
             warned_overflow: false,
             warned_launches: false,
         }
+    }
+
+    /// The energy balance so far, for a checkpoint.
+    pub fn balance(&self) -> GuardBalance {
+        GuardBalance {
+            ke0: self.ke0,
+            pe0: self.pe0,
+            scale: self.scale,
+        }
+    }
+
+    /// Goes on with a checkpoint's energy balance (a resumed run's guard
+    /// bounds the energy as the unbroken run's did).
+    pub fn continue_from(&mut self, b: GuardBalance) {
+        (self.ke0, self.pe0, self.scale) = (b.ke0, b.pe0, b.scale);
     }
 
     /// Takes `s` as the new start of the energy balance: steering (tilted

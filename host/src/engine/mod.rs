@@ -3,6 +3,7 @@
 //! the structure-of-arrays state, the host's sorted grid, choosing a
 //! backend, the run loop with its guards, and runs in pieces.
 
+pub mod checkpoint;
 pub mod grid;
 pub mod guard;
 pub mod model;

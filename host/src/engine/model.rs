@@ -234,6 +234,10 @@ pub struct Model {
     /// The contact store the run starts from (a resumed run's; empty from
     /// a scene), by particle id.
     pub initial_contacts: Vec<ContactRecord>,
+    /// The exact state a resumed run starts from (`checkpoint.bin`), which
+    /// the backend loads as it is instead of evaluating initial forces;
+    /// `particles` then hold the same state, readable.
+    pub checkpoint: Option<std::sync::Arc<crate::engine::checkpoint::Checkpoint>>,
     pub cell_size: f64,
     pub domain: ([f64; 3], [f64; 3]),
     pub particles: Vec<ParticleInit>,

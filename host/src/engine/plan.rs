@@ -22,7 +22,26 @@ pub struct OutputPlan {
     pub trace: Vec<u32>,
     /// The scene file's text, copied into the output directory.
     pub scene_text: String,
+    /// When the run writes `checkpoint.bin` on its way (it always writes
+    /// one at its end).
+    pub checkpoints: Checkpoints,
 }
+
+/// How often a run takes a checkpoint (`output.checkpoint_interval`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Checkpoints {
+    /// Every so many steps (rounded up to a step a checkpoint can be taken
+    /// at, see [`crate::engine::run`]).
+    Steps(u64),
+    /// At the first such step after so much wall time since the last.
+    Wall(std::time::Duration),
+    /// Only at the end.
+    Never,
+}
+
+/// The default: a run killed at any moment loses at most about this much
+/// wall time of work.
+pub const DEFAULT_CHECKPOINTS: Checkpoints = Checkpoints::Wall(std::time::Duration::from_secs(300));
 
 /// A column of `stats.csv`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

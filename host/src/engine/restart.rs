@@ -1,11 +1,16 @@
-//! Runs in pieces: `blaze run --until T` stops a run at simulated time T
-//! (its `final.csv` is then a checkpoint), and `blaze run --resume DIR`
-//! carries on from such a run. The earlier run's `final.csv` becomes the
-//! initial state, the last row of its `stats.csv` the starting step (once
-//! checked against `final.csv`: the two must be of one step), and
-//! its statistics rows the head of the new `stats.csv`, so the pieces plot
-//! as one run. A long scene (the million-prism packing) can so be run one
-//! batch job at a time.
+//! Runs in pieces: `blaze run --until T` stops a run at simulated time T,
+//! `--wall-limit` after so much wall time, and a kill at any moment; `blaze
+//! run --resume DIR` carries on from such a run. A run's `checkpoint.bin`
+//! ([`crate::engine::checkpoint`], taken on the way and at the end) makes
+//! the resumed run equal the unbroken one bit for bit: the earlier run's
+//! statistics and trace rows before the checkpoint's step become the head
+//! of the new files, so the pieces plot as one run. A long scene (the
+//! million-prism packing) can so be run one batch job at a time.
+//!
+//! A run without `checkpoint.bin` (one written before checkpoints existed)
+//! resumes from its `final.csv`, the last row of its `stats.csv` giving the
+//! step (once checked against `final.csv`: the two must be of one step);
+//! that resume is close, not exact.
 //!
 //! Both build a new model from the scene's, checking what they change
 //! (the end step, the start step and state); a model is never altered in
@@ -18,9 +23,13 @@ use blaze_kernels::stats::particle_energy;
 use blaze_kernels::{Rotation, Q};
 
 use crate::backend::ParticleRow;
+use crate::engine::checkpoint::{Checkpoint, CHECKPOINT_FILE};
 use crate::engine::model::{ContactRecord, Model, ParticleInit};
 use crate::engine::plan::OutputPlan;
-use crate::io::output::{read_contacts, read_particles, stats_header, StatsTable};
+use crate::engine::state::compensated_position;
+use crate::io::output::{
+    complete_lines, read_contacts, read_particles, stats_header, StatsTable, PARTICLE_HEADER,
+};
 use crate::{Error, Result};
 use blaze_kernels::history::{NO_PARTNER, WALL_KEY};
 use blaze_kernels::math::v3;
@@ -28,9 +37,11 @@ use blaze_kernels::math::v3;
 /// What a resumed run takes from the run it continues.
 #[derive(Clone, Debug, Default)]
 pub struct Resume {
-    /// The earlier run's statistics rows before its last one (the new run
-    /// writes that step's row itself), without the header.
+    /// The earlier run's statistics rows before the step it resumes at
+    /// (the new run writes that step's row itself), without the header.
     pub stats_rows: Vec<String>,
+    /// Its `trace.csv` rows before that step, likewise.
+    pub trace_rows: Vec<String>,
     /// (time, discharged mass) of those rows, for the flow rate's window;
     /// empty without a discharge.
     pub discharge_history: Vec<(f64, f64)>,
@@ -46,7 +57,9 @@ pub fn stop_at(model: Model, until: f64) -> Result<Model> {
     if !until.is_finite() || until <= 0.0 {
         return Err(bad("must be a time in seconds above 0".into()));
     }
-    let step = (until / model.dt).round() as u64;
+    // Rounded up to a step that a checkpoint can be taken at.
+    let sort = u64::from(model.sort_interval.max(1));
+    let step = ((until / model.dt).round() as u64).div_ceil(sort) * sort;
     if step <= model.start_step {
         return Err(bad(format!(
             "the run starts at t = {:.6} s (step {}); stop after that",
@@ -63,6 +76,9 @@ pub fn stop_at(model: Model, until: f64) -> Result<Model> {
 /// `model` started where the run in `dir` (of the same scene, written as
 /// `output` plans) ended, and what the new run takes over from it.
 pub fn resume(model: Model, output: &OutputPlan, dir: &Path) -> Result<(Model, Resume)> {
+    if dir.join(CHECKPOINT_FILE).is_file() {
+        return resume_exact(model, output, dir);
+    }
     let final_csv = dir.join("final.csv");
     let stats_csv = dir.join("stats.csv");
     let option = |reason: String| Error::BadOption {
@@ -180,6 +196,7 @@ pub fn resume(model: Model, output: &OutputPlan, dir: &Path) -> Result<(Model, R
     };
     let resume = Resume {
         stats_rows,
+        trace_rows: Vec::new(),
         discharge_history,
     };
     let model = Model {
@@ -187,6 +204,189 @@ pub fn resume(model: Model, output: &OutputPlan, dir: &Path) -> Result<(Model, R
         ..resumed(model, &rows, step)
     };
     Ok((model, resume))
+}
+
+/// `model` resumed from the `checkpoint.bin` in `dir`, exactly.
+fn resume_exact(model: Model, output: &OutputPlan, dir: &Path) -> Result<(Model, Resume)> {
+    let path = dir.join(CHECKPOINT_FILE);
+    let ck = Checkpoint::read(&path)?;
+    check_checkpoint(&model, &ck).map_err(|(field, value, reason)| Error::SceneValue {
+        file: path.display().to_string(),
+        field,
+        value,
+        reason,
+    })?;
+    let stats_csv = dir.join("stats.csv");
+    let header = stats_header(&output.stats);
+    let stats_rows = rows_before(&stats_csv, &header, ck.step)?;
+    let trace_rows = match output.trace.is_empty() {
+        true => Vec::new(),
+        false => rows_before(
+            &dir.join("trace.csv"),
+            &format!("step,time_s,{PARTICLE_HEADER}"),
+            ck.step,
+        )?,
+    };
+    let mut text = header.clone();
+    for r in &stats_rows {
+        text.push('\n');
+        text.push_str(r);
+    }
+    let table = StatsTable::parse(&text, &stats_csv)?;
+    let discharge_history = match (table.column("time_s"), table.column("discharged_mass_kg")) {
+        (Some(t), Some(m)) => t.into_iter().zip(m).collect(),
+        _ => Vec::new(),
+    };
+    let mut rows: Vec<ParticleRow> = ck
+        .particles
+        .iter()
+        .map(|p| ParticleRow {
+            id: p.id,
+            ptype: p.ptype,
+            pos: compensated_position(p.pos, p.carry),
+            vel: p.vel,
+            quat: p.quat,
+            angvel: p.angvel,
+        })
+        .collect();
+    rows.sort_unstable_by_key(|r| r.id);
+    let step = ck.step;
+    let model = Model {
+        checkpoint: Some(std::sync::Arc::new(ck)),
+        ..resumed(model, &rows, step)
+    };
+    let resume = Resume {
+        stats_rows,
+        trace_rows,
+        discharge_history,
+    };
+    Ok((model, resume))
+}
+
+/// The rows of a statistics or trace file (whose first line must be
+/// `header`) before `step`; a torn last line (a kill) is left out, and a
+/// file that lacks rows the checkpoint had written is refused.
+fn rows_before(path: &Path, header: &str, step: u64) -> Result<Vec<String>> {
+    let syntax = |message: String| Error::SceneSyntax {
+        file: path.display().to_string(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| syntax(format!("cannot read: {e}")))?;
+    let mut lines = complete_lines(&text);
+    if lines.next() != Some(header) {
+        return Err(syntax(format!(
+            "the first line must be this scene's header, {header}"
+        )));
+    }
+    let mut rows = Vec::new();
+    let mut reached = false;
+    for (k, l) in lines.enumerate() {
+        let s = l.split(',').next().and_then(|x| x.parse::<u64>().ok());
+        match s {
+            Some(s) if s < step => rows.push(l.to_string()),
+            Some(_) => reached = true,
+            None => return Err(syntax(format!("line {}: no step first: {l}", k + 2))),
+        }
+    }
+    if !reached && step > 0 {
+        return Err(syntax(format!(
+            "its rows end before step {step}, where the checkpoint beside it was taken (a file from another run?)"
+        )));
+    }
+    Ok(rows)
+}
+
+/// A checkpoint is of this scene: its particles, types, step and store.
+fn check_checkpoint(
+    model: &Model,
+    ck: &Checkpoint,
+) -> std::result::Result<(), (String, String, String)> {
+    let bad = |f: &str, v: String, r: String| Err((f.to_string(), v, r));
+    let n = model.particles.len();
+    if ck.particles.len() != n {
+        return bad(
+            "particles",
+            ck.particles.len().to_string(),
+            format!("{} has {n}", model.source),
+        );
+    }
+    if ck.dt != model.dt {
+        return bad(
+            "dt",
+            format!("{:e}", ck.dt),
+            format!(
+                "{} steps by {:e} s: a resumed run keeps its step",
+                model.source, model.dt
+            ),
+        );
+    }
+    if ck.step >= model.steps {
+        return bad(
+            "step",
+            ck.step.to_string(),
+            format!(
+                "{} has {} steps: nothing left to run",
+                model.source, model.steps
+            ),
+        );
+    }
+    if ck.step % u64::from(model.sort_interval.max(1)) != 0 {
+        return bad(
+            "step",
+            ck.step.to_string(),
+            format!(
+                "not a multiple of the scene's sort_interval {}",
+                model.sort_interval
+            ),
+        );
+    }
+    let slots = if model.flags.history {
+        model.contact_slots
+    } else {
+        0
+    };
+    if ck.slots != slots {
+        return bad(
+            "contact slots",
+            ck.slots.to_string(),
+            format!("{} has {slots} per particle", model.source),
+        );
+    }
+    let removes = model.discharge.is_some_and(|d| d.remove);
+    let mut seen = vec![false; n];
+    for p in &ck.particles {
+        let Some(s) = seen.get_mut(p.id as usize).filter(|s| !**s) else {
+            return bad(
+                "id",
+                p.id.to_string(),
+                format!("ids must be 0..{n}, each once"),
+            );
+        };
+        *s = true;
+        let scene_type = model.particles[p.id as usize].ptype;
+        let field = format!("particle {} type", p.id);
+        if p.ptype & !REMOVED != scene_type {
+            return bad(
+                &field,
+                p.ptype.to_string(),
+                format!(
+                    "it is of type {scene_type} in {}: not a run of this scene",
+                    model.source
+                ),
+            );
+        }
+        if p.ptype & REMOVED != 0 && !removes {
+            return bad(
+                &field,
+                p.ptype.to_string(),
+                format!(
+                    "particle {} was removed at a discharge plane, and {} removes none",
+                    p.id, model.source
+                ),
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The contact store a checkpoint of a scene with tangential history

@@ -5,13 +5,14 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use crate::backend::{Backend, StepStats};
+use crate::engine::checkpoint::CHECKPOINT_FILE;
 use crate::engine::guard::{Guard, GUARD_INTERVAL};
 use crate::engine::model::Model;
-use crate::engine::plan::OutputPlan;
+use crate::engine::plan::{Checkpoints, OutputPlan};
 use crate::engine::sim::{build_backend, Device, Precision};
 use crate::error::{Error, Result};
 use crate::io::output::{
-    particle_line, stats_header, stats_line, write_atomic, write_contacts, AtomicFile,
+    particle_line, stats_header, stats_line, write_atomic, write_contacts, AtomicFile, LineLog,
     PARTICLE_HEADER,
 };
 
@@ -53,8 +54,11 @@ pub struct RunSummary {
     pub warnings: Vec<String>,
 }
 
-/// Runs `model` and writes `stats.csv`, `final.csv`, `scene.toml` and, when
-/// `output` traces particles, `trace.csv` into `opts.out_dir`. A run the guard
+/// Runs `model` and writes `stats.csv`, `final.csv`, `checkpoint.bin`,
+/// `scene.toml` and, when `output` traces particles, `trace.csv` into
+/// `opts.out_dir`. The statistics and traces grow in place as the run goes,
+/// and checkpoints are taken on the way as the plan asks, so a run killed
+/// at any moment can be resumed from its last one. A run the guard
 /// stops keeps its statistics and traces up to there and writes the state
 /// it stopped in as `failed.csv` instead of `final.csv`. The backend (and
 /// with it every check of the initial state) is built before the directory
@@ -104,7 +108,7 @@ pub fn run_model_observed(
     })?;
     write_atomic(&dir.join("scene.toml"), output.scene_text.as_bytes())?;
 
-    let mut stats = AtomicFile::create(&dir.join("stats.csv"))?;
+    let mut stats = LineLog::create(&dir.join("stats.csv"))?;
     stats.write_line(&stats_header(&output.stats))?;
     for row in opts.resume.iter().flat_map(|r| &r.stats_rows) {
         stats.write_line(row)?;
@@ -112,8 +116,11 @@ pub fn run_model_observed(
     let mut trace = if output.trace.is_empty() {
         None
     } else {
-        let mut t = AtomicFile::create(&dir.join("trace.csv"))?;
+        let mut t = LineLog::create(&dir.join("trace.csv"))?;
         t.write_line(&format!("step,time_s,{PARTICLE_HEADER}"))?;
+        for row in opts.resume.iter().flat_map(|r| &r.trace_rows) {
+            t.write_line(row)?;
+        }
         Some(t)
     };
     let window = model.discharge.map(|d| d.window).unwrap_or(1.0);
@@ -125,8 +132,8 @@ pub fn run_model_observed(
             .unwrap_or_default(),
     };
     let mut record = |b: &mut dyn Backend,
-                      stats: &mut AtomicFile,
-                      trace: &mut Option<AtomicFile>|
+                      stats: &mut LineLog,
+                      trace: &mut Option<LineLog>|
      -> Result<StepStats> {
         let mut s = b.stats()?;
         s.flow_rate = meter.rate(s.time, s.discharged_mass, window);
@@ -140,13 +147,19 @@ pub fn run_model_observed(
                     particle_line(&row)
                 ))?;
             }
+            t.flush()?;
         }
+        stats.flush()?;
         Ok(s)
     };
     let mut visuals = Visuals::new(output, dir)?;
     visuals.maybe(model, model.start_step, backend.as_mut())?;
     let initial = record(backend.as_mut(), &mut stats, &mut trace)?;
     let mut guard = Guard::new(model, &initial);
+    if let Some(ck) = &model.checkpoint {
+        guard.continue_from(ck.guard);
+    }
+    let mut clock = CheckpointClock::new(model, output);
     // A guard that stops the run at its first state leaves its outputs as
     // one that stops it later does.
     let mut stopped = match guard.check(&initial, backend.as_mut()) {
@@ -183,13 +196,21 @@ pub fn run_model_observed(
                 };
                 guard.check(&s, backend.as_mut())?;
             }
+            if step < model.steps && clock.due(step) {
+                checkpoint(dir, backend.as_mut(), &guard, &mut stats, &mut trace)?;
+            }
             Ok(recorded.is_some())
         })();
         match checked {
             // A resumed run starts from the last row, so the cut writes one
             // where none was just written: waiting for the next regular row
-            // overran the limit by up to 33 s in a settled bed of 10^6.
-            Ok(recorded) if opts.wall_limit.is_some_and(|w| start.elapsed() >= w) => {
+            // overran the limit by up to 33 s in a settled bed of 10^6. The
+            // cut waits for a step a checkpoint can be taken at (one after
+            // which the grid is rebuilt: any, at the default interval).
+            Ok(recorded)
+                if opts.wall_limit.is_some_and(|w| start.elapsed() >= w)
+                    && clock.can_take(step) =>
+            {
                 if !recorded {
                     record(backend.as_mut(), &mut stats, &mut trace)?;
                 }
@@ -217,9 +238,9 @@ pub fn run_model_observed(
     if let Some(e) = stopped {
         // What led there is what the user needs to find the cause: the
         // statistics and traces so far, and the state it stopped in.
-        stats.commit()?;
-        if let Some(t) = trace {
-            t.commit()?;
+        stats.sync()?;
+        if let Some(t) = trace.as_mut() {
+            t.sync()?;
         }
         write_final(&dir.join("failed.csv"), backend.as_mut())?;
         return Err(e);
@@ -229,13 +250,16 @@ pub fn run_model_observed(
         visuals.cut(model, last_step, backend.as_mut())?;
     }
 
-    stats.commit()?;
-    if let Some(t) = trace {
-        t.commit()?;
-    }
     write_final(&dir.join("final.csv"), backend.as_mut())?;
     if model.flags.history {
         write_contacts(&dir.join("contacts.csv"), &backend.contact_store()?)?;
+    }
+    if clock.can_take(last_step) {
+        checkpoint(dir, backend.as_mut(), &guard, &mut stats, &mut trace)?;
+    } else {
+        // An earlier checkpoint would resume behind final.csv.
+        remove_checkpoint(dir)?;
+        stats.sync()?;
     }
     visuals.finish()?;
     crate::io::plot::plot_stats(&dir.join("stats.csv"), &dir.join("plots"))?;
@@ -249,6 +273,87 @@ pub fn run_model_observed(
         particle_steps_per_s: n * steps as f64 / wall_time.as_secs_f64().max(1e-9),
         warnings: guard.warnings,
     })
+}
+
+/// When checkpoints are due. One is taken only after a step that the grid
+/// is rebuilt after (a multiple of the sort interval; see
+/// [`crate::engine::checkpoint`]), and on the way only at a statistics row,
+/// so that a resumed run's `stats.csv` equals the unbroken run's.
+struct CheckpointClock {
+    every: Checkpoints,
+    sort: u64,
+    /// Steps a checkpoint on the way may fall on: the least common multiple
+    /// of the statistics and sort intervals.
+    align: u64,
+    last: Instant,
+}
+
+impl CheckpointClock {
+    fn new(model: &Model, output: &OutputPlan) -> Self {
+        let (a, b) = (
+            output.stats_interval.max(1),
+            u64::from(model.sort_interval.max(1)),
+        );
+        let gcd = |mut x: u64, mut y: u64| {
+            while y != 0 {
+                (x, y) = (y, x % y);
+            }
+            x
+        };
+        CheckpointClock {
+            every: output.checkpoints,
+            sort: b,
+            align: (a / gcd(a, b)).saturating_mul(b),
+            last: Instant::now(),
+        }
+    }
+
+    /// A checkpoint can be taken after `step`.
+    fn can_take(&self, step: u64) -> bool {
+        step % self.sort == 0
+    }
+
+    /// A checkpoint on the way is due after `step` (and the clock restarts).
+    fn due(&mut self, step: u64) -> bool {
+        if step % self.align != 0 {
+            return false;
+        }
+        let due = match self.every {
+            Checkpoints::Steps(k) => step % k.div_ceil(self.align).saturating_mul(self.align) == 0,
+            Checkpoints::Wall(d) => self.last.elapsed() >= d,
+            Checkpoints::Never => false,
+        };
+        if due {
+            self.last = Instant::now();
+        }
+        due
+    }
+}
+
+/// Takes a checkpoint: the statistics and traces on disk first, so that a
+/// resume finds every row up to it.
+fn checkpoint(
+    dir: &Path,
+    backend: &mut dyn Backend,
+    guard: &Guard,
+    stats: &mut LineLog,
+    trace: &mut Option<LineLog>,
+) -> Result<()> {
+    stats.sync()?;
+    if let Some(t) = trace.as_mut() {
+        t.sync()?;
+    }
+    let mut ck = backend.checkpoint()?;
+    ck.guard = guard.balance();
+    ck.write(&dir.join(CHECKPOINT_FILE))
+}
+
+fn remove_checkpoint(dir: &Path) -> Result<()> {
+    let path = dir.join(CHECKPOINT_FILE);
+    match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::Write { path, source: e }),
+        _ => Ok(()),
+    }
 }
 
 /// Frames and VTK snapshots every so many steps.

@@ -1,6 +1,7 @@
 //! Output files. Every file is written under a temporary name in its final
 //! directory and renamed into place when complete, so a reader never sees a
-//! half-written file.
+//! half-written file; except the statistics and traces ([`LineLog`]), which
+//! grow in place by whole rows, so that a killed run leaves them.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -60,6 +61,62 @@ impl AtomicFile {
             source,
         })
     }
+}
+
+/// A file written under its final name as the run goes, whole lines at a
+/// time: lines gather in memory and go to the file together at
+/// [`LineLog::flush`], so a run killed at any moment leaves the rows up to
+/// its last flush (and at worst one torn last line, which a resume skips).
+pub struct LineLog {
+    path: PathBuf,
+    file: File,
+    pending: Vec<u8>,
+}
+
+impl LineLog {
+    pub fn create(path: &Path) -> Result<Self> {
+        let file = File::create(path).map_err(|source| Error::Write {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Ok(LineLog {
+            path: path.to_path_buf(),
+            file,
+            pending: Vec::new(),
+        })
+    }
+
+    pub fn write_line(&mut self, line: &str) -> Result<()> {
+        self.pending.extend_from_slice(line.as_bytes());
+        self.pending.push(b'\n');
+        Ok(())
+    }
+
+    /// Hands the lines so far to the file.
+    pub fn flush(&mut self) -> Result<()> {
+        let r = self.file.write_all(&self.pending);
+        self.pending.clear();
+        r.map_err(|source| Error::Write {
+            path: self.path.clone(),
+            source,
+        })
+    }
+
+    /// Flushes and syncs the file (before a checkpoint that counts on it).
+    pub fn sync(&mut self) -> Result<()> {
+        self.flush()?;
+        self.file.sync_data().map_err(|source| Error::Write {
+            path: self.path.clone(),
+            source,
+        })
+    }
+}
+
+/// The complete lines of a file a [`LineLog`] wrote (a torn last line,
+/// from a kill, left out).
+pub fn complete_lines(text: &str) -> impl Iterator<Item = &str> {
+    let end = text.rfind('\n').map_or(0, |k| k + 1);
+    text[..end].lines()
 }
 
 /// Writes a whole file atomically.

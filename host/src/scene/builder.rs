@@ -635,6 +635,16 @@ impl SceneBuilder {
         self.output.set("vtk_interval", n);
         self
     }
+    /// Steps between checkpoints on the way.
+    pub fn checkpoint_steps(mut self, n: u64) -> Self {
+        self.output.set("checkpoint_interval", n);
+        self
+    }
+    /// Wall time between checkpoints ("10 min", "300 s"), or "never".
+    pub fn checkpoint_every(mut self, when: &str) -> Self {
+        self.output.set("checkpoint_interval", when);
+        self
+    }
     /// Particle ids written to `trace.csv`.
     pub fn trace(mut self, ids: &[u64]) -> Self {
         let ids = ids.iter().map(|&i| Value::Int(i)).collect();

@@ -263,6 +263,7 @@ impl Resolver<'_> {
             narrow_phase: time.narrow_phase,
             contact_slots: time.contact_slots,
             initial_contacts: Vec::new(),
+            checkpoint: None,
             overlap_limit: time.overlap_limit,
             cell_size,
             domain,

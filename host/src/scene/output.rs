@@ -6,7 +6,7 @@ use serde::Deserialize;
 
 use super::{LoadOptions, Resolver};
 use crate::engine::model::Discharge;
-use crate::engine::plan::{OutputPlan, StatKind};
+use crate::engine::plan::{Checkpoints, OutputPlan, StatKind, DEFAULT_CHECKPOINTS};
 use crate::error::Result;
 use crate::io::render::RenderSpec;
 
@@ -25,6 +25,18 @@ pub(super) struct OutputSpec {
     /// Steps between VTK snapshots (vtk/snap_STEP.vtu, vtk/series.pvd).
     #[serde(default)]
     vtk_interval: Option<u64>,
+    /// Steps (an integer) or wall time ("10 min", "300 s", "2 h") between
+    /// checkpoints, or "never"; the default is [`DEFAULT_CHECKPOINTS`].
+    #[serde(default)]
+    checkpoint_interval: Option<Interval>,
+}
+
+/// A count of steps or a wall time with its unit.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum Interval {
+    Steps(i64),
+    Text(String),
 }
 
 impl Default for OutputSpec {
@@ -35,6 +47,7 @@ impl Default for OutputSpec {
             trace: Vec::new(),
             frame_interval: None,
             vtk_interval: None,
+            checkpoint_interval: None,
         }
     }
 }
@@ -97,7 +110,43 @@ impl Resolver<'_> {
             render,
             trace,
             scene_text: String::new(),
+            checkpoints: self.checkpoints(out.checkpoint_interval.as_ref())?,
         })
+    }
+
+    /// `output.checkpoint_interval`: steps, a wall time or "never".
+    fn checkpoints(&self, v: Option<&Interval>) -> Result<Checkpoints> {
+        const FIELD: &str = "output.checkpoint_interval";
+        let text = match v {
+            None => return Ok(DEFAULT_CHECKPOINTS),
+            Some(Interval::Steps(k)) if *k >= 1 => return Ok(Checkpoints::Steps(*k as u64)),
+            Some(Interval::Steps(k)) => {
+                return Err(self.bad(FIELD, k, "must be at least 1 step (or \"never\")"))
+            }
+            Some(Interval::Text(t)) => t,
+        };
+        if text.trim() == "never" {
+            return Ok(Checkpoints::Never);
+        }
+        let bad = || {
+            self.bad(
+                FIELD,
+                format!("\"{text}\""),
+                "must be a step count, a wall time such as \"10 min\", \"300 s\" or \"2 h\", or \"never\"",
+            )
+        };
+        let (num, unit) = text.trim().split_once(' ').ok_or_else(bad)?;
+        let scale = match unit.trim() {
+            "s" => 1.0,
+            "min" => 60.0,
+            "h" => 3600.0,
+            _ => return Err(bad()),
+        };
+        let secs = num.parse::<f64>().map_err(|_| bad())? * scale;
+        match std::time::Duration::try_from_secs_f64(secs) {
+            Ok(d) if secs >= 1.0 => Ok(Checkpoints::Wall(d)),
+            _ => Err(self.bad(FIELD, format!("\"{text}\""), "must be at least 1 s")),
+        }
     }
 
     /// The statistics columns: all (discharge only with a `[discharge]`
