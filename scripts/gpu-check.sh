@@ -32,6 +32,8 @@ G="${G:-.gpu}"
 for z in "$G"/blaze.xz "$G"/test-*.xz; do
   [ -f "$z" ] && [ ! -x "${z%.xz}" ] && xz -dc "$z" > "${z%.xz}" && chmod +x "${z%.xz}"
 done
+# The tests that run the binary (a run killed and resumed) take this one.
+export BLAZE_BIN="$PWD/$G/blaze"
 declare -a rows
 run() { # name, command...
   local name="$1"; shift

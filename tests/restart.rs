@@ -586,7 +586,9 @@ fn killed_and_resumed(device: Device) {
     assert!(text.contains("checkpoint_interval"), "{text}");
     std::fs::write(&scene, &text).expect("scene");
     let blaze = |args: &[&str]| {
-        let mut c = Command::new(env!("CARGO_BIN_EXE_blaze"));
+        // BLAZE_BIN: the binary staged beside the tests on the GPU machine.
+        let exe = std::env::var_os("BLAZE_BIN").unwrap_or(env!("CARGO_BIN_EXE_blaze").into());
+        let mut c = Command::new(exe);
         c.arg("run").arg(&scene).args(["--quiet", "--device"]);
         c.arg(if device == Device::Gpu { "gpu" } else { "cpu" });
         c.args(args);
