@@ -234,6 +234,11 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     blaze_host::backend::cuda::register_ptx(ptx::PTX, ptx::PTX_DYNAMIC);
+    exit_3_on_panic();
+    // The hook's own test (tests/cli.rs) needs a panic to catch.
+    if std::env::var_os("BLAZE_TEST_PANIC").is_some() {
+        panic!("BLAZE_TEST_PANIC is set");
+    }
     if cli.threads == Some(0) {
         // rayon would take 0 as "all cores", which is not what was asked.
         eprintln!("error: --threads 0: a run needs at least one thread");
@@ -254,10 +259,53 @@ fn main() -> ExitCode {
             let input = e
                 .downcast_ref::<blaze_host::Error>()
                 .is_some_and(|e| e.is_input_error());
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", message(&e));
             ExitCode::from(if input { 2 } else { 1 })
         }
     }
+}
+
+/// An error and its causes on one line, each cause once: most of ours
+/// already name their source (`cannot write DIR: Permission denied`), and
+/// anyhow's `{:#}` would repeat it.
+fn message(e: &anyhow::Error) -> String {
+    let mut m = String::new();
+    for cause in e.chain().map(|c| c.to_string()) {
+        if !m.contains(&cause) {
+            if !m.is_empty() {
+                m.push_str(": ");
+            }
+            m.push_str(&cause);
+        }
+    }
+    m
+}
+
+/// Anything left that panics (a bug: input errors are errors, not
+/// panics) ends the process with one line and exit code 3, on whichever
+/// thread it happens, instead of a backtrace and code 101 (the backtrace
+/// follows where RUST_BACKTRACE asks for it).
+fn exit_3_on_panic() {
+    std::panic::set_hook(Box::new(|info| {
+        let what = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into());
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        eprintln!(
+            "error: internal error, a bug in blaze (please report it with the scene): {what}{at}"
+        );
+        let trace = std::backtrace::Backtrace::capture();
+        if trace.status() == std::backtrace::BacktraceStatus::Captured {
+            eprintln!("{trace}");
+        }
+        std::process::exit(3);
+    }));
 }
 
 fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
@@ -976,6 +1024,27 @@ fn check_out_dir(out: &std::path::Path, overwrite: bool) -> blaze_host::Result<(
         )),
         Ok(_) => Ok(()),
         Err(_) if out.exists() => Err(bad("exists and is not a directory")),
-        Err(_) => Ok(()),
+        Err(_) => creatable(out).map_err(|r| bad(&r)),
+    }
+}
+
+/// A directory can be made at `out` (which does not exist): its nearest
+/// existing ancestor is a directory we can write in, tried with a file
+/// made and removed there, so that nothing is left.
+fn creatable(out: &std::path::Path) -> Result<(), String> {
+    let abs = std::path::absolute(out).map_err(|e| format!("cannot be resolved: {e}"))?;
+    let Some(base) = abs.ancestors().skip(1).find(|a| a.exists()) else {
+        return Ok(());
+    };
+    if !base.is_dir() {
+        return Err(format!("{} is not a directory", base.display()));
+    }
+    let probe = base.join(format!(".blaze-probe-{}", std::process::id()));
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(format!("cannot be created in {}: {e}", base.display())),
     }
 }

@@ -377,6 +377,34 @@ fn an_earlier_run_is_not_overwritten_unasked() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("not a directory"), "{err}");
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
+
+    // Below a file: refused before the scene loads, the cause said once.
+    let below = file.join("run");
+    let (code, _, err) = blaze(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        below.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(err.matches("is not a directory").count(), 1, "{err}");
+    assert!(err.contains("--out"), "{err}");
+}
+
+/// A panic (a bug) ends the binary with one line and exit code 3, not a
+/// backtrace and 101.
+#[test]
+fn a_panic_exits_3_with_one_line() {
+    let out = Command::new(env!("CARGO_BIN_EXE_blaze"))
+        .arg("info")
+        .env("BLAZE_TEST_PANIC", "1")
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.starts_with("error: internal error"), "{err}");
 }
 
 #[test]
