@@ -268,10 +268,9 @@ fn discharge_pieces(device: Device) {
     let w = read_particles(&dir.join("whole/final.csv")).expect("whole");
     let b = read_particles(&dir.join("b/final.csv")).expect("b");
     assert_eq!(removed(&b), [true, true, true, true, false]);
-    assert_eq!(removed(&w), removed(&b));
-    // The bead still in flight is where the unbroken run has it; the
-    // removed ones are parked, by slot, which is bookkeeping, not physics.
-    assert_eq!(w[4], b[4]);
+    // Every bead where the unbroken run has it, the removed ones parked in
+    // the same places (the checkpoint keeps the slot order they park by).
+    assert_eq!(w, b);
 
     // Counts and mass at every row, from the whole run and the pieces; the
     // flow rate's window spans the cut (0.05 s): the same up to the

@@ -95,21 +95,34 @@ impl<R: Scalar> Store<R> {
         }
     }
 
-    /// Particle `i`'s old row and its new one, holding `n` contacts.
-    fn row<'a>(
-        old: &'a [ContactHistory<R>],
-        new: &'a mut [ContactHistory<R>],
-        from: usize,
-        n: u32,
-        advance: bool,
-    ) -> Row<'a, R> {
-        let s = new.len();
-        Row {
-            old: old.get(from * s..(from + 1) * s).unwrap_or(&[]),
-            new,
-            n,
-            advance,
-        }
+    /// Calls `f(i, sum, row)` for each particle `i` in parallel, with its
+    /// sum and its row: the old one (read at the slot it came from, after
+    /// a re-sort) and the new one. The `world` pass goes on after the
+    /// `sum.contacts` particle contacts already in the row, and closes it.
+    fn each_row(
+        &mut self,
+        order: &[u32],
+        sums: &mut [ContactSum<R>],
+        world: bool,
+        f: impl Fn(usize, &mut ContactSum<R>, &mut Row<'_, R>) + Sync,
+    ) {
+        let (old, remap, advance, slots) = (&self.old, self.remap, self.advance, self.slots);
+        (sums.par_iter_mut(), self.new.par_chunks_mut(slots))
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(i, (out, new))| {
+                let from = if remap { order[i] as usize } else { i };
+                let mut row = Row {
+                    old: old.get(from * slots..(from + 1) * slots).unwrap_or(&[]),
+                    new,
+                    n: if world { out.contacts } else { 0 },
+                    advance,
+                };
+                f(i, out, &mut row);
+                if world {
+                    row.close();
+                }
+            });
     }
 }
 
@@ -328,15 +341,9 @@ impl<R: Scalar> CpuBackend<R> {
         st: &mut Store<R>,
     ) {
         let (view, inp) = (self.view(), self.pair_inputs());
-        let (old, order, remap, advance) = (&st.old, &self.grid.order, st.remap, st.advance);
-        (sums.par_iter_mut(), st.new.par_chunks_mut(st.slots))
-            .into_par_iter()
-            .enumerate()
-            .for_each(|(i, (out, new))| {
-                let from = if remap { order[i] as usize } else { i };
-                let mut row = Store::row(old, new, from, 0, advance);
-                *out = particle_contacts::<R, _, FRICTION, POLY, _>(i, &view, &inp, &mut row);
-            });
+        st.each_row(&self.grid.order, sums, false, |i, out, row| {
+            *out = particle_contacts::<R, _, FRICTION, POLY, _>(i, &view, &inp, row);
+        });
     }
 
     /// The world pass with the contact store: each particle's row goes on
@@ -347,16 +354,9 @@ impl<R: Scalar> CpuBackend<R> {
         st: &mut Store<R>,
     ) {
         let winp = self.world_inputs();
-        let (old, order, remap, advance) = (&st.old, &self.grid.order, st.remap, st.advance);
-        (sums.par_iter_mut(), st.new.par_chunks_mut(st.slots))
-            .into_par_iter()
-            .enumerate()
-            .for_each(|(i, (out, new))| {
-                let from = if remap { order[i] as usize } else { i };
-                let mut row = Store::row(old, new, from, out.contacts, advance);
-                *out = world_contacts::<R, FRICTION, DRAG, POLY, _>(i, *out, &winp, &mut row);
-                row.close();
-            });
+        st.each_row(&self.grid.order, sums, true, |i, out, row| {
+            *out = world_contacts::<R, FRICTION, DRAG, POLY, _>(i, *out, &winp, row);
+        });
     }
 
     /// The dynamic narrow phase's three stages with rayon.
