@@ -467,6 +467,14 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 summary.particle_steps_per_s,
                 out.display()
             );
+            if summary.checkpoints > 0 {
+                eprintln!(
+                    "checkpoints: {} written in {:.2} s ({}/checkpoint.bin)",
+                    summary.checkpoints,
+                    summary.checkpoint_time.as_secs_f64(),
+                    out.display()
+                );
+            }
             if summary.last_step < model.steps {
                 eprintln!(
                     "stopped by --wall-limit at step {} of {} (t = {:.6} s); \

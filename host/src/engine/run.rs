@@ -52,6 +52,10 @@ pub struct RunSummary {
     pub particle_steps_per_s: f64,
     /// Run-time warnings (each cause once), see [`crate::engine::guard`].
     pub warnings: Vec<String>,
+    /// Checkpoints written (on the way and at the end) and the wall time
+    /// they took (those on the way within `wall_time`, the last after it).
+    pub checkpoints: u32,
+    pub checkpoint_time: Duration,
 }
 
 /// Runs `model` and writes `stats.csv`, `final.csv`, `checkpoint.bin`,
@@ -197,7 +201,7 @@ pub fn run_model_observed(
                 guard.check(&s, backend.as_mut())?;
             }
             if step < model.steps && clock.due(step) {
-                checkpoint(dir, backend.as_mut(), &guard, &mut stats, &mut trace)?;
+                clock.time(|| checkpoint(dir, backend.as_mut(), &guard, &mut stats, &mut trace))?;
             }
             Ok(recorded.is_some())
         })();
@@ -255,7 +259,7 @@ pub fn run_model_observed(
         write_contacts(&dir.join("contacts.csv"), &backend.contact_store()?)?;
     }
     if clock.can_take(last_step) {
-        checkpoint(dir, backend.as_mut(), &guard, &mut stats, &mut trace)?;
+        clock.time(|| checkpoint(dir, backend.as_mut(), &guard, &mut stats, &mut trace))?;
     } else {
         // An earlier checkpoint would resume behind final.csv.
         remove_checkpoint(dir)?;
@@ -272,6 +276,8 @@ pub fn run_model_observed(
         wall_time,
         particle_steps_per_s: n * steps as f64 / wall_time.as_secs_f64().max(1e-9),
         warnings: guard.warnings,
+        checkpoints: clock.written,
+        checkpoint_time: clock.spent,
     })
 }
 
@@ -286,6 +292,8 @@ struct CheckpointClock {
     /// of the statistics and sort intervals.
     align: u64,
     last: Instant,
+    written: u32,
+    spent: Duration,
 }
 
 impl CheckpointClock {
@@ -305,7 +313,18 @@ impl CheckpointClock {
             sort: b,
             align: (a / gcd(a, b)).saturating_mul(b),
             last: Instant::now(),
+            written: 0,
+            spent: Duration::ZERO,
         }
+    }
+
+    /// Takes a checkpoint with `take`, counting it and its wall time.
+    fn time(&mut self, take: impl FnOnce() -> Result<()>) -> Result<()> {
+        let t = Instant::now();
+        take()?;
+        self.written += 1;
+        self.spent += t.elapsed();
+        Ok(())
     }
 
     /// A checkpoint can be taken after `step`.
