@@ -196,7 +196,7 @@ pub fn resume(model: Model, output: &OutputPlan, dir: &Path) -> Result<(Model, R
     };
     let resume = Resume {
         stats_rows,
-        trace_rows: Vec::new(),
+        trace_rows: trace_rows(output, dir, step)?,
         discharge_history,
     };
     let model = Model {
@@ -219,14 +219,7 @@ fn resume_exact(model: Model, output: &OutputPlan, dir: &Path) -> Result<(Model,
     let stats_csv = dir.join("stats.csv");
     let header = stats_header(&output.stats);
     let stats_rows = rows_before(&stats_csv, &header, ck.step)?;
-    let trace_rows = match output.trace.is_empty() {
-        true => Vec::new(),
-        false => rows_before(
-            &dir.join("trace.csv"),
-            &format!("step,time_s,{PARTICLE_HEADER}"),
-            ck.step,
-        )?,
-    };
+    let trace_rows = trace_rows(output, dir, ck.step)?;
     let mut text = header.clone();
     for r in &stats_rows {
         text.push('\n');
@@ -261,6 +254,16 @@ fn resume_exact(model: Model, output: &OutputPlan, dir: &Path) -> Result<(Model,
         discharge_history,
     };
     Ok((model, resume))
+}
+
+/// The rows of `dir/trace.csv` before `step`, where the scene traces
+/// particles and the run wrote the file.
+fn trace_rows(output: &OutputPlan, dir: &Path, step: u64) -> Result<Vec<String>> {
+    let path = dir.join("trace.csv");
+    if output.trace.is_empty() || !path.is_file() {
+        return Ok(Vec::new());
+    }
+    rows_before(&path, &format!("step,time_s,{PARTICLE_HEADER}"), step)
 }
 
 /// The rows of a statistics or trace file (whose first line must be
