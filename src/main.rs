@@ -99,6 +99,10 @@ enum Command {
         scene: PathBuf,
         #[arg(long)]
         force_dt: bool,
+        /// The precision the run will use (its positions' extent and
+        /// memory are checked in it).
+        #[arg(long, default_value = "f32")]
+        precision: String,
     },
     /// Run the verification cases and print a table.
     Validate {
@@ -642,7 +646,12 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Check { scene, force_dt } => {
+        Command::Check {
+            scene,
+            force_dt,
+            precision,
+        } => {
+            let precision: Precision = precision.parse()?;
             let model = load_scene(
                 &scene,
                 &LoadOptions {
@@ -650,6 +659,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                     trace: vec![],
                 },
             )?;
+            blaze_host::scene::derived::check_run(&model, Device::Cpu, precision)?;
             blaze_host::engine::sim::check_initial_overlaps(&model)?;
             if let Some(note) = size_ratio_note(&model) {
                 println!("{note}");
@@ -669,6 +679,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             for law in model.describe_laws() {
                 println!("  contact {law}");
             }
+            println!("  memory: {}", memory_words(&model, precision));
             if model.flags.history {
                 println!(
                     "  contact store: {} slots per particle ({:.1} MB)",
@@ -959,6 +970,20 @@ fn view_out_dir(scene: &std::path::Path) -> anyhow::Result<PathBuf> {
     anyhow::ensure!(!base.exists(), "{} exists already", base.display());
     eprintln!("outputs in {}", base.display());
     Ok(base)
+}
+
+/// The memory estimates of a run on the CPU and on the GPU, in words.
+fn memory_words(model: &blaze_host::engine::model::Model, precision: Precision) -> String {
+    use blaze_host::engine::memory::{available_host, estimate, words};
+    let cpu = estimate(model, Device::Cpu, precision);
+    let gpu = estimate(model, Device::Gpu, Precision::F32);
+    let have = available_host().map_or("unknown".to_string(), words);
+    format!(
+        "about {} on the CPU; on the GPU {} of device memory and {} of host; {have} of host memory available",
+        words(cpu.host),
+        words(gpu.device),
+        words(gpu.host)
+    )
 }
 
 /// `--out` is a new or empty directory, or `--overwrite` says to write over

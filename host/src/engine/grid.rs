@@ -15,7 +15,7 @@ use blaze_kernels::math::v3;
 /// larger than the particle cloud would otherwise allocate far more cells
 /// than particles. Past the cap the cell size grows, which keeps every
 /// contact (cells only get larger) and costs time.
-fn cell_cap(n: usize) -> u64 {
+pub(crate) fn cell_cap(n: usize) -> u64 {
     ((8 * n) as u64).max(1 << 16).min(u32::MAX as u64 - 1)
 }
 

@@ -5,6 +5,7 @@
 
 pub mod grid;
 pub mod guard;
+pub mod memory;
 pub mod model;
 pub mod plan;
 pub mod restart;

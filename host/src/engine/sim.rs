@@ -84,6 +84,7 @@ pub fn build_backend_unchecked(
     device: Device,
     precision: Precision,
 ) -> Result<Box<dyn Backend>> {
+    crate::scene::derived::check_run(model, device, precision)?;
     let cpu = || -> Result<Box<dyn Backend>> {
         Ok(match precision {
             Precision::F32 => Box::new(CpuBackend::<f32>::new(model)?),

@@ -508,8 +508,9 @@ impl Resolver<'_> {
                 let r_roll = (ta.shape == 0 && tb.shape == 0)
                     .then(|| ta.radius * tb.radius / (ta.radius + tb.radius));
                 let elastic = laws.pair_moduli(ta.material, tb.material);
-                pair_params[a * n_types + b] =
-                    self.contact_params(ci, c, m_eff, r_roll, elastic, &what)?;
+                let p = self.contact_params(ci, c, m_eff, r_roll, elastic, &what)?;
+                self.check_law(ci, &what, &p)?;
+                pair_params[a * n_types + b] = p;
             }
         }
         Ok(pair_params)
@@ -539,7 +540,9 @@ impl Resolver<'_> {
                 let (ci, c) = self.law_for(laws, what.clone(), *material, ty.material)?;
                 let r_roll = (ty.shape == 0).then_some(ty.radius);
                 let elastic = laws.pair_moduli(*material, ty.material);
-                wall_params.push(self.contact_params(ci, c, ty.mass, r_roll, elastic, &what)?);
+                let p = self.contact_params(ci, c, ty.mass, r_roll, elastic, &what)?;
+                self.check_law(ci, &what, &p)?;
+                wall_params.push(p);
             }
         }
         Ok(wall_params)

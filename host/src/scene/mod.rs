@@ -14,6 +14,7 @@
 pub mod builder;
 mod clearance;
 mod contacts;
+pub mod derived;
 mod discharge;
 mod grid;
 pub mod mesh;
@@ -270,6 +271,7 @@ impl Resolver<'_> {
             flags,
             source: self.file.to_string(),
         };
+        self.check_model(&model)?;
         Ok((model, output))
     }
 }

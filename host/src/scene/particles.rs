@@ -89,7 +89,12 @@ struct Block {
 impl Resolver<'_> {
     /// Every block placed, in the scene's order; at least one particle.
     pub(super) fn particles(&self, specs: &[PlacementSpec], types: &[TypeDef]) -> Result<Placed> {
+        let total = self.total_count(specs)?;
+        crate::engine::memory::check_placement(self.file, total)?;
         let mut placed = Placed::default();
+        let reserve = usize::try_from(total).unwrap_or(0);
+        placed.particles.reserve_exact(reserve);
+        placed.origin_of.reserve_exact(reserve);
         for (pi, p) in specs.iter().enumerate() {
             let field = |f: &str| format!("particles[{pi}].{f}");
             let ptype = types
@@ -135,6 +140,29 @@ impl Resolver<'_> {
             ));
         }
         Ok(placed)
+    }
+
+    /// How many particles the blocks place in all, checked against the
+    /// cap before any is placed (a list's entries are already in memory).
+    fn total_count(&self, specs: &[PlacementSpec]) -> Result<u64> {
+        let mut total = 0u64;
+        for (pi, p) in specs.iter().enumerate() {
+            let n = match (&p.grid, &p.list) {
+                (Some(g), None) => self.grid_count(pi, p, g, total)?,
+                (None, Some(list)) => list.len() as u64,
+                // Refused with its message when the block is placed.
+                _ => 0,
+            };
+            total = total.saturating_add(n);
+            if total > MAX_PARTICLES {
+                return Err(self.bad(
+                    format!("particles[{pi}]"),
+                    format!("{n} particles"),
+                    format!("more than {MAX_PARTICLES} particles in all"),
+                ));
+            }
+        }
+        Ok(total)
     }
 
     /// A grid block: `count` points (all by default) filled x first, then
@@ -219,11 +247,13 @@ impl Resolver<'_> {
         before: u64,
     ) -> Result<u64> {
         let field = |f: &str| format!("particles[{pi}].{f}");
-        let total = g
-            .counts
-            .iter()
-            .try_fold(1u64, |acc, &c| acc.checked_mul(c))
-            .unwrap_or(u64::MAX);
+        let Some(total) = g.counts.iter().try_fold(1u64, |acc, &c| acc.checked_mul(c)) else {
+            return Err(self.bad(
+                field("grid.counts"),
+                format!("{:?}", g.counts),
+                format!("more than {MAX_PARTICLES} particles (the product exceeds 2^64)"),
+            ));
+        };
         if total == 0 {
             return Err(self.bad(
                 field("grid.counts"),
@@ -239,7 +269,7 @@ impl Resolver<'_> {
                 format!("must lie in 1..={total}, the grid's {:?} points", g.counts),
             ));
         }
-        if before + count > MAX_PARTICLES {
+        if before.checked_add(count).is_none_or(|n| n > MAX_PARTICLES) {
             return Err(self.bad(
                 field("count"),
                 count,

@@ -12,6 +12,11 @@ pub const MAX_HULL_INPUT: usize = 256;
 /// Most vertices and faces of a particle shape (the paper caps both at 16).
 pub const MAX_VERTICES: usize = 32;
 pub const MAX_FACES: usize = 32;
+/// Range of the points' largest distance from the origin: the hull's
+/// tolerances square it and its volume cubes it, which must stay finite
+/// and non-zero in f64.
+pub const MIN_HULL_SCALE: f64 = 1e-90;
+pub const MAX_HULL_SCALE: f64 = 1e90;
 
 /// A face: outward unit normal, plane offset (`normal . x = offset` on the
 /// face), and its vertices counter-clockwise seen from outside.
@@ -36,6 +41,8 @@ pub enum HullError {
     TooFewPoints(usize),
     #[error("{0} points: the hull takes at most {MAX_HULL_INPUT}")]
     TooManyPoints(usize),
+    #[error("the points lie up to {0:e} m from the origin; the hull works with squares and cubes of that, so it must lie within [{MIN_HULL_SCALE:e}, {MAX_HULL_SCALE:e}] m")]
+    Scale(f64),
     #[error("the points are coplanar (or nearly): no solid")]
     Degenerate,
     #[error("the hull has {faces} faces and {vertices} vertices; the cap is {MAX_FACES} faces and {MAX_VERTICES} vertices")]
@@ -69,11 +76,12 @@ impl ConvexHull {
         if n > MAX_HULL_INPUT {
             return Err(HullError::TooManyPoints(n));
         }
-        let scale = points
-            .iter()
-            .map(|p| norm(*p))
-            .fold(0.0, f64::max)
-            .max(1e-300);
+        // The largest coordinate, whose square (the norm's) could overflow.
+        let largest = points.iter().flatten().map(|c| c.abs()).fold(0.0, f64::max);
+        if !(MIN_HULL_SCALE..=MAX_HULL_SCALE).contains(&largest) {
+            return Err(HullError::Scale(largest));
+        }
+        let scale = points.iter().map(|p| norm(*p)).fold(0.0, f64::max);
         let eps = 1e-9 * scale;
         let mut planes: Vec<([f64; 3], f64)> = Vec::new();
         for i in 0..n {
@@ -126,6 +134,11 @@ impl ConvexHull {
             let mut vs: Vec<usize> = (0..vertices.len())
                 .filter(|&v| on(vertices[v], (m, e)))
                 .collect();
+            // A plane through points the tolerance merged away holds too
+            // few vertices to be a face.
+            if vs.len() < 3 {
+                return Err(HullError::Degenerate);
+            }
             let c = vs.iter().fold([0.0; 3], |acc, &v| {
                 [
                     acc[0] + vertices[v][0],

@@ -216,7 +216,7 @@ impl Resolver<'_> {
         match (sim.duration, sim.steps) {
             (Some(d), None) => {
                 let d = self.positive("simulation.duration", d)?;
-                Ok((d / dt).round().max(1.0) as u64)
+                self.steps_from("simulation.duration", d, (d / dt).round(), dt)
             }
             (None, Some(n)) if n > 0 => Ok(n),
             (None, Some(n)) => Err(self.bad("simulation.steps", n, "must be at least 1")),

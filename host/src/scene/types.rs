@@ -62,21 +62,24 @@ impl Resolver<'_> {
             )?;
             let Some(points) = self.shape_points(i, t)? else {
                 let radius = self.type_radius(i, t)?;
-                out.types
-                    .push(TypeDef::sphere(t.name.clone(), radius, density, material));
+                let def = TypeDef::sphere(t.name.clone(), radius, density, material);
+                self.check_type(i, &def)?;
+                out.types.push(def);
                 continue;
             };
             let hull = self.hull(i, t, &points)?;
             let (body, moments, to_shape) = hull.to_principal_frame_with_rotation();
-            out.principal.push((out.types.len(), to_shape));
-            out.types.push(TypeDef::polyhedron(
+            let def = TypeDef::polyhedron(
                 t.name.clone(),
                 &body,
                 moments,
                 density,
                 material,
                 out.shapes.len(),
-            ));
+            );
+            self.check_type(i, &def)?;
+            out.principal.push((out.types.len(), to_shape));
+            out.types.push(def);
             out.shapes.push(body);
         }
         Ok(out)
