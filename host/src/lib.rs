@@ -19,6 +19,8 @@
 pub mod backend;
 pub mod engine;
 pub mod error;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod io;
 pub mod scene;
 pub mod tools;

@@ -4,16 +4,25 @@
 
 use std::path::Path;
 
+/// A path's extension in lower case, which names its format.
+fn extension(path: &Path) -> String {
+    path.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
 /// The vertices of an OBJ or STL file; the error names the line or byte.
 pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read the file: {e}"))?;
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    let pts = match ext.as_str() {
-        "obj" => read_obj(&bytes)?,
-        "stl" => read_stl(&bytes)?,
+    points_from_bytes(&bytes, &extension(path))
+}
+
+/// [`read_points`] of a file's bytes, in the format `ext` ("obj" or
+/// "stl") names.
+pub fn points_from_bytes(bytes: &[u8], ext: &str) -> Result<Vec<[f64; 3]>, String> {
+    let pts = match ext {
+        "obj" => read_obj(bytes)?,
+        "stl" => read_stl(bytes)?,
         _ => return Err("unknown mesh format: the file must end in .obj or .stl".into()),
     };
     let mut out: Vec<[f64; 3]> = Vec::new();
@@ -31,19 +40,20 @@ pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, String> {
 /// The triangles of an OBJ (faces fan-triangulated) or STL file.
 pub fn read_triangles(path: &Path) -> Result<Vec<[[f64; 3]; 3]>, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read the file: {e}"))?;
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    let tris = match ext.as_str() {
+    triangles_from_bytes(&bytes, &extension(path))
+}
+
+/// [`read_triangles`] of a file's bytes, in the format `ext` names.
+pub fn triangles_from_bytes(bytes: &[u8], ext: &str) -> Result<Vec<[[f64; 3]; 3]>, String> {
+    let tris = match ext {
         "stl" => {
-            let pts = read_stl(&bytes)?;
+            let pts = read_stl(bytes)?;
             if pts.len() % 3 != 0 {
                 return Err(format!("{} vertices: not whole facets of three", pts.len()));
             }
             pts.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
         }
-        "obj" => read_obj_faces(&bytes)?,
+        "obj" => read_obj_faces(bytes)?,
         _ => return Err("unknown mesh format: the file must end in .obj or .stl".into()),
     };
     for (k, t) in tris.iter().enumerate() {
