@@ -70,6 +70,8 @@ pub fn build_backend(
     device: Device,
     precision: Precision,
 ) -> Result<Box<dyn Backend>> {
+    // Before the overlap search allocates its grid.
+    crate::scene::derived::check_run(model, device, precision)?;
     // A resumed run starts from a state in contact, not a placement.
     if model.start_step == 0 {
         check_initial_overlaps(model)?;

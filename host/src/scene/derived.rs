@@ -58,7 +58,7 @@ impl Resolver<'_> {
             if !(x > 0.0 && in_kernel_range(x)) {
                 return Err(self.bad(
                     format!("particle_type[{i}]"),
-                    format!("radius = {}, density = {}", t.radius, t.density),
+                    format!("radius = {:?}, density = {:?}", t.radius, t.density),
                     format!("gives {what} {x:e} {unit}, {}", range_words()),
                 ));
             }
@@ -95,7 +95,7 @@ impl Resolver<'_> {
         if !(steps <= MAX_STEPS as f64) {
             return Err(self.bad(
                 field,
-                given,
+                format!("{given:?}"),
                 format!(
                     "gives {steps:e} steps of dt {dt:e} s, more than {MAX_STEPS} ({MAX_STEPS:e})"
                 ),
@@ -127,13 +127,19 @@ impl Resolver<'_> {
             ));
         }
         check_extent(m, Precision::F64)?;
-        let e = energy_scale(m);
+        let (e, id) = energy_scale(m);
         if !in_kernel_range(e) {
+            let (vel, angvel) = m
+                .particles
+                .get(id)
+                .map(|p| (p.vel, p.angvel))
+                .unwrap_or_default();
             return Err(self.bad(
-                "particles",
-                format!("{} particles", m.n_particles()),
+                format!("particles (id {id})"),
+                format!("velocity {vel:?}, angular velocity {angvel:?}"),
                 format!(
-                    "their energy scale (kinetic, spin and height in gravity) {e:e} J is {}",
+                    "the energy scale (kinetic, spin and height in gravity; this particle's is the \
+                     largest) {e:e} J is {}",
                     range_words()
                 ),
             ));
@@ -174,20 +180,29 @@ fn max3(v: [f64; 3]) -> f64 {
 }
 
 /// Kinetic and spin energy plus each particle's weight over the domain's
-/// height: the scale the guards' energy balance is summed on.
-fn energy_scale(m: &Model) -> f64 {
+/// height, summed (the scale the guards' energy balance is summed on),
+/// and the id of the particle with the most.
+fn energy_scale(m: &Model) -> (f64, usize) {
     let (lo, hi) = m.domain;
     let height = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
     let g = m.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
-    m.particles
-        .iter()
-        .map(|p| {
-            let t = &m.types[p.ptype as usize];
-            let v2: f64 = p.vel.iter().map(|x| x * x).sum();
-            let w2: f64 = p.angvel.iter().map(|x| x * x).sum();
-            0.5 * t.mass * v2 + 0.5 * max3(t.inertia) * w2 + t.mass * g * height
-        })
-        .sum()
+    let each = m.particles.iter().map(|p| {
+        let Some(t) = m.types.get(p.ptype as usize) else {
+            return f64::NAN;
+        };
+        let v2: f64 = p.vel.iter().map(|x| x * x).sum();
+        let w2: f64 = p.angvel.iter().map(|x| x * x).sum();
+        0.5 * t.mass * v2 + 0.5 * max3(t.inertia) * w2 + t.mass * g * height
+    });
+    let (mut sum, mut most) = (0.0, (f64::NEG_INFINITY, 0));
+    for (id, e) in each.enumerate() {
+        sum += e;
+        // NaN counts as the most, so the particle that makes it is named.
+        if !(e <= most.0) {
+            most = (e, id);
+        }
+    }
+    (sum, most.1)
 }
 
 /// The largest coordinate anything in the model stands at: particles, the

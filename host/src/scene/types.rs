@@ -7,7 +7,7 @@ use serde::Deserialize;
 use super::Resolver;
 use crate::engine::model::TypeDef;
 use crate::error::Result;
-use crate::scene::shapes::{builtin, ConvexHull};
+use crate::scene::shapes::{builtin, ConvexHull, HullError};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -153,12 +153,13 @@ impl Resolver<'_> {
     /// the file or the shape it came from.
     fn hull(&self, i: usize, t: &TypeSpec, points: &[[f64; 3]]) -> Result<ConvexHull> {
         ConvexHull::from_points(points).map_err(|e| {
-            let value = t
-                .file
-                .clone()
-                .map(|f| format!("\"{f}\""))
-                .unwrap_or_else(|| format!("\"{}\"", t.shape));
-            let field = if t.file.is_some() { "file" } else { "shape" };
+            let (field, value) = match (&e, &t.file, t.radius, t.half_extents) {
+                // Out of scale: the size that scaled the points is at fault.
+                (HullError::Scale(_), None, Some(r), _) => ("radius", format!("{r:?}")),
+                (HullError::Scale(_), None, _, Some(h)) => ("half_extents", format!("{h:?}")),
+                (_, Some(f), _, _) => ("file", format!("\"{f}\"")),
+                _ => ("shape", format!("\"{}\"", t.shape)),
+            };
             self.bad(format!("particle_type[{i}].{field}"), value, e.to_string())
         })
     }
