@@ -8,7 +8,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use blaze_host::scene::builder::{
@@ -221,7 +221,7 @@ fn blaze(args: &[&str]) -> (i32, String) {
 }
 
 /// Why `c` was not refused as it should be, by one command.
-fn refusal(c: &Case, scene: &Path, out: &PathBuf, command: &str) -> Option<String> {
+fn refusal(c: &Case, scene: &Path, out: &Path, command: &str) -> Option<String> {
     let mut args = vec![command, scene.to_str()?];
     if command == "run" {
         args.extend_from_slice(&["--out", out.to_str()?, "--quiet", "--device", "cpu"]);

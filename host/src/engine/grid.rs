@@ -39,14 +39,17 @@ impl<R: Scalar> Grid<R> {
         let dims_for = |c: f64| -> [u64; 3] {
             [0, 1, 2].map(|k| (((hi[k] - lo[k]) / c).ceil() as u64).max(1))
         };
+        // Saturating: a product past u64 must read as too many cells, not
+        // wrap to few.
+        let cells = |d: &[u64; 3]| d.iter().fold(1u64, |a, &b| a.saturating_mul(b));
         let mut dims = dims_for(cell);
         let cap = cell_cap(n);
-        while dims.iter().product::<u64>() > cap {
-            let ratio = (dims.iter().product::<u64>() as f64 / cap as f64).cbrt();
+        while cells(&dims) > cap {
+            let ratio = (cells(&dims) as f64 / cap as f64).cbrt();
             cell *= ratio.max(1.01);
             dims = dims_for(cell);
         }
-        let ncells = dims.iter().product::<u64>() as usize;
+        let ncells = cells(&dims) as usize;
         Grid {
             params: GridParams {
                 origin: v3::<R>(lo),

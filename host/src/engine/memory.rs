@@ -185,6 +185,43 @@ pub fn check_placement(file: &str, n: u64) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::builder::{Contact, Particles, SceneBuilder, Wall};
+    use crate::scene::{parse_scene, LoadOptions};
+
+    /// 1,000 beads with a tangential spring and `slots` store slots.
+    fn beads(slots: u64) -> Model {
+        let text = SceneBuilder::new()
+            .dt_auto()
+            .steps(10)
+            .contact_slots(slots)
+            .material("glass")
+            .contact(
+                "glass",
+                "glass",
+                Contact::linear(1e4)
+                    .restitution(0.5)
+                    .friction(0.3)
+                    .history(),
+            )
+            .sphere_type("bead", 0.005, 2500.0, "glass")
+            .wall(Wall::boxed([0.0; 3], [0.2; 3], "glass"))
+            .particles(Particles::grid("bead", [0.01; 3], 0.012, [10, 10, 10]))
+            .to_toml();
+        parse_scene(&text, "beads.toml", &LoadOptions::default()).expect("the scene loads")
+    }
+
+    /// The store's share of the estimate is two rows of `slots` records a
+    /// particle, on the host for the CPU and on the device for the GPU.
+    #[test]
+    fn the_contact_store_counts_two_rows_of_slots() {
+        let (a, b) = (beads(16), beads(48));
+        let row = 1000 * 2 * 32 * size_of::<ContactHistory<f32>>() as u64;
+        let cpu = |m: &Model| estimate(m, Device::Cpu, Precision::F32);
+        let gpu = |m: &Model| estimate(m, Device::Gpu, Precision::F32);
+        assert_eq!(cpu(&b).host - cpu(&a).host, row);
+        assert_eq!(gpu(&b).device - gpu(&a).device, row);
+        assert_eq!(gpu(&b).host, gpu(&a).host);
+    }
 
     #[test]
     fn mem_available_reads_kilobytes() {

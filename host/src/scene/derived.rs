@@ -77,6 +77,13 @@ impl Resolver<'_> {
             ("materials", "effective Young's modulus", p.y_eff),
             ("materials", "effective shear modulus", p.g_eff),
             ("materials", "effective mass", p.m_eff),
+            ("friction", "friction coefficient", p.mu),
+            (
+                "rolling_friction",
+                "rolling friction coefficient",
+                p.roll_mu,
+            ),
+            ("materials", "rolling radius", p.r_roll),
         ];
         for (field, name, x) in quantities {
             if !in_kernel_range(x) {
@@ -118,6 +125,16 @@ impl Resolver<'_> {
                     range_words()
                 ),
             ));
+        }
+        let g = m.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
+        for (field, x) in [
+            ("grid.cell_size", m.cell_size),
+            ("simulation.drag", m.drag),
+            ("simulation.gravity", g),
+        ] {
+            if !in_kernel_range(x) {
+                return Err(self.bad(field, format!("{x:e}"), range_words()));
+            }
         }
         if m.steps > MAX_STEPS {
             return Err(self.bad(
