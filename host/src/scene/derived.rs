@@ -5,11 +5,14 @@
 //! mass is zero; a stiffness of 1e300 is too, but its step underflows f32.
 //!
 //! The kernels run in f32 on the GPU and by default on the CPU, and the
-//! f64 reference runs the same scenes, so every scalar they read (and its
-//! reciprocal where they divide by it) must lie within [`KERNEL_MIN`,
-//! `KERNEL_MAX`]: f32's normal range with a margin of about a thousand
-//! for the products they form. Positions are checked against the
-//! precision itself: their rounding step must be a small part of a radius.
+//! f64 reference runs the same scenes, so every scalar they divide by (the
+//! radii, masses and inertias, the step, the cell size) must lie within
+//! [`KERNEL_MIN`, `KERNEL_MAX`]: f32's normal range with a margin of about
+//! a thousand for the products they form. What they only multiply by (the
+//! contact coefficients, drag, gravity) and the energy scale must be
+//! finite and at most `KERNEL_MAX`; a tiny one rounds to a harmless zero.
+//! Positions are checked against the precision itself: their rounding step
+//! must be a small part of a radius.
 
 use blaze_kernels::params::ContactParams;
 
@@ -38,9 +41,21 @@ fn in_kernel_range(x: f64) -> bool {
     x == 0.0 || (x.is_finite() && (KERNEL_MIN..=KERNEL_MAX).contains(&x.abs()))
 }
 
+/// Whether `x` is finite and at most [`KERNEL_MAX`] in magnitude: for
+/// what the kernels only multiply by, where a tiny value rounds to a
+/// harmless zero.
+fn below_kernel_max(x: f64) -> bool {
+    x.is_finite() && x.abs() <= KERNEL_MAX
+}
+
 /// The range in words, for messages.
 fn range_words() -> String {
     format!("outside [{KERNEL_MIN:e}, {KERNEL_MAX:e}], the range the kernels are written for")
+}
+
+/// The upper bound in words, for messages.
+fn max_words() -> String {
+    format!("not finite or above {KERNEL_MAX:e}, the largest the kernels are written for")
 }
 
 impl Resolver<'_> {
@@ -86,11 +101,11 @@ impl Resolver<'_> {
             ("materials", "rolling radius", p.r_roll),
         ];
         for (field, name, x) in quantities {
-            if !in_kernel_range(x) {
+            if !below_kernel_max(x) {
                 return Err(self.bad(
                     format!("contact[{ci}].{field}"),
                     format!("{name} {x:e}"),
-                    format!("for {what}: {}", range_words()),
+                    format!("for {what}: {}", max_words()),
                 ));
             }
         }
@@ -126,14 +141,17 @@ impl Resolver<'_> {
                 ),
             ));
         }
+        if !in_kernel_range(m.cell_size) {
+            return Err(self.bad(
+                "grid.cell_size",
+                format!("{:e}", m.cell_size),
+                range_words(),
+            ));
+        }
         let g = m.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
-        for (field, x) in [
-            ("grid.cell_size", m.cell_size),
-            ("simulation.drag", m.drag),
-            ("simulation.gravity", g),
-        ] {
-            if !in_kernel_range(x) {
-                return Err(self.bad(field, format!("{x:e}"), range_words()));
+        for (field, x) in [("simulation.drag", m.drag), ("simulation.gravity", g)] {
+            if !below_kernel_max(x) {
+                return Err(self.bad(field, format!("{x:e}"), max_words()));
             }
         }
         if m.steps > MAX_STEPS {
@@ -145,7 +163,7 @@ impl Resolver<'_> {
         }
         check_extent(m, Precision::F64)?;
         let (e, id) = energy_scale(m);
-        if !in_kernel_range(e) {
+        if !below_kernel_max(e) {
             let (vel, angvel) = m
                 .particles
                 .get(id)
@@ -157,7 +175,7 @@ impl Resolver<'_> {
                 format!(
                     "the energy scale (kinetic, spin and height in gravity; this particle's is the \
                      largest) {e:e} J is {}",
-                    range_words()
+                    max_words()
                 ),
             ));
         }
