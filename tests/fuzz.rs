@@ -165,15 +165,21 @@ fn mutate(rng: &mut SplitMix64, input: &mut Vec<u8>, other: &[u8]) {
             *input = t.concat().into_bytes();
         }
         4 | 5 => {
-            // Drop, or duplicate, a line.
-            let text = String::from_utf8_lossy(input).into_owned();
+            // Drop or duplicate a line, or graft one (a field of another
+            // seed: a key this table may not have, or hold twice).
+            let (text, donor) = (
+                String::from_utf8_lossy(input).into_owned(),
+                String::from_utf8_lossy(other),
+            );
             let mut lines: Vec<&str> = text.lines().collect();
+            let fields: Vec<&str> = donor.lines().filter(|l| l.contains('=')).collect();
             if !lines.is_empty() {
                 let k = below(rng, lines.len());
-                if rng.next_u64() % 2 == 0 {
-                    lines.remove(k);
-                } else {
-                    lines.insert(k, lines[k]);
+                match rng.next_u64() % 3 {
+                    0 => drop(lines.remove(k)),
+                    1 => lines.insert(k, lines[k]),
+                    _ if !fields.is_empty() => lines.insert(k, *pick(rng, &fields)),
+                    _ => {}
                 }
             }
             *input = (lines.join("\n") + "\n").into_bytes();
