@@ -252,15 +252,21 @@ impl Model {
     /// critical step: a sweep may cross it on purpose, and the guards
     /// report what follows.
     pub fn with_stepping(self, dt: f64, steps: u64) -> Result<Model> {
-        if !(dt.is_finite() && dt > 0.0) {
+        use crate::scene::derived::{KERNEL_MAX, KERNEL_MIN, MAX_STEPS};
+        if !(dt.is_finite() && (KERNEL_MIN..=KERNEL_MAX).contains(&dt)) {
             return Err(self.bad(
                 "simulation.dt",
-                dt,
-                "must be a finite number greater than zero",
+                format!("{dt:e}"),
+                format!(
+                    "must lie in [{KERNEL_MIN:e}, {KERNEL_MAX:e}] s, the range the kernels take"
+                ),
             ));
         }
         if steps == 0 {
             return Err(self.bad("simulation.steps", 0, "must be at least 1"));
+        }
+        if steps > MAX_STEPS {
+            return Err(self.bad("simulation.steps", steps, format!("more than {MAX_STEPS}")));
         }
         if steps <= self.start_step {
             return Err(self.bad(
@@ -427,6 +433,39 @@ impl Model {
                 false,
                 false,
             ),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::scene::builder::{Contact, Particles, SceneBuilder};
+    use crate::scene::{parse_scene, LoadOptions};
+
+    fn bead() -> super::Model {
+        let text = SceneBuilder::new()
+            .dt_auto()
+            .steps(10)
+            .material("glass")
+            .contact("glass", "glass", Contact::linear(1e4).restitution(0.5))
+            .sphere_type("bead", 0.005, 2500.0, "glass")
+            .particles(Particles::list("bead").at([0.0; 3]))
+            .to_toml();
+        parse_scene(&text, "bead.toml", &LoadOptions::default()).expect("the scene loads")
+    }
+
+    /// A study's sweep is held to the scene's limits on the step and the
+    /// step count: `--vary dt=1e-300` asked for a step count that
+    /// saturates at u64::MAX.
+    #[test]
+    fn a_stepping_past_the_kernels_range_is_refused() {
+        assert!(bead().with_stepping(1e-5, 100).is_ok());
+        for (dt, steps) in [(1e-300, 10), (1e-5, u64::MAX), (f64::NAN, 10)] {
+            let e = bead().with_stepping(dt, steps).expect_err("refused");
+            assert!(
+                e.is_input_error() && e.to_string().contains("simulation."),
+                "{e}"
+            );
         }
     }
 }
