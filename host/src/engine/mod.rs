@@ -6,6 +6,7 @@
 pub mod checkpoint;
 pub mod grid;
 pub mod guard;
+pub mod memory;
 pub mod model;
 pub mod plan;
 pub mod restart;

@@ -7,7 +7,7 @@ use serde::Deserialize;
 use super::Resolver;
 use crate::engine::model::TypeDef;
 use crate::error::Result;
-use crate::scene::shapes::{builtin, ConvexHull};
+use crate::scene::shapes::{builtin, ConvexHull, HullError};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -62,21 +62,24 @@ impl Resolver<'_> {
             )?;
             let Some(points) = self.shape_points(i, t)? else {
                 let radius = self.type_radius(i, t)?;
-                out.types
-                    .push(TypeDef::sphere(t.name.clone(), radius, density, material));
+                let def = TypeDef::sphere(t.name.clone(), radius, density, material);
+                self.check_type(i, &def)?;
+                out.types.push(def);
                 continue;
             };
             let hull = self.hull(i, t, &points)?;
             let (body, moments, to_shape) = hull.to_principal_frame_with_rotation();
-            out.principal.push((out.types.len(), to_shape));
-            out.types.push(TypeDef::polyhedron(
+            let def = TypeDef::polyhedron(
                 t.name.clone(),
                 &body,
                 moments,
                 density,
                 material,
                 out.shapes.len(),
-            ));
+            );
+            self.check_type(i, &def)?;
+            out.principal.push((out.types.len(), to_shape));
+            out.types.push(def);
             out.shapes.push(body);
         }
         Ok(out)
@@ -150,12 +153,13 @@ impl Resolver<'_> {
     /// the file or the shape it came from.
     fn hull(&self, i: usize, t: &TypeSpec, points: &[[f64; 3]]) -> Result<ConvexHull> {
         ConvexHull::from_points(points).map_err(|e| {
-            let value = t
-                .file
-                .clone()
-                .map(|f| format!("\"{f}\""))
-                .unwrap_or_else(|| format!("\"{}\"", t.shape));
-            let field = if t.file.is_some() { "file" } else { "shape" };
+            let (field, value) = match (&e, &t.file, t.radius, t.half_extents) {
+                // Out of scale: the size that scaled the points is at fault.
+                (HullError::Scale(_), None, Some(r), _) => ("radius", format!("{r:?}")),
+                (HullError::Scale(_), None, _, Some(h)) => ("half_extents", format!("{h:?}")),
+                (_, Some(f), _, _) => ("file", format!("\"{f}\"")),
+                _ => ("shape", format!("\"{}\"", t.shape)),
+            };
             self.bad(format!("particle_type[{i}].{field}"), value, e.to_string())
         })
     }
