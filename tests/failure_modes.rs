@@ -263,3 +263,37 @@ fn near_parallel_edge_contact_is_reported() {
         assert!(w.is_empty(), "{angle} degrees: {w:?}");
     }
 }
+
+/// A scene larger than the GPU's free memory (capped here with
+/// BLAZE_GPU_MEMORY_LIMIT) is refused before anything is allocated or
+/// written: exit 2, the estimate, what the device has and how many
+/// particles would fit.
+#[test]
+#[ignore = "needs a CUDA GPU: scripts/gpu-check.sh runs it on the device machine"]
+fn a_scene_beyond_the_gpu_memory_is_refused() {
+    let dir = common::scratch_dir("gpu-memory");
+    let scene = dir.join("bed.toml");
+    std::fs::write(
+        &scene,
+        packing_builder(20_000, BenchShape::Sphere, Packing::Loose).to_toml(),
+    )
+    .expect("scene");
+    let out = dir.join("out");
+    let exe = std::env::var_os("BLAZE_BIN").unwrap_or(env!("CARGO_BIN_EXE_blaze").into());
+    let run = std::process::Command::new(exe)
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .args(["--device", "gpu", "--quiet"])
+        .env("BLAZE_GPU_MEMORY_LIMIT", "1000000")
+        .output()
+        .expect("runs");
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("of GPU memory") && err.contains("would fit"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing written");
+}

@@ -366,6 +366,9 @@ fn resume_names_what_it_cannot_carry() {
         other => panic!("expected a refusal, got {other:?}"),
     }
 
+    // A time past the end is the end (1e300 s once saturated the count).
+    let far = until(load(&text, "flight"), 1e300).expect("a time past the end");
+    assert_eq!(far.model.steps, 2000);
     // Stopping before the resumed start, or past nothing.
     let (second, _) = resumed(load(&text, "flight"), &dir.join("a")).expect("resumes");
     assert!(matches!(until(second, 0.01), Err(Error::BadOption { .. })));

@@ -48,8 +48,10 @@ use super::{
 };
 use crate::engine::checkpoint::{Capture, Checkpoint};
 use crate::engine::grid::Grid;
+use crate::engine::memory;
 use crate::engine::model::ContactRecord;
 use crate::engine::model::{Model, NarrowPhase};
+use crate::engine::sim::{Device, Precision};
 use crate::engine::state::{compensated_position, State};
 use crate::error::{Error, Result};
 use crate::scene::mesh::MeshGrid;
@@ -218,13 +220,83 @@ struct DeviceStore {
     advance: bool,
 }
 
-/// What a constructor failure at `what` means for the user.
-fn oom(what: &'static str, n: usize) -> impl Fn(DriverError) -> Error {
-    move |e| {
-        Error::Backend(format!(
-            "out of GPU memory or failed allocation for {what} ({n} particles): {e}"
-        ))
+/// The device's memory against what a model needs (the estimate of
+/// [`crate::engine::memory`]), read before anything is allocated.
+#[derive(Clone, Copy)]
+struct Budget {
+    n: usize,
+    need: u64,
+    free: u64,
+    total: u64,
+}
+
+impl Budget {
+    fn of(ctx: &CudaContext, model: &Model) -> Result<Self> {
+        let (free, total) = ctx.mem_get_info().map_err(|e| {
+            Error::Backend(format!("CUDA error while reading the device's memory: {e}"))
+        })?;
+        let need = memory::estimate(model, Device::Gpu, Precision::F32).device;
+        // BLAZE_GPU_MEMORY_LIMIT (bytes) caps what counts as free, as
+        // BLAZE_MEMORY_LIMIT does for the host: a test of the refusal.
+        let cap = std::env::var("BLAZE_GPU_MEMORY_LIMIT")
+            .ok()
+            .and_then(|v| v.trim().parse::<u64>().ok());
+        Ok(Budget {
+            n: model.n_particles(),
+            need,
+            free: cap.map_or(free as u64, |c| c.min(free as u64)),
+            total: total as u64,
+        })
     }
+
+    /// About how many particles of this scene the free memory holds.
+    fn fits(&self) -> u64 {
+        (self.n as f64 * self.free as f64 / self.need.max(1) as f64) as u64
+    }
+
+    fn words(&self) -> String {
+        format!(
+            "about {} for {} particles, and device 0 has {} free of {}; about {} particles of this scene would fit",
+            memory::words(self.need),
+            self.n,
+            memory::words(self.free),
+            memory::words(self.total),
+            self.fits()
+        )
+    }
+
+    /// A scene that does not fit is the user's input: refused, exit 2.
+    fn check(&self, model: &Model) -> Result<()> {
+        if self.need <= self.free {
+            return Ok(());
+        }
+        Err(Error::SceneValue {
+            file: model.source.clone(),
+            field: "particles".into(),
+            value: format!("{} particles", self.n),
+            reason: format!(
+                "the run needs {} of GPU memory: {}",
+                memory::words(self.need),
+                self.words()
+            ),
+        })
+    }
+
+    /// What a failed allocation of `what` (`bytes`) means for the user.
+    fn oom(self, what: &'static str, bytes: u64) -> impl Fn(DriverError) -> Error {
+        move |e| {
+            Error::Backend(format!(
+                "out of GPU memory allocating {what} ({}): the run needs {}: {e}",
+                memory::words(bytes),
+                self.words()
+            ))
+        }
+    }
+}
+
+/// Bytes of `count` values of `T`.
+fn bytes_of<T>(count: usize) -> u64 {
+    (count as u64).saturating_mul(std::mem::size_of::<T>() as u64)
 }
 
 impl CudaBackend {
@@ -268,6 +340,10 @@ impl CudaBackend {
                 })?;
         }
         let n = model.n_particles();
+        let budget = Budget::of(&ctx, model)?;
+        budget.check(model)?;
+        let oom = |what, bytes| budget.oom(what, bytes);
+        let state_bytes = bytes_of::<f32>(n * 19) + bytes_of::<u32>(2 * n);
         let tables = Tables::<f32>::new(model);
         let mesh = model.mesh_grid.clone();
         let host_grid = Grid::<f32>::new(model.domain, model.cell_size, n);
@@ -283,18 +359,25 @@ impl CudaBackend {
         }
         let host = ck.map_or_else(|| State::<f32>::from_model(model), |c| c.state());
         let states = [
-            DeviceState::upload(&stream, &host).map_err(oom("the particle state", n))?,
-            DeviceState::upload(&stream, &host).map_err(oom("the particle state", n))?,
+            DeviceState::upload(&stream, &host).map_err(oom("the particle state", state_bytes))?,
+            DeviceState::upload(&stream, &host).map_err(oom("the particle state", state_bytes))?,
         ];
-        let dev_tables = upload_tables(&stream, &tables, &mesh).map_err(oom("the tables", n))?;
-        let grid = device_grid(&stream, n, n_cells).map_err(oom("the grid", n))?;
+        let dev_tables = upload_tables(&stream, &tables, &mesh).map_err(oom(
+            "the tables",
+            bytes_of::<Triangle<f32>>(mesh.triangles.len())
+                + bytes_of::<u32>(mesh.cells.len() + mesh.items.len()),
+        ))?;
+        let grid = device_grid(&stream, n, n_cells)
+            .map_err(oom("the grid", bytes_of::<u32>(4 * n + 3 * n_cells)))?;
         let sums = match ck {
             Some(c) => DeviceBuf::upload(&stream, &c.sums::<f32>()),
             None => DeviceBuf::zeros(&stream, n),
         }
-        .map_err(oom("the force sums", n))?;
-        let partials =
-            DeviceBuf::zeros(&stream, n.div_ceil(STATS_CHUNK)).map_err(oom("the statistics", n))?;
+        .map_err(oom("the force sums", bytes_of::<ContactSum<f32>>(n)))?;
+        let partials = DeviceBuf::zeros(&stream, n.div_ceil(STATS_CHUNK)).map_err(oom(
+            "the statistics",
+            bytes_of::<StatsPartial>(n.div_ceil(STATS_CHUNK)),
+        ))?;
         let store = match model.flags.history {
             false => None,
             true => {
@@ -309,7 +392,10 @@ impl CudaBackend {
                         ck.map_or(0, |c| c.slots)
                     )));
                 }
-                let err = oom("the contact store", n);
+                let err = oom(
+                    "the contact store",
+                    bytes_of::<ContactHistory<f32>>(2 * n * slots),
+                );
                 Some(DeviceStore {
                     rows: [
                         DeviceBuf::upload(&stream, &first).map_err(&err)?,

@@ -57,9 +57,14 @@ pub fn stop_at(model: Model, until: f64) -> Result<Model> {
     if !until.is_finite() || until <= 0.0 {
         return Err(bad("must be a time in seconds above 0".into()));
     }
-    // Rounded up to a step that a checkpoint can be taken at.
+    // Rounded up to a step that a checkpoint can be taken at; a time past
+    // the end is the end.
     let sort = u64::from(model.sort_interval.max(1));
-    let step = ((until / model.dt).round() as u64).div_ceil(sort) * sort;
+    let at = (until / model.dt).round();
+    let step = match at < model.steps as f64 {
+        true => (at as u64).div_ceil(sort).saturating_mul(sort),
+        false => model.steps,
+    };
     if step <= model.start_step {
         return Err(bad(format!(
             "the run starts at t = {:.6} s (step {}); stop after that",
