@@ -564,8 +564,16 @@ mod tests {
         let f32s = |x: f64| f64::from(x as f32);
         let mut c = sample(4);
         for p in &mut c.particles {
-            p.pos = p.pos.map(f32s);
-            p.carry = p.carry.map(f32s);
+            for a in [
+                &mut p.pos,
+                &mut p.carry,
+                &mut p.vel,
+                &mut p.acc,
+                &mut p.angvel,
+            ] {
+                *a = a.map(f32s);
+            }
+            p.quat = p.quat.map(f32s);
         }
         for (_, h) in &mut c.store {
             h.shear = glam::DVec3::from(to_f64x3::<f64>(h.shear).map(f32s));
