@@ -4,7 +4,10 @@
 //! A session is one thread that both reads and writes, on a socket with a
 //! short timeout, so a quiet viewer costs a wake-up per tick. A frame is
 //! written only when the previous one has left the socket: a slow link
-//! gets fewer frames, always the newest, and never a backlog.
+//! gets fewer frames, always the newest, and never a backlog. A link that
+//! is behind (a newer frame came while one was still leaving) gets the
+//! next [`DECIMATED_FRAMES`] frames decimated to the server's budget, so
+//! that it sees the run move at all; then it is tried on full frames again.
 
 use std::net::TcpStream;
 use std::sync::atomic::Ordering;
@@ -24,6 +27,8 @@ const TICK: Duration = Duration::from_millis(10);
 /// [`crate::view::command::MAX_MESSAGE_BYTES`] with an error, and the
 /// session goes on; only past this larger bound is the connection closed.
 const MAX_WS_MESSAGE: usize = 64 << 10;
+/// Frames sent decimated once a link is found behind.
+pub const DECIMATED_FRAMES: u32 = 8;
 
 fn json_reply(kind: &str, key: &str, text: &str) -> Message {
     Message::text(serde_json::json!({"type": kind, key: text}).to_string())
@@ -38,7 +43,7 @@ fn is_timeout(e: &WsError) -> bool {
 
 /// Runs a session on a stream whose handshake is done, until the viewer
 /// leaves, the connection fails, or the server stops.
-pub fn serve(stream: TcpStream, shared: Arc<Shared>) {
+pub fn serve(stream: TcpStream, shared: Arc<Shared>, id: u64) {
     if stream.set_read_timeout(Some(TICK)).is_err() || stream.set_write_timeout(Some(TICK)).is_err()
     {
         return;
@@ -49,8 +54,10 @@ pub fn serve(stream: TcpStream, shared: Arc<Shared>) {
     let mut ws = WebSocket::from_raw_socket(stream, Role::Server, Some(config));
     let mut session = Session {
         shared,
+        id,
         seen: 0,
         flushed: true,
+        decimate: 0,
     };
     if ws
         .write(Message::text(session.shared.hello.clone()))
@@ -64,10 +71,14 @@ pub fn serve(stream: TcpStream, shared: Arc<Shared>) {
 
 struct Session {
     shared: Arc<Shared>,
+    /// The session's number, which inspection answers are addressed to.
+    id: u64,
     /// The `seq` of the last frame written.
     seen: u64,
     /// Whether everything written has left for the socket.
     flushed: bool,
+    /// Frames still to send decimated.
+    decimate: u32,
 }
 
 impl Session {
@@ -88,30 +99,50 @@ impl Session {
                 }
                 Err(_) => return,
             };
-            if let Some(r) = reply {
+            let answer = self.shared.inspector.reply_for(self.id).map(Message::text);
+            for r in reply.into_iter().chain(answer) {
                 if !self.write(ws, r) {
                     return;
                 }
             }
-            if self.flushed {
-                if let Some(p) = self.shared.slot.newer_than(self.seen) {
-                    self.seen = p.seq;
-                    if !self.write(ws, Message::Binary(p.bytes())) {
-                        return;
-                    }
-                }
-            }
-            if !self.flush(ws) {
+            if !self.send_frame(ws) || !self.flush(ws) {
                 return;
             }
         }
     }
 
+    /// Writes the newest frame if the last has left; false if the
+    /// connection is gone.
+    fn send_frame(&mut self, ws: &mut WebSocket<TcpStream>) -> bool {
+        let Some(p) = self.shared.slot.newer_than(self.seen) else {
+            return true;
+        };
+        if !self.flushed {
+            // A newer frame while the last is still leaving: behind.
+            self.decimate = DECIMATED_FRAMES;
+            return true;
+        }
+        self.seen = p.seq;
+        let bytes = if self.decimate > 0 {
+            self.decimate -= 1;
+            p.decimated(self.shared.slow_frame_bytes)
+        } else {
+            p.bytes()
+        };
+        self.write(ws, Message::Binary(bytes))
+    }
+
     /// A text message: a command queued for the run (acknowledged), or
-    /// the reason it was refused.
+    /// the reason it was refused. An inspection goes to the inspector; its
+    /// answer is the acknowledgement.
     fn command(&self, text: &str) -> Message {
-        let parsed = Command::parse(text, &self.shared.commands)
-            .and_then(|c| self.shared.steering.push(c.clone()).map(|()| c));
+        let parsed = Command::parse(text, &self.shared.commands).and_then(|c| match c {
+            Command::Inspect { id } => {
+                self.shared.inspector.ask(self.id, id);
+                Ok(c)
+            }
+            _ => self.shared.steering.push(c.clone()).map(|()| c),
+        });
         match parsed {
             Ok(c) => Message::text(format!(r#"{{"type":"ack","command":{}}}"#, c.to_json())),
             Err(e) => json_reply("error", "message", &e.to_string()),

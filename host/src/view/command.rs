@@ -11,6 +11,7 @@
 //! | `open_gate` | `gate` (a gate's name; default: every gate) | open a gate now |
 //! | `gravity` | `g`: `[x, y, z]` (m/s², finite, at most [`MAX_GRAVITY`]) | tilt gravity |
 //! | `save_snapshot`, `save_png` | | write a snapshot or a rendered frame into the run's outputs |
+//! | `inspect` | `id` (a particle's id, below the scene's count) | send back that particle's exact state (`crate::view::inspect`); not queued for the run's steering |
 //!
 //! Anything else (not JSON, not an object, an unknown type or field, a
 //! value out of range, more than [`MAX_MESSAGE_BYTES`]) is refused with a
@@ -52,6 +53,10 @@ pub enum Command {
     Gravity([f64; 3]),
     SaveSnapshot,
     SavePng,
+    /// Send this particle's state to the asking viewer.
+    Inspect {
+        id: u32,
+    },
 }
 
 /// Why a message was refused.
@@ -84,6 +89,8 @@ pub enum CommandError {
 pub struct CommandContext {
     /// The names of the scene's gates.
     pub gates: Vec<String>,
+    /// Particles in the scene: ids run below it.
+    pub n_particles: usize,
 }
 
 struct Fields<'a> {
@@ -160,6 +167,7 @@ impl Command {
             "step" | "max_steps_per_frame" => &["steps"],
             "open_gate" => &["gate"],
             "gravity" => &["g"],
+            "inspect" => &["id"],
             _ => &[],
         };
         f.only(allowed)?;
@@ -177,6 +185,7 @@ impl Command {
             }
             "open_gate" => parse_gate(&f, ctx),
             "gravity" => parse_gravity(&f),
+            "inspect" => parse_inspect(&f, ctx),
             other => Err(CommandError::UnknownType(other.to_string())),
         }
     }
@@ -198,6 +207,7 @@ impl Command {
             Command::Gravity(g) => serde_json::json!({"type": "gravity", "g": g}),
             Command::SaveSnapshot => serde_json::json!({"type": "save_snapshot"}),
             Command::SavePng => serde_json::json!({"type": "save_png"}),
+            Command::Inspect { id } => serde_json::json!({"type": "inspect", "id": id}),
         };
         v.to_string()
     }
@@ -216,6 +226,19 @@ fn parse_gate(f: &Fields, ctx: &CommandContext) -> Result<Command, CommandError>
         }
     };
     Ok(Command::OpenGate { gate })
+}
+
+fn parse_inspect(f: &Fields, ctx: &CommandContext) -> Result<Command, CommandError> {
+    if !f.map.contains_key("id") {
+        return Err(f.bad("id", "missing"));
+    }
+    let last = (ctx.n_particles as u64).min(u64::from(u32::MAX));
+    if last == 0 {
+        return Err(f.bad("id", "the scene has no particle"));
+    }
+    let id = f.integer("id", 0, (0, last - 1))?;
+    // In range of u32: `last` is at most u32::MAX.
+    Ok(Command::Inspect { id: id as u32 })
 }
 
 fn parse_gravity(f: &Fields) -> Result<Command, CommandError> {
@@ -259,6 +282,7 @@ mod tests {
     fn ctx() -> CommandContext {
         CommandContext {
             gates: vec!["gate".into()],
+            n_particles: 10,
         }
     }
     fn parse(s: &str) -> Result<Command, CommandError> {
@@ -293,6 +317,7 @@ mod tests {
             ),
             (r#"{"type":"save_snapshot"}"#, Command::SaveSnapshot),
             (r#"{"type":"save_png"}"#, Command::SavePng),
+            (r#"{"type":"inspect","id":9}"#, Command::Inspect { id: 9 }),
         ];
         for (text, want) in cases {
             let got = parse(text).unwrap();
@@ -337,6 +362,9 @@ mod tests {
             r#"{"type":"gravity","g":[0,"a",0]}"#,
             r#"{"type":"gravity"}"#,
             r#"{"type":"open_gate","gate":"door"}"#,
+            r#"{"type":"inspect","id":10}"#,
+            r#"{"type":"inspect","id":-1}"#,
+            r#"{"type":"inspect"}"#,
         ] {
             assert!(
                 matches!(parse(text), Err(CommandError::BadValue { .. })),

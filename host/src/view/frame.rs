@@ -17,7 +17,12 @@
 //! | 16 | time, particle-steps/s, kinetic energy, discharged mass, flow rate: `f64` each |
 //! | 56 | domain min, domain max, gravity: `3 × f32` each |
 //! | 92 | largest speed `f32`, particle count `u32` |
-//! | 100 | positions `3n × u16`, orientations `4n × i8`, types `n × u16`, speeds `n × u16` |
+//! | 100 | stride `u32`: the frame carries the particles of id 0, k, 2k, … |
+//! | 104 | positions `3n × u16`, orientations `4n × i8`, types `n × u16`, speeds `n × u16` |
+//!
+//! A full frame has stride 1 (particle `i` is id `i`: rows come sorted by
+//! id); a decimated one ([`Frame::encode_decimated`], for a viewer whose
+//! link is behind) carries every k-th particle, so that it fits a budget.
 //!
 //! A position is quantized over the domain box (65535 steps per axis), an
 //! orientation as `round(127 q)` with `w >= 0` (q and -q are the same
@@ -29,9 +34,9 @@ use crate::backend::ParticleRow;
 /// The first four bytes of an encoded frame.
 pub const MAGIC: [u8; 4] = *b"BLZ1";
 /// The layout version the page understands.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 /// Bytes before the particle arrays.
-pub const HEADER_BYTES: usize = 100;
+pub const HEADER_BYTES: usize = 104;
 /// Bytes per particle: 3 positions, 4 orientation bytes, a type, a speed.
 pub const PARTICLE_BYTES: usize = 14;
 /// The type a removed (discharged) particle is sent with.
@@ -111,6 +116,8 @@ pub struct DecodedFrame {
     pub paused: bool,
     pub domain: ([f32; 3], [f32; 3]),
     pub max_speed: f32,
+    /// Particle `i` of the frame is the particle of id `stride * i`.
+    pub stride: u32,
     pub positions: Vec<[f32; 3]>,
     pub quats: Vec<[f32; 4]>,
     pub types: Vec<u16>,
@@ -170,7 +177,7 @@ impl Frame {
             .fold(0.0, f32::max)
     }
 
-    fn encode_header(&self, out: &mut Vec<u8>, max_speed: f32) {
+    fn encode_header(&self, out: &mut Vec<u8>, max_speed: f32, stride: usize) {
         let mut flags = 0;
         if self.discharge.is_some() {
             flags |= FLAG_DISCHARGE;
@@ -201,28 +208,47 @@ impl Frame {
         out.extend_from_slice(&max_speed.to_le_bytes());
         // More than u32::MAX particles cannot be in a model (indices are
         // 32-bit), so the count fits.
-        out.extend_from_slice(&(self.particles.len() as u32).to_le_bytes());
+        let n = self.particles.len().div_ceil(stride);
+        out.extend_from_slice(&(n as u32).to_le_bytes());
+        out.extend_from_slice(&(stride as u32).to_le_bytes());
     }
 
-    /// The binary encoding (module doc).
+    /// The binary encoding (module doc), every particle.
     pub fn encode(&self) -> Vec<u8> {
-        let n = self.particles.len();
+        self.encode_strided(1)
+    }
+
+    /// The stride that brings the encoding within `budget` bytes (1 if the
+    /// whole frame fits, or the budget is below even one particle's).
+    pub fn stride_for(&self, budget: usize) -> usize {
+        let room = budget.saturating_sub(HEADER_BYTES) / PARTICLE_BYTES;
+        self.particles.len().div_ceil(room.max(1)).max(1)
+    }
+
+    /// Every k-th particle, k the [`Frame::stride_for`] `budget`.
+    pub fn encode_decimated(&self, budget: usize) -> Vec<u8> {
+        self.encode_strided(self.stride_for(budget))
+    }
+
+    fn encode_strided(&self, stride: usize) -> Vec<u8> {
+        let kept = || self.particles.iter().step_by(stride);
+        let n = self.particles.len().div_ceil(stride);
         let mut out = Vec::with_capacity(HEADER_BYTES + PARTICLE_BYTES * n);
         let max_speed = self.max_speed();
-        self.encode_header(&mut out, max_speed);
+        self.encode_header(&mut out, max_speed, stride);
         let (lo, hi) = self.domain;
-        for p in &self.particles {
+        for p in kept() {
             for a in 0..3 {
                 out.extend_from_slice(&quantize_axis(p.pos[a], lo[a], hi[a]).to_le_bytes());
             }
         }
-        for p in &self.particles {
+        for p in kept() {
             out.extend(quantize_quat(p.quat).map(|c| c as u8));
         }
-        for p in &self.particles {
+        for p in kept() {
             out.extend_from_slice(&p.ptype.to_le_bytes());
         }
-        for p in &self.particles {
+        for p in kept() {
             let s = quantize_axis(f64::from(p.speed), 0.0, f64::from(max_speed));
             out.extend_from_slice(&s.to_le_bytes());
         }
@@ -290,6 +316,7 @@ pub fn decode(bytes: &[u8]) -> Result<DecodedFrame, FrameError> {
         paused: flags & FLAG_PAUSED != 0,
         domain: (lo, hi),
         max_speed,
+        stride: r.u32(100),
         positions,
         quats,
         types: (0..n).map(|i| r.u16(type_at + 2 * i)).collect(),
@@ -408,6 +435,29 @@ mod tests {
             assert!((d.speeds[i] - p.speed).abs() <= d.max_speed / 65535.0 + 1e-6);
             assert_eq!(d.types[i], p.ptype);
         }
+    }
+
+    #[test]
+    fn a_decimated_frame_is_every_kth_particle_within_the_budget() {
+        let f = sample();
+        let budget = HEADER_BYTES + PARTICLE_BYTES * 12;
+        assert_eq!(f.stride_for(budget), 5, "50 particles in room for 12");
+        let bytes = f.encode_decimated(budget);
+        assert!(bytes.len() <= budget);
+        let d = decode(&bytes).unwrap();
+        assert_eq!((d.stride, d.types.len()), (5, 10));
+        let full = decode(&f.encode()).unwrap();
+        assert_eq!(full.stride, 1);
+        for (i, p) in d.positions.iter().enumerate() {
+            assert_eq!(
+                *p,
+                full.positions[5 * i],
+                "particle {i} is not id {}",
+                5 * i
+            );
+            assert_eq!(d.types[i], full.types[5 * i]);
+        }
+        assert_eq!(f.stride_for(usize::MAX), 1);
     }
 
     #[test]

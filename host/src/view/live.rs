@@ -6,6 +6,8 @@
 //! The run never waits for a viewer: a frame is read back only when the
 //! server wants one (a viewer is connected and the frame interval passed),
 //! and a paused run waits here, between two steps, for a resume or a step.
+//! Inspected particles are read and answered between steps too, only
+//! when a viewer has asked.
 
 use std::io::Write;
 use std::path::Path;
@@ -17,6 +19,7 @@ use crate::error::{Error, Result};
 
 use super::command::Command;
 use super::frame::{DischargeReading, Frame, FrameParticle};
+use super::inspect::particle_json;
 use super::ViewServer;
 
 /// How often a paused run looks for commands.
@@ -119,6 +122,9 @@ impl LiveView {
             }
             // The page saves the picture it draws; the run has none.
             Command::SavePng => {}
+            // Sessions hand these to the inspector, never to the queue;
+            // one that came here steers nothing and is not logged.
+            Command::Inspect { .. } => return Ok(false),
         }
         self.log_line(dir, step, c)?;
         Ok(physics)
@@ -140,7 +146,23 @@ impl LiveView {
         Ok(())
     }
 
+    /// Answers the inspections waiting, each with its particle's state
+    /// now.
+    fn inspect(&mut self, b: &mut dyn Backend, step: u64) -> Result<()> {
+        let asked = self.server.take_inspections();
+        if asked.is_empty() {
+            return Ok(());
+        }
+        let ids: Vec<u32> = asked.iter().map(|&(_, id)| id).collect();
+        let rows = b.trace(&ids)?;
+        for ((session, _), row) in asked.iter().zip(&rows) {
+            self.server.answer(*session, particle_json(row, step));
+        }
+        Ok(())
+    }
+
     fn drain(&mut self, b: &mut dyn Backend, step: u64, dir: &Path) -> Result<bool> {
+        self.inspect(b, step)?;
         let mut physics = false;
         for c in self.server.drain_commands() {
             physics |= self.apply(&c, b, step, dir)?;

@@ -32,8 +32,15 @@
 //! (a viewer is connected and the frame interval has passed), so a run
 //! without viewers reads nothing back from the device.
 //!
+//! A viewer whose link is behind (a frame still leaving its socket when
+//! the next is published) is sent decimated frames, every k-th particle
+//! within [`ViewOptions::slow_frame_bytes`], for a while, rather than
+//! a backlog ([`client`]).
+//!
 //! Commands arrive validated ([`command::Command`]); the run applies them
-//! between steps in order. A malformed, oversize, unknown or out-of-range
+//! between steps in order. An `inspect` goes to [`inspect::Inspector`]
+//! instead: the run answers it between steps with the particle's exact
+//! state ([`ViewServer::take_inspections`], [`ViewServer::answer`]). A malformed, oversize, unknown or out-of-range
 //! message is answered with an error to its client alone and is not queued.
 //!
 //! # Security
@@ -49,6 +56,7 @@ pub mod client;
 pub mod command;
 pub mod frame;
 pub mod http;
+pub mod inspect;
 pub mod live;
 pub mod replay;
 pub mod scene;
@@ -60,7 +68,7 @@ mod browser_tests;
 mod tests;
 
 use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -98,6 +106,8 @@ pub struct ViewOptions {
     pub frame_interval: Duration,
     /// Most viewers at once; more are refused with 503.
     pub max_clients: usize,
+    /// The size a frame is decimated to for a viewer whose link is behind.
+    pub slow_frame_bytes: usize,
 }
 
 impl Default for ViewOptions {
@@ -106,6 +116,7 @@ impl Default for ViewOptions {
             allow_remote: false,
             frame_interval: Duration::from_millis(50),
             max_clients: 8,
+            slow_frame_bytes: 512 << 10,
         }
     }
 }
@@ -126,7 +137,11 @@ pub struct Shared {
     pub commands: CommandContext,
     /// The `hello` message, made once.
     pub hello: String,
+    pub inspector: inspect::Inspector,
+    pub slow_frame_bytes: usize,
     pub stop: AtomicBool,
+    /// Numbers the sessions, for the answers meant for one of them.
+    next_session: AtomicU64,
     clients: AtomicUsize,
     connections: AtomicUsize,
     max_clients: usize,
@@ -170,7 +185,10 @@ impl ViewServer {
             steering: Steering::default(),
             commands: scene.command_context(),
             hello: scene.hello(),
+            inspector: inspect::Inspector::default(),
+            slow_frame_bytes: opts.slow_frame_bytes,
             stop: AtomicBool::new(false),
+            next_session: AtomicU64::new(1),
             clients: AtomicUsize::new(0),
             connections: AtomicUsize::new(0),
             max_clients: opts.max_clients,
@@ -255,6 +273,22 @@ impl ViewServer {
         self.shared.steering.drain()
     }
 
+    /// The particles viewers asked about, each with the asking session.
+    pub fn take_inspections(&self) -> Vec<(u64, u32)> {
+        self.shared.inspector.take_requests()
+    }
+
+    /// Sends `reply` (an [`inspect::particle_json`]) to session `session`.
+    pub fn answer(&self, session: u64, reply: String) {
+        self.shared.inspector.answer(session, reply);
+    }
+
+    /// Answers every inspection from `rows` at `step` (a replay, which has
+    /// no run to ask).
+    pub fn serve_rows(&self, step: u64, rows: Vec<crate::backend::ParticleRow>) {
+        self.shared.inspector.fix(step, rows);
+    }
+
     /// Stops accepting and ends every session (they see the flag within a
     /// tick); also what dropping the server does.
     pub fn shutdown(&mut self) {
@@ -316,7 +350,9 @@ fn connection(mut stream: TcpStream, shared: &Arc<Shared>) {
                 };
                 let _ = http::respond(&mut stream, &busy);
             } else if http::switch_protocols(&mut stream, &accept_key).is_ok() {
-                client::serve(stream, Arc::clone(shared));
+                let id = shared.next_session.fetch_add(1, Ordering::Relaxed);
+                client::serve(stream, Arc::clone(shared), id);
+                shared.inspector.forget(id);
             }
             shared.clients.fetch_sub(1, Ordering::Relaxed);
         }

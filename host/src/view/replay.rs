@@ -74,7 +74,8 @@ pub fn replay_frame(dir: &Path) -> Result<(Frame, ViewScene), ViewError> {
 /// Serves the last frame of the finished run in `dir`; the caller keeps
 /// the server (and the process) alive as long as the view is wanted.
 /// Steering commands are accepted and queued as for a live run; a replay
-/// has nothing to apply them to, so they are never drained.
+/// has nothing to apply them to, so they are never drained. An inspected
+/// particle is answered from `final.csv`.
 pub fn serve_replay(
     dir: &Path,
     addr: SocketAddr,
@@ -82,6 +83,7 @@ pub fn serve_replay(
 ) -> Result<ViewServer, ViewError> {
     let (frame, scene) = replay_frame(dir)?;
     let server = ViewServer::start(addr, scene, opts)?;
+    server.serve_rows(frame.step, read_particles(&dir.join("final.csv"))?);
     server.publish(frame);
     Ok(server)
 }

@@ -1,7 +1,8 @@
 //! The latest-frame slot: the run replaces the frame, viewers take the
 //! newest, and nobody waits for anybody. A frame is encoded at most once,
 //! by the first viewer that sends it, so a run without viewers pays only
-//! for building the [`Frame`].
+//! for building the [`Frame`]; likewise its decimated encoding, for the
+//! viewers whose links are behind.
 
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -17,6 +18,7 @@ pub struct Published {
     pub seq: u64,
     frame: Arc<Frame>,
     bytes: OnceLock<Bytes>,
+    decimated: OnceLock<Bytes>,
 }
 
 impl Published {
@@ -24,6 +26,14 @@ impl Published {
     pub fn bytes(&self) -> Bytes {
         self.bytes
             .get_or_init(|| Bytes::from(self.frame.encode()))
+            .clone()
+    }
+
+    /// The encoding of every k-th particle within `budget` bytes; the
+    /// server has one budget, so one decimated encoding is kept.
+    pub fn decimated(&self, budget: usize) -> Bytes {
+        self.decimated
+            .get_or_init(|| Bytes::from(self.frame.encode_decimated(budget)))
             .clone()
     }
 }
@@ -43,6 +53,7 @@ impl FrameSlot {
             seq,
             frame,
             bytes: OnceLock::new(),
+            decimated: OnceLock::new(),
         }));
     }
 

@@ -1,10 +1,15 @@
 // The blaze live view: decodes the server's frames (the layout is in
 // host/src/view/frame.rs, whose `decode` mirrors `decodeFrame` here), draws
 // spheres as ray-cast impostors and polyhedra as instanced flat-shaded
-// meshes with WebGL2, and sends steering commands as JSON.
+// meshes with WebGL2, mesh walls as edges and plane and box walls as
+// translucent faces, picks a clicked particle from the frame and asks the
+// server for its exact state, and sends steering commands as JSON.
 'use strict';
 
-const HEADER_BYTES = 100;
+const HEADER_BYTES = 104;
+// Initial layers for the layer colouring: bands of ids, as the PNG
+// renderer's `layer` colouring (host/src/io/render.rs) makes them.
+const LAYERS = 6;
 const HIDDEN_TYPE = 0xffff;
 const HISTORY = 400;
 
@@ -15,7 +20,7 @@ function decodeFrame(buf) {
   if (buf.byteLength < HEADER_BYTES) throw new Error('short frame');
   const magic = String.fromCharCode(dv.getUint8(0), dv.getUint8(1), dv.getUint8(2), dv.getUint8(3));
   if (magic !== 'BLZ1') throw new Error('not a blaze frame');
-  if (dv.getUint16(4, true) !== 1) throw new Error('frame version ' + dv.getUint16(4, true));
+  if (dv.getUint16(4, true) !== 2) throw new Error('frame version ' + dv.getUint16(4, true));
   const flags = dv.getUint16(6, true);
   const f3 = (at) => [dv.getFloat32(at, true), dv.getFloat32(at + 4, true), dv.getFloat32(at + 8, true)];
   const n = dv.getUint32(96, true);
@@ -31,6 +36,8 @@ function decodeFrame(buf) {
     lo: f3(56), hi: f3(68), gravity: f3(80),
     maxSpeed: dv.getFloat32(92, true),
     n,
+    // Particle i is the particle of id stride * i (a decimated frame).
+    stride: dv.getUint32(100, true),
     // Typed arrays read the platform's byte order: little-endian on every
     // browser that runs WebGL2.
     pos: new Uint16Array(buf, posAt, 3 * n),
@@ -63,7 +70,9 @@ precision highp float;
 uniform mat4 uView, uProj;
 uniform vec3 uLo, uHi;
 uniform highp sampler2D uTypes;   // per type: radius, shape, 0, 0
-uniform int uColourMode;          // 0: type, 1: speed
+uniform int uColourMode;          // 0: type, 1: speed, 2: initial layer
+uniform float uCount;             // the scene's particle count
+const float LAYERS = ${LAYERS}.0;
 uniform vec4 uClip;               // xyz: normal, w: offset; kept where dot(n, x) <= w
 uniform float uClipOn;
 vec3 palette(uint t) {
@@ -75,7 +84,11 @@ vec3 ramp(float s) {   // a short blue-green-yellow-red ramp for speed
   s = clamp(s, 0.0, 1.0);
   return clamp(vec3(1.5 * s - 0.2, sin(3.14159 * s) * 0.9 + 0.1 * s, 1.0 - 1.6 * s), 0.0, 1.0);
 }
-vec3 particleColour(uint t, float s) { return uColourMode == 1 ? ramp(s) : palette(t); }
+vec3 particleColour(uint t, float s, uint id) {
+  if (uColourMode == 1) return ramp(s);
+  if (uColourMode == 2) return palette(uint(min(floor(float(id) / max(uCount, 1.0) * LAYERS), LAYERS - 1.0)));
+  return palette(t);
+}
 bool clipped(vec3 x) { return uClipOn > 0.5 && dot(uClip.xyz, x) > uClip.w; }
 `;
 
@@ -84,6 +97,7 @@ layout(location = 0) in vec2 aCorner;
 layout(location = 1) in vec3 aPos;     // normalized u16
 layout(location = 3) in uint aType;
 layout(location = 4) in float aSpeed;  // normalized u16
+layout(location = 6) in uint aId;
 out vec3 vCentre; out vec3 vRay; out float vRadius; out vec3 vColour;
 void main() {
   vec3 world = uLo + aPos * (uHi - uLo);
@@ -95,7 +109,7 @@ void main() {
   float d = max(length(c), 1.001 * r);
   float grow = d / sqrt(max(d * d - r * r, 1e-20));
   vec3 q = c + normalize(-c) * r + vec3(aCorner * r * grow * 1.05, 0.0);
-  vCentre = c; vRay = q; vRadius = r; vColour = particleColour(aType, aSpeed);
+  vCentre = c; vRay = q; vRadius = r; vColour = particleColour(aType, aSpeed, aId);
   gl_Position = uProj * vec4(q, 1.0);
 }`;
 
@@ -125,6 +139,7 @@ layout(location = 1) in vec3 aPos;
 layout(location = 2) in vec4 aQuat;    // normalized i8: w, x, y, z
 layout(location = 3) in uint aType;
 layout(location = 4) in float aSpeed;
+layout(location = 6) in uint aId;
 out vec3 vNormal; out vec3 vColour;
 vec3 rotate(vec4 q, vec3 v) {
   vec3 u = q.yzw;
@@ -136,7 +151,7 @@ void main() {
   vec4 q = normalize(aQuat);
   vec3 x = world + rotate(q, aVertex);
   vNormal = mat3(uView) * rotate(q, aNormal);
-  vColour = particleColour(aType, aSpeed);
+  vColour = particleColour(aType, aSpeed, aId);
   gl_Position = uProj * uView * vec4(x, 1.0);
 }`;
 
@@ -161,6 +176,25 @@ precision mediump float;
 in float vGate;
 out vec4 outColour;
 void main() { outColour = vGate > 0.5 ? vec4(1.0, 0.6, 0.2, 1.0) : vec4(0.55, 0.6, 0.65, 1.0); }`;
+
+// Plane and box walls: translucent faces, drawn only from the side the
+// particles are on, so the near faces of a box never hide its inside.
+const WALL_RGBA = [0.35, 0.55, 0.75, 0.35];
+const WALL_VS = `#version 300 es
+uniform mat4 uView, uProj;
+uniform vec3 uEye;
+layout(location = 0) in vec3 aVertex;
+layout(location = 1) in vec3 aNormal;
+void main() {
+  if (dot(aNormal, uEye - aVertex) <= 0.0) { gl_Position = vec4(2.0, 2.0, 2.0, 1.0); return; }
+  gl_Position = uProj * uView * vec4(aVertex, 1.0);
+}`;
+
+const WALL_FS = `#version 300 es
+precision mediump float;
+uniform vec4 uColour;
+out vec4 outColour;
+void main() { outColour = uColour; }`;
 
 // ---------- GL setup ----------
 
@@ -207,7 +241,10 @@ if (!gl) {
   say('this browser has no WebGL2', true);
 } else {
   try {
-    progs = { sphere: program(SPHERE_VS, SPHERE_FS), poly: program(POLY_VS, POLY_FS), line: program(LINE_VS, LINE_FS) };
+    progs = {
+      sphere: program(SPHERE_VS, SPHERE_FS), poly: program(POLY_VS, POLY_FS),
+      line: program(LINE_VS, LINE_FS), wall: program(WALL_VS, WALL_FS),
+    };
   } catch (e) {
     say('shader: ' + e.message, true);
   }
@@ -245,6 +282,7 @@ function makeGroup(shapeIndex, mesh) {
     quat: inst(2, 4, gl.BYTE, true, false),
     type: inst(3, 1, gl.UNSIGNED_SHORT, false, true),
     speed: inst(4, 1, gl.UNSIGNED_SHORT, true, false),
+    id: inst(6, 1, gl.UNSIGNED_INT, false, true),
   };
   gl.bindVertexArray(null);
   return g;
@@ -282,13 +320,44 @@ function setupScene(scene) {
   gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
   const quad = { data: new Float32Array([-1, -1, 1, -1, -1, 1, 1, 1]), count: 4 };
   state.groups = [makeGroup(0, quad)].concat(scene.shapes.map((s, k) => makeGroup(k + 1, shapeMesh(s))));
-  setupLines(scene.meshes);
+  setupLines(scene.meshes, scene.planes || []);
+  setupWalls(scene.planes || []);
   state.dirty = true;
 }
 
-// Mesh walls as their triangles' edges; gates in orange.
-function setupLines(meshes) {
+// Plane and box walls' faces, fanned into triangles, each vertex with its
+// wall's inner normal.
+function setupWalls(planes) {
+  const out = [];
+  for (const w of planes) {
+    const c = w.polygon, corner = (k) => [c[3 * k], c[3 * k + 1], c[3 * k + 2]];
+    for (let k = 1; k + 1 < c.length / 3; k++) {
+      for (const idx of [0, k, k + 1]) out.push(...corner(idx), ...w.normal);
+    }
+  }
+  const vao = gl.createVertexArray();
+  gl.bindVertexArray(vao);
+  gl.bindBuffer(gl.ARRAY_BUFFER, gl.createBuffer());
+  gl.bufferData(gl.ARRAY_BUFFER, new Float32Array(out), gl.STATIC_DRAW);
+  gl.enableVertexAttribArray(0);
+  gl.vertexAttribPointer(0, 3, gl.FLOAT, false, 24, 0);
+  gl.enableVertexAttribArray(1);
+  gl.vertexAttribPointer(1, 3, gl.FLOAT, false, 24, 12);
+  gl.bindVertexArray(null);
+  state.walls = { vao, count: out.length / 6 };
+}
+
+// Mesh walls as their triangles' edges, gates in orange; plane and box
+// walls as their polygons' outlines.
+function setupLines(meshes, planes) {
   const pts = [];
+  for (const w of planes) {
+    const c = w.polygon, m = c.length / 3;
+    for (let k = 0; k < m; k++) {
+      const j = (k + 1) % m;
+      pts.push(c[3 * k], c[3 * k + 1], c[3 * k + 2], 0, c[3 * j], c[3 * j + 1], c[3 * j + 2], 0);
+    }
+  }
   for (const m of meshes) {
     const t = m.triangles, g = m.gate ? 1 : 0;
     for (let i = 0; i + 8 < t.length; i += 9) {
@@ -315,14 +384,14 @@ function uploadFrame(f) {
   const types = state.scene.types, groups = state.groups;
   const shapeOf = (t) => (t < types.length ? types[t].shape : 0);
   if (groups.length === 1) {
-    fill(groups[0], f.pos, f.quat, f.type, f.speed, f.n);
+    fill(groups[0], f.pos, f.quat, f.type, f.speed, frameIds(f), f.n);
     return;
   }
   const counts = new Uint32Array(groups.length);
   for (let i = 0; i < f.n; i++) if (f.type[i] !== HIDDEN_TYPE) counts[shapeOf(f.type[i])]++;
   const arrays = groups.map((_, k) => ({
     pos: new Uint16Array(3 * counts[k]), quat: new Int8Array(4 * counts[k]),
-    type: new Uint16Array(counts[k]), speed: new Uint16Array(counts[k]), n: 0,
+    type: new Uint16Array(counts[k]), speed: new Uint16Array(counts[k]), id: new Uint32Array(counts[k]), n: 0,
   }));
   for (let i = 0; i < f.n; i++) {
     const t = f.type[i];
@@ -330,13 +399,24 @@ function uploadFrame(f) {
     const a = arrays[shapeOf(t)], j = a.n++;
     a.pos[3 * j] = f.pos[3 * i]; a.pos[3 * j + 1] = f.pos[3 * i + 1]; a.pos[3 * j + 2] = f.pos[3 * i + 2];
     for (let c = 0; c < 4; c++) a.quat[4 * j + c] = f.quat[4 * i + c];
-    a.type[j] = t; a.speed[j] = f.speed[i];
+    a.type[j] = t; a.speed[j] = f.speed[i]; a.id[j] = i * f.stride;
   }
-  groups.forEach((g, k) => fill(g, arrays[k].pos, arrays[k].quat, arrays[k].type, arrays[k].speed, arrays[k].n));
+  groups.forEach((g, k) => fill(g, arrays[k].pos, arrays[k].quat, arrays[k].type, arrays[k].speed, arrays[k].id, arrays[k].n));
 }
 
-function fill(g, pos, quat, type, speed, n) {
-  for (const [buf, data] of [[g.pos, pos], [g.quat, quat], [g.type, type], [g.speed, speed]]) {
+// The ids of a frame's particles, kept while the count and stride stay.
+let idCache = new Uint32Array(0), idStride = 0;
+function frameIds(f) {
+  if (idCache.length !== f.n || idStride !== f.stride) {
+    idCache = new Uint32Array(f.n);
+    for (let i = 0; i < f.n; i++) idCache[i] = i * f.stride;
+    idStride = f.stride;
+  }
+  return idCache;
+}
+
+function fill(g, pos, quat, type, speed, id, n) {
+  for (const [buf, data] of [[g.pos, pos], [g.quat, quat], [g.type, type], [g.speed, speed], [g.id, id]]) {
     gl.bindBuffer(gl.ARRAY_BUFFER, buf);
     gl.bufferData(gl.ARRAY_BUFFER, data, gl.DYNAMIC_DRAW);
   }
@@ -378,7 +458,7 @@ function draw() {
     gl.bindVertexArray(state.lines.vao);
     gl.drawArrays(gl.LINES, 0, state.lines.count);
   }
-  if (!f) return;
+  if (!f) { drawWalls(cam); return; }
   for (const g of state.groups) {
     if (!g.count) continue;
     const pr = g.shapeIndex === 0 ? progs.sphere : progs.poly;
@@ -388,6 +468,7 @@ function draw() {
     gl.uniform3fv(pr.u.uLo, f.lo);
     gl.uniform3fv(pr.u.uHi, f.hi);
     gl.uniform1i(pr.u.uColourMode, state.colourMode);
+    gl.uniform1f(pr.u.uCount, state.scene.n_particles);
     gl.uniform4fv(pr.u.uClip, plane);
     gl.uniform1f(pr.u.uClipOn, clipOn);
     gl.activeTexture(gl.TEXTURE0);
@@ -397,7 +478,26 @@ function draw() {
     if (g.shapeIndex === 0) gl.drawArraysInstanced(gl.TRIANGLE_STRIP, 0, 4, g.count);
     else gl.drawArraysInstanced(gl.TRIANGLES, 0, g.vertexCount, g.count);
   }
+  drawWalls(cam);
   gl.bindVertexArray(null);
+}
+
+// Last, blended over what is behind them, writing no depth.
+function drawWalls(cam) {
+  if (!state.walls || !state.walls.count) return;
+  const pr = progs.wall;
+  gl.useProgram(pr.p);
+  gl.uniformMatrix4fv(pr.u.uView, false, cam.view);
+  gl.uniformMatrix4fv(pr.u.uProj, false, cam.proj);
+  gl.uniform3fv(pr.u.uEye, cam.eye);
+  gl.uniform4fv(pr.u.uColour, WALL_RGBA);
+  gl.enable(gl.BLEND);
+  gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA);
+  gl.depthMask(false);
+  gl.bindVertexArray(state.walls.vao);
+  gl.drawArrays(gl.TRIANGLES, 0, state.walls.count);
+  gl.depthMask(true);
+  gl.disable(gl.BLEND);
 }
 
 function loop() {
@@ -420,7 +520,7 @@ function showReadout(f) {
     'time   ' + fmt(f.time) + ' s',
     'rate   ' + fmt(f.rate) + ' particle-steps/s',
     'KE     ' + fmt(f.ke) + ' J',
-    'shown  ' + shown + ' of ' + f.n,
+    'shown  ' + shown + ' of ' + f.n + (f.stride > 1 ? ' (every ' + f.stride + 'th: link behind)' : ''),
     'g      ' + f.gravity.map(fmt).join(', '),
   ];
   if (f.discharge) lines.push('out    ' + fmt(f.discharge.mass) + ' kg, ' + fmt(f.discharge.flowRate) + ' kg/s');
@@ -489,7 +589,8 @@ function connect() {
     if (typeof ev.data !== 'string') { onFrame(ev.data); return; }
     const m = JSON.parse(ev.data);
     if (m.type === 'hello') setupScene(m.scene);
-    else if (m.type === 'ack') say('done: ' + m.command.type);
+    else if (m.type === 'particle') showParticle(m);
+    else if (m.type === 'ack') { if (m.command.type !== 'inspect') say('done: ' + m.command.type); }
     else if (m.type === 'error') say(m.message, true);
   };
 }
@@ -519,10 +620,66 @@ on('png', 'click', () => {
 on('colour', 'change', (e) => { state.colourMode = +e.target.value; state.dirty = true; });
 for (const id of ['clip', 'clipaxis', 'clippos']) on(id, 'input', () => { state.dirty = true; });
 
+// ---------- picking ----------
+
+// The particle under a pixel: the nearest whose bounding sphere the
+// pixel's ray meets, among those drawn (not hidden, not clipped); its id,
+// or -1. The frame's positions are quantized, so the state shown comes
+// from the server, not from here.
+function pickAt(clientX, clientY) {
+  const f = state.frame, scene = state.scene;
+  if (!f || !scene) return -1;
+  const cam = camera(), v = cam.view, rect = canvas.getBoundingClientRect();
+  const nx = 2 * (clientX - rect.left) / rect.width - 1, ny = 1 - 2 * (clientY - rect.top) / rect.height;
+  const t = Math.tan(0.4), aspect = rect.width / Math.max(rect.height, 1);
+  const dir = norm3([0, 1, 2].map((a) => nx * t * aspect * v[4 * a] + ny * t * v[4 * a + 1] - v[4 * a + 2]));
+  const clipOn = document.getElementById('clip').checked, plane = clipPlane();
+  let best = Infinity, bestId = -1;
+  for (let i = 0; i < f.n; i++) {
+    const ty = f.type[i];
+    if (ty === HIDDEN_TYPE || ty >= scene.types.length) continue;
+    const x = [0, 1, 2].map((a) => f.lo[a] + f.pos[3 * i + a] / 65535 * (f.hi[a] - f.lo[a]));
+    if (clipOn && dot3(plane, x) > plane[3]) continue;
+    const r = scene.types[ty].radius, oc = sub3(x, cam.eye);
+    const b = dot3(oc, dir), disc = b * b - (dot3(oc, oc) - r * r);
+    if (disc < 0) continue;
+    const hit = b - Math.sqrt(disc);
+    if (hit > 0 && hit < best) { best = hit; bestId = i * f.stride; }
+  }
+  return bestId;
+}
+
+function fmt6(x) { return Number.isFinite(x) ? x.toPrecision(6) : String(x); }
+
+function showParticle(m) {
+  const el = document.getElementById('inspect'), ty = state.scene && state.scene.types[m.ptype];
+  const vec = (a) => a.map(fmt6).join(' ');
+  el.textContent = [
+    'particle ' + m.id + '  ' + (ty ? ty.name : '?') + ' (type ' + m.ptype + ')' + (m.removed ? ' removed' : ''),
+    'step    ' + m.step,
+    'pos     ' + vec(m.pos) + ' m',
+    'vel     ' + vec(m.vel) + ' m/s',
+    'speed   ' + fmt6(m.speed) + ' m/s',
+    'angvel  ' + vec(m.angvel) + ' rad/s',
+  ].join('\n');
+  el.dataset.id = String(m.id);
+  el.style.display = 'block';
+}
+
 // Orbit with the left button, pan with the right one or shift, zoom with the wheel.
 let drag = null;
 canvas.addEventListener('contextmenu', (e) => e.preventDefault());
-canvas.addEventListener('mousedown', (e) => { drag = { x: e.clientX, y: e.clientY, pan: e.button === 2 || e.shiftKey }; });
+let downAt = null;
+canvas.addEventListener('mousedown', (e) => {
+  drag = { x: e.clientX, y: e.clientY, pan: e.button === 2 || e.shiftKey };
+  downAt = [e.clientX, e.clientY];
+});
+// A click that did not orbit picks a particle.
+canvas.addEventListener('click', (e) => {
+  if (!downAt || Math.hypot(e.clientX - downAt[0], e.clientY - downAt[1]) > 4) return;
+  const id = pickAt(e.clientX, e.clientY);
+  if (id >= 0) send({ type: 'inspect', id });
+});
 window.addEventListener('mouseup', () => { drag = null; });
 window.addEventListener('mousemove', (e) => {
   if (!drag) return;
