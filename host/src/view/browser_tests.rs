@@ -1,10 +1,14 @@
 //! The page in a real browser: headless Chromium, driven through the
-//! DevTools protocol over its WebSocket, against a live run. `.ci/run`
-//! installs Chromium and runs these (`--ignored`); elsewhere they need
-//! `chromium` on the PATH.
+//! DevTools protocol over its WebSocket, against a live run: particles and
+//! walls drawn where the page's camera puts them, the controls steering
+//! the run (pause, step, tilt, the gate), a clicked particle's exact state,
+//! bad messages from the page's own socket, a public server's token.
+//! `.ci/run` installs Chromium and runs these (`--ignored`); elsewhere
+//! they need `chromium` on the PATH.
 
 use std::io::{BufRead, BufReader};
 use std::net::TcpStream;
+use std::path::PathBuf;
 use std::process::{Child, Command as Process, Stdio};
 use std::time::{Duration, Instant};
 
@@ -17,7 +21,8 @@ use super::scene::ViewScene;
 use super::{ViewOptions, ViewServer};
 use crate::engine::run::{run_model_observed, RunOptions};
 use crate::engine::sim::{Device, Precision};
-use crate::scene::builder::{Contact, Particles, SceneBuilder};
+use crate::io::output::read_particles;
+use crate::scene::builder::{Contact, Discharge, Particles, SceneBuilder, Wall};
 use crate::scene::{LoadOptions, Scene};
 
 const WAIT: Duration = Duration::from_secs(20);
@@ -26,6 +31,13 @@ const SIZE: (u32, u32) = (800, 600);
 const ORANGE: [f64; 3] = [0.90, 0.55, 0.20];
 const BLUE: [f64; 3] = [0.30, 0.60, 0.90];
 const BACKGROUND: [f64; 3] = [0.08, 0.09, 0.11];
+/// The page's plane and box walls (view.js `WALL_RGBA`), and the colour
+/// one face over the background makes.
+const WALL: [f64; 4] = [0.35, 0.55, 0.75, 0.35];
+
+fn wall_over_background() -> [f64; 3] {
+    [0, 1, 2].map(|c| WALL[3] * WALL[c] + (1.0 - WALL[3]) * BACKGROUND[c])
+}
 
 struct Browser {
     child: Child,
@@ -49,7 +61,12 @@ impl Browser {
     /// Chromium with a blank page, and a DevTools session attached to a
     /// new tab at `url`.
     fn open(url: &str) -> Browser {
-        let profile = std::env::temp_dir().join(format!("blaze-chromium-{}", std::process::id()));
+        // One profile each: Chromium locks its profile, and tests run
+        // side by side.
+        static OPENED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let k = OPENED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let profile =
+            std::env::temp_dir().join(format!("blaze-chromium-{}-{k}", std::process::id()));
         let mut child = Process::new("chromium")
             .args([
                 "--headless=new",
@@ -102,8 +119,20 @@ impl Browser {
         let (w, h) = SIZE;
         let metrics = json!({ "width": w, "height": h, "deviceScaleFactor": 1, "mobile": false });
         b.call("Emulation.setDeviceMetricsOverride", metrics);
-        b.call("Page.navigate", json!({ "url": url }));
+        b.navigate(url);
         b
+    }
+
+    fn navigate(&mut self, url: &str) {
+        self.call("Page.navigate", json!({ "url": url }));
+    }
+
+    /// A click of the left button at a viewport pixel, as a user makes it.
+    fn click_at(&mut self, (x, y): (f64, f64)) {
+        for kind in ["mousePressed", "mouseReleased"] {
+            let e = json!({ "type": kind, "x": x, "y": y, "button": "left", "clickCount": 1 });
+            self.call("Input.dispatchMouseEvent", e);
+        }
     }
 
     /// One DevTools command (in the tab's session once attached) and its
@@ -135,6 +164,26 @@ impl Browser {
             json!({ "expression": expr, "returnByValue": true }),
         );
         r["result"]["value"].clone()
+    }
+
+    /// A promise's value in the page, once it settles.
+    fn eval_await(&mut self, expr: &str) -> Value {
+        let params = json!({ "expression": expr, "returnByValue": true, "awaitPromise": true });
+        self.call("Runtime.evaluate", params)["result"]["value"].clone()
+    }
+
+    /// Whether the viewport pixel shows the canvas (no panel over it).
+    fn canvas_at(&mut self, (x, y): (f64, f64)) -> bool {
+        let e = format!("document.elementFromPoint({x}, {y})?.id === 'gl'");
+        self.eval(&e) == json!(true)
+    }
+
+    /// Waits until the page has drawn a frame.
+    fn until_drawn(&mut self) {
+        until(self, "a frame drawn", |b| {
+            b.eval("window.blazeView && blazeView.framesReceived > 0 && !blazeView.dirty")
+                == json!(true)
+        });
     }
 
     /// The tab as RGB rows.
@@ -339,4 +388,274 @@ fn controls_steer_the_run(b: &mut Browser) {
     std::thread::sleep(Duration::from_millis(300));
     assert_eq!(shown_step(b), at, "a paused run stepped");
     assert!(at < 1_000_000, "the run ended before the pause ({at})");
+}
+
+/// The scene's run on the CPU with its view at `addr`, paused at step 0
+/// if `paused`: the page's URL and the run's outputs. The run is left
+/// behind when the test ends.
+fn live_run(text: &str, paused: bool, addr: &str, opts: &ViewOptions) -> (String, PathBuf) {
+    let Scene { model, output } = Scene::parse(text, "browser", &LoadOptions::default()).unwrap();
+    let scene = ViewScene::from_model(&model);
+    let server = ViewServer::start(addr.parse().unwrap(), scene, opts).unwrap();
+    let url = server.url();
+    let live = LiveView::new(server, model.gravity, model.domain);
+    let mut live = if paused { live.paused() } else { live };
+    let dir = std::env::temp_dir().join(format!(
+        "blaze-browser-{}-{}",
+        std::process::id(),
+        url.split(':').nth(2).unwrap_or("0").trim_end_matches('/')
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    let opts = RunOptions {
+        out_dir: dir.clone(),
+        device: Device::Cpu,
+        precision: Precision::F32,
+        resume: None,
+        wall_limit: None,
+    };
+    std::thread::spawn(move || run_model_observed(&model, &output, &opts, &mut |_| {}, &mut live));
+    (url, dir)
+}
+
+/// Two beads in a box of 0.1 m over a floor plane, no gravity; the
+/// second moves and spins.
+fn two_beads_on_a_floor() -> String {
+    SceneBuilder::new()
+        .dt(1.0e-5)
+        .steps(1_000_000)
+        .gravity([0.0; 3])
+        .domain([0.0; 3], [0.1; 3])
+        .material("m")
+        .contact("m", "m", Contact::linear(1.0e3).restitution(0.5))
+        .sphere_type("a", 0.01, 2500.0, "m")
+        .sphere_type("b", 0.01, 2500.0, "m")
+        .wall(Wall::floor("m"))
+        .particles(Particles::list("a").at([0.03, 0.05, 0.05]))
+        .particles(
+            Particles::list("b")
+                .at([0.07, 0.05, 0.05])
+                .velocity([0.012, -0.034, 0.0056])
+                .angular_velocity([1.5, -2.25, 3.125]),
+        )
+        .to_toml()
+}
+
+fn pixel(shot: &(u32, u32, Vec<u8>), (x, y): (f64, f64)) -> [u8; 3] {
+    let (w, h, rgb) = shot;
+    assert!(
+        x >= 0.0 && y >= 0.0 && x < *w as f64 && y < *h as f64,
+        "({x}, {y}) off the image"
+    );
+    let i = 3 * (y.round() as usize * *w as usize + x.round() as usize);
+    [rgb[i], rgb[i + 1], rgb[i + 2]]
+}
+
+fn near(px: [u8; 3], rgb: [f64; 3], tol: f64) -> bool {
+    (0..3).all(|c| (px[c] as f64 - 255.0 * rgb[c]).abs() <= tol)
+}
+
+/// The numbers of a line of the inspect panel after its label.
+fn panel_numbers(text: &str, label: &str) -> Vec<f64> {
+    let line = text
+        .lines()
+        .find(|l| l.starts_with(label))
+        .unwrap_or_else(|| panic!("no {label} in the panel: {text}"));
+    line[label.len()..]
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect()
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-5 * b.abs().max(1e-3)
+}
+
+/// The floor plane is drawn across the domain and not past it, in the
+/// walls' colour; a click on the moving bead shows its exact state, as the
+/// run's own snapshot of that moment has it.
+#[test]
+#[ignore = "needs chromium: .ci/run installs it and runs this"]
+fn the_page_draws_the_floor_and_shows_a_clicked_particle() {
+    let (url, dir) = live_run(
+        &two_beads_on_a_floor(),
+        true,
+        "127.0.0.1:0",
+        &ViewOptions::default(),
+    );
+    let mut b = Browser::open(&url);
+    b.until_drawn();
+    let cam = b.eval("blazeView.cam");
+    let shot = b.screenshot();
+    let project = projection(&cam, shot.0 as f64, shot.1 as f64);
+    let on_floor = project(DVec3::new(0.085, 0.015, 0.0));
+    let past_floor = project(DVec3::new(0.06, -0.03, 0.0));
+    for p in [on_floor, past_floor] {
+        assert!(b.canvas_at(p), "{p:?} is under a panel");
+    }
+    let (px, want) = (pixel(&shot, on_floor), wall_over_background());
+    assert!(
+        near(px, want, 6.0),
+        "floor pixel {px:?}, wall colour {want:?}"
+    );
+    let px = pixel(&shot, past_floor);
+    assert!(near(px, BACKGROUND, 3.0), "past the domain {px:?}");
+
+    // The run's snapshot of the paused step, against the panel.
+    b.eval("document.getElementById('snapshot').click()");
+    let snap = dir.join("snapshot_00000000.csv");
+    until(&mut b, "the snapshot", |_| snap.is_file());
+    let rows = read_particles(&snap).expect("the snapshot");
+    let row = rows.iter().find(|r| r.id == 1).expect("bead 1");
+    b.click_at(project(DVec3::from_array(row.pos)));
+    until(&mut b, "the panel", |b| {
+        b.eval("document.getElementById('inspect').dataset.id") == json!("1")
+    });
+    let text = b.eval("document.getElementById('inspect').textContent");
+    let text = text.as_str().expect("panel text");
+    assert!(text.starts_with("particle 1  b (type 1)"), "{text}");
+    for (label, want) in [("pos", row.pos), ("vel", row.vel), ("angvel", row.angvel)] {
+        let got = panel_numbers(text, label);
+        assert_eq!(got.len(), 3, "{label}: {text}");
+        for a in 0..3 {
+            assert!(
+                close(got[a], want[a]),
+                "{label}[{a}]: {} vs {}",
+                got[a],
+                want[a]
+            );
+        }
+    }
+    let [vx, vy, vz] = row.vel;
+    let speed = panel_numbers(text, "speed");
+    assert!(
+        close(speed[0], (vx * vx + vy * vy + vz * vz).sqrt()),
+        "{text}"
+    );
+    // A click on the background shows nothing new.
+    b.click_at(past_floor);
+    std::thread::sleep(Duration::from_millis(300));
+    let id = b.eval("document.getElementById('inspect').dataset.id");
+    assert_eq!(id, json!("1"));
+}
+
+/// Beads held in a hopper by a gate that opens only at 1000 s: nothing
+/// leaves until the page's gate button is pressed, then the discharge
+/// readout appears and grows.
+#[test]
+#[ignore = "needs chromium: .ci/run installs it and runs this"]
+fn the_gate_button_opens_the_hopper_and_discharge_begins() {
+    let hopper = Wall::hopper([0.0; 3], [0.08, 0.08], [0.04, 0.04], 0.1, "m")
+        .converging_height(0.03)
+        .gate_open(1000.0);
+    let text = SceneBuilder::new()
+        .dt_auto()
+        .duration(2000.0)
+        .discharge(Discharge::below(-0.03).remove(true).window(0.1))
+        .material("m")
+        .contact(
+            "m",
+            "m",
+            Contact::linear(1.0e4).restitution(0.3).friction(0.3),
+        )
+        .sphere_type("bead", 0.005, 2500.0, "m")
+        .wall(hopper)
+        .particles(
+            Particles::grid("bead", [-0.03, -0.03, 0.04], 0.012, [6, 6, 3])
+                .jitter(0.3)
+                .seed(3),
+        )
+        .to_toml();
+    let (url, _dir) = live_run(&text, false, "127.0.0.1:0", &ViewOptions::default());
+    let mut b = Browser::open(&url);
+    b.until_drawn();
+    let meshes = b.eval("blazeView.scene.meshes.filter((m) => m.gate).length");
+    assert_eq!(meshes, json!(1), "the gate is in the scene");
+    let readout = |b: &mut Browser| {
+        let r = b.eval("document.getElementById('readout').textContent");
+        r.as_str().unwrap_or_default().to_string()
+    };
+    // Long enough for the beads to fall onto the gate.
+    until(&mut b, "the beads on the gate", |b| shown_step(b) > 10_000);
+    assert!(!readout(&mut b).contains("out "), "{}", readout(&mut b));
+    b.eval("document.getElementById('gate').click()");
+    until(&mut b, "the discharge", |b| {
+        readout(b)
+            .lines()
+            .find_map(|l| l.strip_prefix("out"))
+            .and_then(|l| l.split_whitespace().next()?.parse::<f64>().ok())
+            .is_some_and(|m| m > 0.0)
+    });
+    let status = b.eval("document.getElementById('status').textContent");
+    assert_eq!(status, json!("done: open_gate"));
+}
+
+/// Garbage and an unknown command sent from the page's own socket are
+/// answered with an error shown on the page; the socket stays open and the
+/// run keeps stepping.
+#[test]
+#[ignore = "needs chromium: .ci/run installs it and runs this"]
+fn bad_messages_from_the_page_are_refused_and_the_run_goes_on() {
+    let (url, _dir) = live_run(
+        &two_beads_on_a_floor(),
+        false,
+        "127.0.0.1:0",
+        &ViewOptions::default(),
+    );
+    let mut b = Browser::open(&url);
+    b.until_drawn();
+    let status = |b: &mut Browser| {
+        let s = b.eval("document.getElementById('status').textContent + '|' + document.getElementById('status').className");
+        s.as_str().unwrap_or_default().to_string()
+    };
+    for (message, reason) in [
+        ("'{not json'", "not JSON"),
+        (
+            "JSON.stringify({ type: 'self_destruct' })",
+            "unknown command type",
+        ),
+        (
+            "JSON.stringify({ type: 'inspect', id: 2 })",
+            "outside 0..=1",
+        ),
+    ] {
+        b.eval(&format!("ws.send({message})"));
+        until(&mut b, reason, |b| {
+            let s = status(b);
+            s.contains(reason) && s.ends_with("|error")
+        });
+        assert_eq!(b.eval("ws.readyState"), json!(1), "the socket closed");
+    }
+    let at = shown_step(&mut b);
+    until(&mut b, "more steps", |b| shown_step(b) > at);
+}
+
+/// A server on every interface serves neither the page nor the stream
+/// without its token, and both with it.
+#[test]
+#[ignore = "needs chromium: .ci/run installs it and runs this"]
+fn a_public_server_refuses_the_page_and_the_stream_without_the_token() {
+    let opts = ViewOptions {
+        allow_remote: true,
+        ..ViewOptions::default()
+    };
+    let (url, _dir) = live_run(&two_beads_on_a_floor(), true, "0.0.0.0:0", &opts);
+    let (bare, _) = url.split_once('?').expect("a token in the URL");
+    let mut b = Browser::open(bare);
+    until(&mut b, "the refusal", |b| {
+        b.eval("document.readyState === 'complete' && document.body.innerText")
+            == json!("Forbidden")
+    });
+    assert_eq!(b.eval("typeof window.blazeView"), json!("undefined"));
+    b.navigate(&url);
+    b.until_drawn();
+    let token = url.split_once("?token=").expect("token").1;
+    let open = |b: &mut Browser, query: &str| {
+        b.eval_await(&format!(
+            "new Promise((done) => {{ const s = new WebSocket('ws://' + location.host + '/stream{query}'); \
+             s.onopen = () => {{ s.close(); done('open'); }}; s.onerror = () => done('refused'); }})"
+        ))
+    };
+    assert_eq!(open(&mut b, ""), json!("refused"));
+    assert_eq!(open(&mut b, "?token=0123"), json!("refused"));
+    assert_eq!(open(&mut b, &format!("?token={token}")), json!("open"));
 }

@@ -492,7 +492,8 @@ function drawWalls(cam) {
   gl.uniform3fv(pr.u.uEye, cam.eye);
   gl.uniform4fv(pr.u.uColour, WALL_RGBA);
   gl.enable(gl.BLEND);
-  gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA);
+  // The canvas stays opaque: the page would show through a lower alpha.
+  gl.blendFuncSeparate(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA, gl.ZERO, gl.ONE);
   gl.depthMask(false);
   gl.bindVertexArray(state.walls.vao);
   gl.drawArrays(gl.TRIANGLES, 0, state.walls.count);
