@@ -1,5 +1,6 @@
 //! The server over real loopback sockets: what it serves and refuses, the
-//! stream, steering replies, several clients, the token, the replay.
+//! stream, steering replies, several clients, the token, the replay, a
+//! slow reader's decimated frames.
 
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
@@ -452,4 +453,87 @@ fn live_view_steers_a_running_scene() {
     );
     assert!(lines[4].starts_with(&format!("{at} ")), "{log}");
     assert!(dir.join("o/snapshot_00000000.csv").is_file());
+}
+
+/// A frame of `n` particles, particle `id` at x = id / n.
+fn wide_frame(step: u64, n: usize) -> Frame {
+    let mut f = frame(step);
+    f.particles = (0..n)
+        .map(|id| FrameParticle {
+            pos: [id as f64 / n as f64, 0.5, 0.5],
+            ..f.particles[0]
+        })
+        .collect();
+    f
+}
+
+/// A reader that stops reading while a frame far larger than the socket's
+/// buffers is on its way: the publisher goes on regardless (every frame
+/// published while nothing is read), and once the reader reads again it
+/// gets the newest frame decimated within the budget, every k-th particle,
+/// for [`super::client::DECIMATED_FRAMES`] frames, then full frames again.
+#[test]
+fn view_sends_a_slow_reader_decimated_frames_and_the_run_never_waits() {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::Arc;
+    const N: usize = 1_000_000;
+    let budget = 64 << 10;
+    let opts = ViewOptions {
+        slow_frame_bytes: budget,
+        ..ViewOptions::default()
+    };
+    let server =
+        Arc::new(ViewServer::start("127.0.0.1:0".parse().unwrap(), scene(), &opts).unwrap());
+    let mut ws = viewer(loopback(&server));
+    eventually("a viewer counted", || server.clients() == 1);
+    let big = wide_frame(1, N);
+    let published = Arc::new(AtomicU64::new(0));
+    let (s, p, f) = (Arc::clone(&server), Arc::clone(&published), big.clone());
+    // The run: publishes 20 frames, the session taking the first before
+    // the others come, while this thread reads nothing.
+    let run = std::thread::spawn(move || {
+        for step in 1..=20u64 {
+            s.publish(Frame { step, ..f.clone() });
+            p.store(step, Ordering::Relaxed);
+            let pause = if step == 1 { 300 } else { 10 };
+            std::thread::sleep(Duration::from_millis(pause));
+        }
+    });
+    eventually("the run's 20 frames, unread", || {
+        published.load(Ordering::Relaxed) == 20
+    });
+    run.join().unwrap();
+    let first = next_frame(&mut ws);
+    assert_eq!((first.step, first.stride, first.types.len()), (1, 1, N));
+    let stride = big.stride_for(budget);
+    assert!(stride > 1);
+    let mut received = Vec::new();
+    for k in 0..super::client::DECIMATED_FRAMES as u64 {
+        let bytes = loop {
+            if let Message::Binary(b) = ws.read().unwrap() {
+                break b;
+            }
+        };
+        assert!(bytes.len() <= budget, "{} bytes", bytes.len());
+        let d = decode(&bytes).unwrap();
+        assert_eq!(d.stride as usize, stride);
+        for (i, p) in d.positions.iter().enumerate().step_by(97) {
+            let x = (i * stride) as f32 / N as f32;
+            assert!(
+                (p[0] - x).abs() < 2e-5,
+                "particle {i}: x {} is not id {}'s",
+                p[0],
+                i * stride
+            );
+        }
+        received.push(d.step);
+        server.publish(wide_frame(21 + k, N));
+    }
+    assert_eq!(received[0], 20, "the newest frame, not a backlog");
+    let again = next_frame(&mut ws);
+    assert_eq!(
+        (again.stride, again.types.len()),
+        (1, N),
+        "full frames again"
+    );
 }
