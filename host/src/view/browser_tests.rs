@@ -31,6 +31,8 @@ const SIZE: (u32, u32) = (800, 600);
 const ORANGE: [f64; 3] = [0.90, 0.55, 0.20];
 const BLUE: [f64; 3] = [0.30, 0.60, 0.90];
 const BACKGROUND: [f64; 3] = [0.08, 0.09, 0.11];
+/// The page's palette entry 3, the fourth initial layer's colour.
+const LAYER_3: [f64; 3] = [0.85, 0.35, 0.45];
 /// The page's plane and box walls (view.js `WALL_RGBA`), and the colour
 /// one face over the background makes.
 const WALL: [f64; 4] = [0.35, 0.55, 0.75, 0.35];
@@ -471,7 +473,8 @@ fn close(a: f64, b: f64) -> bool {
 }
 
 /// The floor plane is drawn across the domain and not past it, in the
-/// walls' colour; a click on the moving bead shows its exact state, as the
+/// walls' colour; colour by layer paints the beads by their id bands; a
+/// click on the moving bead shows its exact state, as the
 /// run's own snapshot of that moment has it.
 #[test]
 #[ignore = "needs chromium: .ci/run installs it and runs this"]
@@ -499,6 +502,16 @@ fn the_page_draws_the_floor_and_shows_a_clicked_particle() {
     );
     let px = pixel(&shot, past_floor);
     assert!(near(px, BACKGROUND, 3.0), "past the domain {px:?}");
+
+    // Coloured by layer, the second of two beads is in band 3 of 6 (its
+    // type's colour would be blue).
+    b.eval("const c = document.getElementById('colour'); c.value = '2'; c.dispatchEvent(new Event('change'))");
+    until(&mut b, "the redraw", |b| {
+        b.eval("blazeView.dirty") == json!(false)
+    });
+    let layered = b.screenshot();
+    let px = pixel(&layered, project(DVec3::new(0.07, 0.05, 0.05)));
+    assert!(hue_angle(px, LAYER_3) < 0.12, "bead 1 by layer: {px:?}");
 
     // The run's snapshot of the paused step, against the panel.
     b.eval("document.getElementById('snapshot').click()");
