@@ -7,7 +7,10 @@
 //! server wants one (a viewer is connected and the frame interval passed),
 //! and a paused run waits here, between two steps, for a resume or a step.
 //! Inspected particles are read and answered between steps too, only
-//! when a viewer has asked.
+//! when a viewer has asked. Reading a frame back costs the run (10^6
+//! particles: a snapshot and its sort, every step when steps are slower
+//! than the frame interval), so frames are also spaced so that building
+//! them takes at most [`FRAME_SHARE`] of the run's wall time.
 
 use std::io::Write;
 use std::path::Path;
@@ -21,6 +24,10 @@ use super::command::Command;
 use super::frame::{DischargeReading, Frame, FrameParticle};
 use super::inspect::particle_json;
 use super::ViewServer;
+
+/// The largest share of wall time a running simulation spends building
+/// frames for viewers.
+pub const FRAME_SHARE: f64 = 0.1;
 
 /// How often a paused run looks for commands.
 const PAUSED_POLL: Duration = Duration::from_millis(20);
@@ -36,6 +43,8 @@ pub struct LiveView {
     steps_since_frame: u64,
     log: Option<std::fs::File>,
     last: (Instant, u64),
+    /// How long the last frame took to build, and when it was done.
+    build: (Duration, Instant),
 }
 
 impl LiveView {
@@ -51,6 +60,7 @@ impl LiveView {
             steps_since_frame: 0,
             log: None,
             last: (Instant::now(), 0),
+            build: (Duration::ZERO, Instant::now()),
         }
     }
 
@@ -95,8 +105,21 @@ impl LiveView {
         })
     }
 
+    /// Whether to build a frame now: a viewer wants one and the last
+    /// build is a small enough share of the time since (a paused run is
+    /// not slowed by frames, so it does not ask).
+    fn frame_due(&self) -> bool {
+        let (cost, done) = self.build;
+        let spaced = self.paused
+            || done.elapsed().as_secs_f64() * FRAME_SHARE
+                >= cost.as_secs_f64() * (1.0 - FRAME_SHARE);
+        self.server.wants_frame() && spaced
+    }
+
     fn publish(&mut self, b: &mut dyn Backend, step: u64) -> Result<()> {
+        let t = Instant::now();
         let f = self.frame(b, step)?;
+        self.build = (t.elapsed(), Instant::now());
         self.server.publish(f);
         self.steps_since_frame = 0;
         Ok(())
@@ -185,13 +208,13 @@ impl Observer for LiveView {
         if self.budget == Some(0) {
             (self.paused, self.budget) = (true, None);
         }
-        if self.server.wants_frame() {
+        if self.frame_due() {
             self.publish(b, step)?;
         }
         while !self.may_step() {
             std::thread::sleep(PAUSED_POLL);
             physics |= self.drain(b, step, dir)?;
-            if self.server.wants_frame() {
+            if self.frame_due() {
                 self.publish(b, step)?;
             }
         }
