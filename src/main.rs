@@ -297,6 +297,11 @@ fn exit_3_on_panic() {
             .map(|s| s.to_string())
             .or_else(|| info.payload().downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "a panic".into());
+        // A reader that closed the pipe (`blaze check X | head -1`) is not
+        // a bug: end quietly, as a process killed by SIGPIPE would.
+        if what.contains("Broken pipe") {
+            std::process::exit(141);
+        }
         let at = info
             .location()
             .map(|l| format!(" at {}:{}", l.file(), l.line()))

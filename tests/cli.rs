@@ -499,3 +499,27 @@ fn check_prints_each_contact_law() {
         &["contact[0].tangential", "\"spring\""],
     );
 }
+
+/// A reader that closes the pipe early (`blaze check X | head -1`) ends
+/// the binary quietly, as SIGPIPE ends a C tool, not as a bug.
+#[test]
+fn a_closed_pipe_is_not_a_bug() {
+    use std::io::Read;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_blaze"))
+        .args(["check", "scenes/marble-hopper.toml"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("runs");
+    drop(child.stdout.take());
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .expect("stderr")
+        .read_to_string(&mut err)
+        .expect("reads");
+    let status = child.wait().expect("waits");
+    assert_eq!(status.code(), Some(141), "{err}");
+    assert!(!err.contains("internal error"), "{err}");
+}
