@@ -285,28 +285,8 @@ fn the_page_draws_each_particle_at_its_projected_centre() {
         .particles(Particles::list("a").at([0.03, 0.05, 0.05]))
         .particles(Particles::list("b").at([0.07, 0.05, 0.05]))
         .to_toml();
-    let Scene { model, output } = Scene::parse(&text, "browser", &LoadOptions::default()).unwrap();
     let centres = [DVec3::new(0.03, 0.05, 0.05), DVec3::new(0.07, 0.05, 0.05)];
-    let server = ViewServer::start(
-        "127.0.0.1:0".parse().unwrap(),
-        ViewScene::from_model(&model),
-        &ViewOptions::default(),
-    )
-    .unwrap();
-    let url = server.url();
-    let mut live = LiveView::new(server, model.gravity, model.domain).paused();
-    let dir = std::env::temp_dir().join(format!("blaze-browser-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let opts = RunOptions {
-        out_dir: dir.clone(),
-        device: Device::Cpu,
-        precision: Precision::F32,
-        resume: None,
-        wall_limit: None,
-    };
-    // The run waits paused for the page; it is left behind when the test
-    // ends.
-    std::thread::spawn(move || run_model_observed(&model, &output, &opts, &mut |_| {}, &mut live));
+    let (url, _) = live_run(&text, true, "127.0.0.1:0", &ViewOptions::default());
     let mut b = Browser::open(&url);
     let t = Instant::now();
     while b.eval("window.blazeView && blazeView.framesReceived > 0 && !blazeView.dirty")
