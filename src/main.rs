@@ -118,11 +118,11 @@ enum Command {
         #[arg(required_unless_present = "builtin")]
         scene: Option<PathBuf>,
         /// A setting and its values, e.g. dt=1e-4,5e-5 (repeatable;
-        /// dt, precision, sort_interval).
+        /// dt, precision, sort_interval, skin).
         #[arg(long, required_unless_present = "builtin")]
         vary: Vec<String>,
         /// A built-in study (free-fall-drag, impact, packing,
-        /// sort-interval) or all; each writes into OUT/NAME.
+        /// sort-interval, skin) or all; each writes into OUT/NAME.
         #[arg(long, conflicts_with_all = ["scene", "vary"])]
         builtin: Option<String>,
         #[arg(long)]
@@ -232,6 +232,11 @@ enum Command {
         /// the cdt rolling torque).
         #[arg(long, default_value = "viscous")]
         tangential: String,
+        /// A neighbour list with this skin, in particle radii (0: none);
+        /// the grid and the rows are rebuilt once a particle has moved
+        /// 0.45 of it. Prints the steps per rebuild.
+        #[arg(long, default_value_t = 0.0)]
+        skin: f64,
     },
 }
 
@@ -797,8 +802,16 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             packing,
             narrow_phase,
             tangential,
+            skin,
         } => {
             let device: Device = device.parse()?;
+            if !(skin.is_finite() && skin >= 0.0) {
+                anyhow::bail!(blaze_host::Error::BadOption {
+                    option: "--skin".into(),
+                    value: skin.to_string(),
+                    reason: "must be a finite number of radii, 0 or more".into()
+                })
+            }
             let Some(law) = BenchLaw::parse(&tangential) else {
                 anyhow::bail!(blaze_host::Error::BadOption {
                     option: "--tangential".into(),
@@ -857,6 +870,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                     packing,
                     narrow_phase,
                     law,
+                    skin_radii: skin,
                 })?;
                 if r.device != last_device {
                     println!("device: {}", r.device);
@@ -878,6 +892,14 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                     sh[2],
                     sh[3]
                 );
+                if skin > 0.0 {
+                    println!(
+                        "  {} rebuilds in {} steps ({:.1} steps per rebuild)",
+                        r.phases.rebuilds,
+                        r.steps,
+                        r.steps as f64 / r.phases.rebuilds.max(1) as f64
+                    );
+                }
                 results.push(r);
             }
             let mut abl = Vec::new();

@@ -508,6 +508,11 @@ fn a_packed_checkpoint_unpacks_byte_for_byte() {
 /// open. With `history`, the Cundall–Strack spring and a rolling spring,
 /// both in the contact store; without, viscous friction.
 fn bed(duration: f64, history: bool) -> String {
+    bed_builder(duration, history).to_toml()
+}
+
+/// [`bed`] as a builder.
+fn bed_builder(duration: f64, history: bool) -> SceneBuilder {
     let law = Contact::linear(2.0e3).restitution(0.3).friction(0.5);
     let law = match history {
         true => law.history().rolling_friction(0.1).rolling("epsd2"),
@@ -529,7 +534,6 @@ fn bed(duration: f64, history: bool) -> String {
                 .velocity_jitter(0.05)
                 .seed(7),
         )
-        .to_toml()
 }
 
 /// The files of a run that a resumed run must equal byte for byte.
@@ -573,6 +577,31 @@ fn bed_pieces(device: Device) {
             );
         }
     }
+}
+
+/// The bed with a neighbour list of skin 0.4 mm (with history), cut at
+/// two statistics rows: the rows are rebuilt every few steps, so a cut
+/// falls between rebuilds, where the checkpoint's build positions give
+/// back the grid and the rows as they were. CPU only: the GPU backend
+/// has no neighbour list yet.
+#[test]
+fn a_listed_bed_resumes_bit_for_bit() {
+    let dir = common::scratch_dir("restart-listed-bed");
+    let text = bed_builder(0.08, true).skin(4.0e-4).to_toml();
+    run(Device::Cpu, &load(&text, "bed"), &dir.join("whole"), None);
+    let first = until(load(&text, "bed"), 0.04).expect("inside");
+    run(Device::Cpu, &first, &dir.join("a"), None);
+    let (second, r) = resumed(load(&text, "bed"), &dir.join("a")).expect("resumes");
+    let second = until(second, 0.062).expect("inside");
+    run(Device::Cpu, &second, &dir.join("b"), Some(r));
+    let (last, r) = resumed(load(&text, "bed"), &dir.join("b")).expect("resumes");
+    run(Device::Cpu, &last, &dir.join("end"), Some(r));
+    same_files(&dir.join("whole"), &dir.join("end"), "listed bed");
+    assert_eq!(
+        std::fs::read(dir.join("whole/contacts.csv")).expect("whole"),
+        std::fs::read(dir.join("end/contacts.csv")).expect("pieces"),
+        "the contact store ends as the unbroken run's"
+    );
 }
 
 /// A run killed (SIGKILL) at a random moment after its first checkpoint,

@@ -14,6 +14,7 @@ use glam::{Quat, Vec3};
 use crate::contact_model::ContactHistory;
 use crate::forces::{ContactSum, MeshView, PairInputs, ParticleAos, StateView, WorldInputs};
 use crate::history::Row;
+use crate::neighbours::NeighbourView;
 use crate::params::{ContactParams, GridParams, ParticleType, Plane, Triangle};
 use crate::shape::ConvexShape;
 use crate::stats::{StatsInputs, StatsPartial};
@@ -209,6 +210,7 @@ impl PairTables {
             shapes: self.shapes.slice(self.n_shapes),
             n_types: self.n_types,
             dt: self.dt,
+            neighbours: NeighbourView::NONE,
         }
     }
 }

@@ -15,7 +15,8 @@ use crate::contact_model::{
     tangential_force_slip, ContactCoefficients, ContactHistory, HertzPair,
 };
 use crate::force_law::{contact_force, drag_force, predicted_velocity, ContactGeom};
-use crate::grid::{cell_key, for_each_neighbour};
+use crate::grid::cell_key;
+use crate::neighbours::{for_each_candidate, NeighbourView};
 use crate::history::{particle_key, wall_key, ContactMemory, NoMemory};
 use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
 use crate::params::{
@@ -196,6 +197,8 @@ pub struct PairInputs<'a, R: Scalar> {
     pub shapes: &'a [ConvexShape<R>],
     pub n_types: u32,
     pub dt: R,
+    /// The neighbour list, or [`NeighbourView::NONE`]: the 27 cells.
+    pub neighbours: NeighbourView<'a, R>,
 }
 
 /// Read-only inputs of the world pass.
@@ -660,7 +663,7 @@ pub fn particle_contacts<
     let Some(b) = Body::read::<S, POLY>(i, src, inp) else {
         return sum;
     };
-    for_each_neighbour(b.pos, &inp.grid, inp.cell_start, inp.cell_end, |slot| {
+    for_each_candidate(i, b.pos, inp, |slot| {
         let Some(j) = src.slot(slot) else { return };
         if j == i {
             return;
@@ -696,7 +699,7 @@ pub fn particle_contacts_split<R: Scalar, S: ParticleSource<R>, const FRICTION: 
     let Some(b) = Body::read::<S, true>(i, src, inp) else {
         return (sum, 0);
     };
-    for_each_neighbour(b.pos, &inp.grid, inp.cell_start, inp.cell_end, |slot| {
+    for_each_candidate(i, b.pos, inp, |slot| {
         let Some(j) = src.slot(slot) else { return };
         if j == i {
             return;

@@ -53,6 +53,7 @@ pub mod integrate;
 #[cfg(feature = "std")]
 pub mod mass;
 pub mod math;
+pub mod neighbours;
 pub mod params;
 pub mod query;
 pub mod registry;

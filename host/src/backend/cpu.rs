@@ -16,8 +16,9 @@ use blaze_kernels::forces::{
 };
 use blaze_kernels::history::{NoMemory, Row};
 use blaze_kernels::integrate::{acceleration, drift_compensated, kick_particle};
+use blaze_kernels::neighbours::{build_row, moved_beyond, NeighbourView, REBUILD_FRACTION, ROW_WIDTH};
 use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
-use blaze_kernels::{with_flags, Scalar, Vector3};
+use blaze_kernels::{with_flags, Scalar, Vector3, V3};
 use rayon::prelude::*;
 
 use super::tables::Tables;
@@ -28,7 +29,7 @@ use super::{
 use crate::engine::checkpoint::{Capture, Checkpoint};
 use crate::engine::grid::Grid;
 use crate::engine::model::ContactRecord;
-use crate::engine::model::{Model, NarrowPhase};
+use crate::engine::model::{Model, NarrowPhase, Rebuild};
 use crate::engine::state::{compensated_position, State};
 use crate::error::{Error, Result};
 use crate::scene::mesh::MeshGrid;
@@ -47,6 +48,8 @@ pub struct CpuBackend<R: Scalar> {
     split: Option<Split<R>>,
     /// The contact store, for scenes with tangential history.
     store: Option<Store<R>>,
+    /// The neighbour list, for scenes with a skin.
+    lists: Option<Lists<R>>,
     steps: u64,
     times: PhaseTimes,
     /// The mesh walls' gates, which open between steps.
@@ -126,6 +129,41 @@ impl<R: Scalar> Store<R> {
     }
 }
 
+/// The neighbour list ([`blaze_kernels::neighbours`]): `ROW_WIDTH` slots
+/// per particle, their counts, and the positions they were built at.
+struct Lists<R: Scalar> {
+    slots: Vec<u32>,
+    counts: Vec<u32>,
+    built: Vec<V3<R>>,
+    skin: R,
+    /// The square of the displacement that calls for a rebuild.
+    bound2: R,
+    rule: Rebuild,
+}
+
+impl<R: Scalar> Lists<R> {
+    fn new(model: &Model, n: usize) -> Self {
+        let bound = REBUILD_FRACTION * model.neighbours.skin;
+        Lists {
+            slots: vec![0; n * ROW_WIDTH as usize],
+            counts: vec![0; n],
+            built: Vec::with_capacity(n),
+            skin: R::lit(model.neighbours.skin),
+            bound2: R::lit(bound * bound),
+            rule: model.neighbours.rebuild,
+        }
+    }
+
+    fn view(&self) -> NeighbourView<'_, R> {
+        NeighbourView {
+            slots: &self.slots,
+            counts: &self.counts,
+            built: &self.built,
+            width: ROW_WIDTH,
+        }
+    }
+}
+
 /// The candidate rows and their forces, `MAX_CANDIDATES` per particle.
 struct Split<R: Scalar> {
     cand: Vec<u32>,
@@ -156,6 +194,7 @@ impl<R: Scalar> CpuBackend<R> {
                 .flags
                 .history
                 .then(|| Store::new(model, n, model.contact_slots as usize)),
+            lists: model.lists().then(|| Lists::new(model, n)),
             steps: model.start_step,
             times: PhaseTimes::default(),
             mesh: model.mesh_grid.clone(),
@@ -211,6 +250,24 @@ impl<R: Scalar> CpuBackend<R> {
             st.old = ck.store_rows();
             st.remap = false;
         }
+        if let Some(l) = &mut self.lists {
+            if ck.built.len() != self.state.len() {
+                return Err(Error::Backend(format!(
+                    "the checkpoint holds build positions for {} particles; this run keeps a \
+                     neighbour list for {}",
+                    ck.built.len(),
+                    self.state.len()
+                )));
+            }
+            l.built = ck.built_positions::<R>();
+            if !self.grid.index_sorted(&l.built) {
+                return Err(Error::Backend(
+                    "the checkpoint's build positions are not in the grid's order".into(),
+                ));
+            }
+            self.grid.build_ranges();
+            self.build_rows();
+        }
         Ok(self)
     }
 
@@ -222,6 +279,12 @@ impl<R: Scalar> CpuBackend<R> {
     /// The state in its current (sorted) order.
     pub fn state(&self) -> &State<R> {
         &self.state
+    }
+
+    /// Per slot, how many of its neighbour row are in use, or
+    /// `ROW_OVERFLOW` (empty without a list).
+    pub fn neighbour_counts(&self) -> &[u32] {
+        self.lists.as_ref().map_or(&[], |l| &l.counts)
     }
 
     /// Per-slot contact sums of the last force evaluation.
@@ -238,7 +301,47 @@ impl<R: Scalar> CpuBackend<R> {
         self.scratch.gather_from(&self.state, &self.grid.order);
         std::mem::swap(&mut self.state, &mut self.scratch);
         self.grid.build_ranges();
+        if let Some(l) = &mut self.lists {
+            l.built.clone_from(&self.state.pos);
+        }
+        self.build_rows();
         self.times.sort += t.elapsed();
+        self.times.rebuilds += 1;
+    }
+
+    /// Each particle's row, from the grid just built at the build
+    /// positions.
+    fn build_rows(&mut self) {
+        let Some(mut l) = self.lists.take() else {
+            return;
+        };
+        let inp = self.pair_inputs();
+        let (built, ptype, skin) = (&l.built, &self.state.ptype, l.skin);
+        (l.slots.par_chunks_mut(ROW_WIDTH as usize), l.counts.par_iter_mut())
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(i, (row, n))| *n = build_row(i, built, ptype, &inp, skin, row));
+        self.lists = Some(l);
+    }
+
+    /// Whether this step rebuilds the grid (and the rows): every
+    /// `sort_interval` steps, or with a neighbour list under its
+    /// displacement rule, once a particle has moved beyond the bound.
+    fn rebuild_due(&mut self) -> bool {
+        let every = self.steps % self.sort_interval as u64 == 0;
+        let Some(l) = &self.lists else {
+            return every;
+        };
+        if l.rule == Rebuild::Interval {
+            return every;
+        }
+        let t = Instant::now();
+        let (s, types) = (&self.state, &self.tables.types);
+        let due = (0..s.len())
+            .into_par_iter()
+            .any(|i| moved_beyond(i, &s.pos, &l.built, &s.ptype, types, l.bound2));
+        self.times.sort += t.elapsed();
+        due
     }
 
     /// One force evaluation; `advance`: springs grow (every step's, not
@@ -278,6 +381,7 @@ impl<R: Scalar> CpuBackend<R> {
             shapes: &t.shapes,
             n_types: t.n_types(),
             dt: t.dt,
+            neighbours: self.lists.as_ref().map_or(NeighbourView::NONE, Lists::view),
         }
     }
 
@@ -508,7 +612,7 @@ impl<R: Scalar> Backend for CpuBackend<R> {
         if self.mesh.open_gates((self.steps + 1) as f64 * self.dt_f64) {
             self.tables.triangles = self.mesh.triangles_as::<R>();
         }
-        if self.steps % self.sort_interval as u64 == 0 {
+        if self.rebuild_due() {
             self.rebuild_grid();
         }
         self.forces(true);
@@ -631,6 +735,7 @@ impl<R: Scalar> Backend for CpuBackend<R> {
             state: &self.state,
             sums: &self.sums,
             store: self.store.as_ref().map(|st| (&st.old[..], st.slots as u32)),
+            built: self.lists.as_ref().map(|l| &l.built[..]),
         }))
     }
 }

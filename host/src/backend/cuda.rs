@@ -308,6 +308,13 @@ impl CudaBackend {
                 "--device gpu: no CUDA driver found (libcuda.so cannot be loaded)".into(),
             ));
         }
+        if model.lists() {
+            return Err(Error::Backend(format!(
+                "{}: grid.skin = {:e} m: the neighbour list runs on the CPU backend so far (issue \
+                 27); run with --device cpu, or without grid.skin",
+                model.source, model.neighbours.skin
+            )));
+        }
         if layout == Layout::Unsorted && (model.flags.friction || model.flags.polyhedra) {
             return Err(Error::Backend(
                 "the unsorted layout is only built for frictionless scenes".into(),
@@ -974,6 +981,7 @@ impl CudaBackend {
 
     fn step_inner(&mut self) -> std::result::Result<(), (&'static str, DriverError)> {
         let rebuild = self.steps % self.sort_interval as u64 == 0;
+        self.times.rebuilds += u64::from(rebuild);
         // A CUDA graph replays one whole step; the gather flips the state
         // parity, so there is one graph per parity. Graphs need a rebuild
         // every step (sort_interval = 1) to keep the parity fixed.
@@ -1324,6 +1332,7 @@ impl Backend for CudaBackend {
             state: &state,
             sums: &sums,
             store: rows.as_ref().map(|(r, k)| (&r[..], *k)),
+            built: None,
         }))
     }
 

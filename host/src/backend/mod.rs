@@ -85,6 +85,8 @@ pub struct PhaseTimes {
     pub world: Duration,
     /// Drift and kick.
     pub integrate: Duration,
+    /// Grid rebuilds (sorts) in the time measured.
+    pub rebuilds: u64,
 }
 
 impl PhaseTimes {

@@ -10,18 +10,23 @@
 //! last force evaluation (the statistics read them), the contact store's
 //! records at their places in their rows, and the guard's energy balance.
 //!
-//! A checkpoint is taken only at a step after which the grid is rebuilt
-//! (a multiple of `simulation.sort_interval`), so a resumed backend needs
-//! no grid of its own until its first step sorts, exactly as the unbroken
-//! run's did. It is written under a temporary name, synced and renamed,
+//! Without a neighbour list a checkpoint is taken only at a step after
+//! which the grid is rebuilt (a multiple of `simulation.sort_interval`),
+//! so a resumed backend needs no grid of its own until its first step
+//! sorts, exactly as the unbroken run's did. With one, at any step: the
+//! checkpoint keeps the positions the rows were built at, from which the
+//! resumed backend rebuilds the grid's cells (without a sort: the slots
+//! are in their order) and the rows as they were. It is written under a temporary name, synced and renamed,
 //! so a kill at any moment leaves the previous checkpoint or the new one,
 //! never a torn file; a checksum at its end finds a file damaged since.
 //!
 //! Layout (little-endian): magic `BLAZECK1`, then the header (version,
 //! bytes per real, particles, store slots, store records, step, dt,
 //! gravity, guard balance), then per slot the state, per slot the sums,
-//! then the store's records (flat index and record), then an FNV-1a hash
-//! of everything before it. Reals are written in the run's precision.
+//! then the store's records (flat index and record), then the count of
+//! build positions (0 without a neighbour list, else one per slot) and
+//! the positions, then an FNV-1a hash of everything before it. Reals are
+//! written in the run's precision. Version 1 had no build positions.
 
 use std::io::Write;
 use std::path::Path;
@@ -30,7 +35,7 @@ use blaze_kernels::contact_model::ContactHistory;
 use blaze_kernels::forces::ContactSum;
 use blaze_kernels::history::NO_PARTNER;
 use blaze_kernels::math::{to_f64x3, v3};
-use blaze_kernels::{Rotation, Scalar, Q};
+use blaze_kernels::{Rotation, Scalar, Q, V3};
 
 use crate::engine::state::State;
 use crate::error::{Error, Result};
@@ -38,7 +43,7 @@ use crate::error::{Error, Result};
 /// A checkpoint's name in a run's directory.
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
 const MAGIC: &[u8; 8] = b"BLAZECK1";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// One state slot, in f64 (exact for an f32 run's values).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -92,6 +97,9 @@ pub struct Checkpoint {
     pub sums: Vec<SlotSums>,
     /// The store's occupied records: (slot * slots + place, record).
     pub store: Vec<(u64, ContactHistory<f64>)>,
+    /// Per slot, the position the neighbour list was built at (empty
+    /// without a list).
+    pub built: Vec<[f64; 3]>,
 }
 
 impl std::fmt::Debug for Checkpoint {
@@ -116,6 +124,8 @@ pub struct Capture<'a, R: Scalar> {
     pub sums: &'a [ContactSum<R>],
     /// The store's current rows and their slots per particle.
     pub store: Option<(&'a [ContactHistory<R>], u32)>,
+    /// The neighbour list's build positions.
+    pub built: Option<&'a [V3<R>]>,
 }
 
 impl Checkpoint {
@@ -164,7 +174,16 @@ impl Checkpoint {
             particles,
             sums,
             store,
+            built: c
+                .built
+                .map(|b| b.iter().map(|&p| to_f64x3::<R>(p)).collect())
+                .unwrap_or_default(),
         }
+    }
+
+    /// The neighbour list's build positions, in slot order.
+    pub fn built_positions<R: Scalar>(&self) -> Vec<V3<R>> {
+        self.built.iter().map(|&p| v3::<R>(p)).collect()
     }
 
     /// The state arrays, in slot order.
@@ -300,6 +319,8 @@ impl Checkpoint {
             w.reals(&[h.twist]);
             w.u32(h.partner);
         }
+        w.u64(self.built.len() as u64);
+        self.built.iter().for_each(|p| w.reals(p));
         let hash = fnv1a(&w.out);
         w.u64(hash);
         w.out
@@ -322,9 +343,9 @@ impl Checkpoint {
             width: 8,
         };
         let version = r.u32()?;
-        if version != VERSION {
+        if !(1..=VERSION).contains(&version) {
             return Err(format!(
-                "version {version}; this blaze reads version {VERSION}"
+                "version {version}; this blaze reads versions 1 to {VERSION}"
             ));
         }
         r.width = r.u32()?;
@@ -350,6 +371,21 @@ impl Checkpoint {
         let store = (0..records)
             .map(|_| r.record(n as u64 * u64::from(slots)))
             .collect::<std::result::Result<_, _>>()?;
+        let built = match version {
+            1 => Vec::new(),
+            _ => {
+                let count = r.u64()?;
+                if count != 0 && count != n as u64 {
+                    return Err(format!(
+                        "{count} build positions for {n} particles (0 or one each)"
+                    ));
+                }
+                let count = r.len(count, 3 * w)?;
+                (0..count)
+                    .map(|_| r.reals::<3>())
+                    .collect::<std::result::Result<_, _>>()?
+            }
+        };
         if r.at != body.len() {
             return Err(format!("{} bytes after the last record", body.len() - r.at));
         }
@@ -363,6 +399,7 @@ impl Checkpoint {
             particles,
             sums,
             store,
+            built,
         })
     }
 }

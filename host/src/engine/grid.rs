@@ -87,6 +87,22 @@ impl<R: Scalar> Grid<R> {
             .par_extend(self.pairs.par_iter().map(|&(_, i)| i));
     }
 
+    /// Takes `pos` as already in the grid's order (a checkpoint's build
+    /// positions, as the last sort left them): the keys without a sort,
+    /// and the identity for `order`. False if they are not in order.
+    pub fn index_sorted(&mut self, pos: &[V3<R>]) -> bool {
+        let g = self.params;
+        self.pairs.clear();
+        self.pairs.extend(
+            pos.iter()
+                .enumerate()
+                .map(|(i, &p)| (hash_position(p, &g), i as u32)),
+        );
+        self.order.clear();
+        self.order.extend(0..pos.len() as u32);
+        self.pairs.windows(2).all(|w| w[0].0 <= w[1].0)
+    }
+
     /// Rebuilds the cell tables from the sorted keys. Only the cells the last
     /// build touched are cleared, so the cost is O(N), not O(cells).
     pub fn build_ranges(&mut self) {

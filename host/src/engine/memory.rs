@@ -1,6 +1,7 @@
 //! Memory estimates: the bytes a model's run allocates on the host and on
 //! the device (the state and its sorted copy, the grid, the contact sums,
-//! the contact store, the narrow phase's candidate rows), and the bytes
+//! the contact store, the narrow phase's candidate rows, the neighbour
+//! list), and the bytes
 //! the resolver needs to place a scene's particles, each compared with
 //! the memory available before anything is allocated. A scene that does
 //! not fit is refused as input (exit 2) with the estimate and what there
@@ -17,6 +18,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use blaze_kernels::contact_model::ContactHistory;
 use blaze_kernels::forces::{ContactSum, PairForce, MAX_CANDIDATES};
+use blaze_kernels::neighbours::ROW_WIDTH;
 use blaze_kernels::{CellKey, Scalar, Q, V3};
 
 use crate::backend::ParticleRow;
@@ -85,9 +87,20 @@ fn split_bytes<R: Scalar>(model: &Model) -> u64 {
     }
 }
 
+/// Per-particle bytes of the neighbour list: a row, its count and the
+/// build position.
+fn list_bytes<R: Scalar>(model: &Model) -> u64 {
+    if model.lists() {
+        ((ROW_WIDTH as usize + 1) * size_of::<u32>() + size_of::<V3<R>>()) as u64
+    } else {
+        0
+    }
+}
+
 /// Per-particle bytes of a backend in precision `R`: the state and its
 /// sorted copy, the sums, the grid's keys, order and sort pairs, the
-/// store, the candidates, and a snapshot's rows for the outputs.
+/// store, the candidates, the neighbour list, and a snapshot's rows for
+/// the outputs.
 fn per_particle<R: Scalar>(model: &Model) -> u64 {
     let grid = (2 * size_of::<CellKey>() + 2 * size_of::<u32>()) as u64;
     2 * state_bytes::<R>()
@@ -95,6 +108,7 @@ fn per_particle<R: Scalar>(model: &Model) -> u64 {
         + grid
         + store_bytes::<R>(model)
         + split_bytes::<R>(model)
+        + list_bytes::<R>(model)
         + size_of::<ParticleRow>() as u64
 }
 

@@ -141,6 +141,38 @@ pub struct ModelFlags {
     pub history: bool,
 }
 
+/// The neighbour list (`grid.skin`, `grid.rebuild`,
+/// [`blaze_kernels::neighbours`]): each particle's contact pass visits a
+/// row of the slots within `skin` of it, kept until the grid is rebuilt.
+/// Off at skin 0: the 27 cells every step, the grid rebuilt every
+/// `sort_interval` steps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NeighbourList {
+    /// Metres beyond the bounding spheres' touch that a row reaches.
+    pub skin: f64,
+    pub rebuild: Rebuild,
+}
+
+/// When a scene with a neighbour list rebuilds its grid and rows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rebuild {
+    /// Once a particle has moved `REBUILD_FRACTION` of the skin since the
+    /// last rebuild: no contact is missed.
+    Displacement,
+    /// Every `simulation.sort_interval` steps, however far particles moved
+    /// (a study's comparison: contacts can be missed).
+    Interval,
+}
+
+impl Rebuild {
+    pub fn name(self) -> &'static str {
+        match self {
+            Rebuild::Displacement => "displacement",
+            Rebuild::Interval => "interval",
+        }
+    }
+}
+
 /// How the polyhedron narrow phase runs (`--narrow-phase`, or the scene's
 /// `simulation.narrow_phase`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -224,6 +256,7 @@ pub struct Model {
     /// run resumed from a checkpoint (`--resume`, [`crate::engine::restart`]).
     pub start_step: u64,
     pub sort_interval: u32,
+    pub neighbours: NeighbourList,
     pub narrow_phase: NarrowPhase,
     /// Contact-store slots per particle (`simulation.contact_slots`); 0
     /// when no law has history.
@@ -280,6 +313,39 @@ impl Model {
             ));
         }
         Ok(Model { dt, steps, ..self })
+    }
+
+    /// Whether the run keeps a neighbour list.
+    pub fn lists(&self) -> bool {
+        self.neighbours.skin > 0.0
+    }
+
+    /// The steps a checkpoint can be taken after are the multiples of
+    /// this. With a neighbour list, every step: the checkpoint keeps the
+    /// build positions, from which the grid and the rows are rebuilt as
+    /// they were. Otherwise the steps after which the grid is rebuilt
+    /// (multiples of `sort_interval`), so that the resumed backend's first
+    /// step sorts, as the unbroken run's did.
+    pub fn checkpoint_period(&self) -> u64 {
+        if self.lists() {
+            1
+        } else {
+            u64::from(self.sort_interval.max(1))
+        }
+    }
+
+    /// The same model with the neighbour list `list` (a study's point):
+    /// the cells widen to hold the skin where they must.
+    pub fn with_neighbours(self, list: NeighbourList) -> Result<Model> {
+        if !(list.skin.is_finite() && list.skin >= 0.0) {
+            return Err(self.bad("grid.skin", list.skin, "must be a finite length, 0 or more"));
+        }
+        let diameter = 2.0 * self.types.iter().map(|t| t.radius).fold(0.0, f64::max);
+        Ok(Model {
+            cell_size: self.cell_size.max(diameter + list.skin),
+            neighbours: list,
+            ..self
+        })
     }
 
     /// The same model with the grid rebuilt every `k` steps.

@@ -59,7 +59,7 @@ pub fn stop_at(model: Model, until: f64) -> Result<Model> {
     }
     // Rounded up to a step that a checkpoint can be taken at; a time past
     // the end is the end.
-    let sort = u64::from(model.sort_interval.max(1));
+    let sort = model.checkpoint_period();
     let at = (until / model.dt).round();
     let step = match at < model.steps as f64 {
         true => (at as u64).div_ceil(sort).saturating_mul(sort),
@@ -338,7 +338,7 @@ fn check_checkpoint(
             ),
         );
     }
-    if ck.step % u64::from(model.sort_interval.max(1)) != 0 {
+    if ck.step % model.checkpoint_period() != 0 {
         return bad(
             "step",
             ck.step.to_string(),

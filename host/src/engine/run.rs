@@ -281,15 +281,15 @@ pub fn run_model_observed(
     })
 }
 
-/// When checkpoints are due. One is taken only after a step that the grid
-/// is rebuilt after (a multiple of the sort interval; see
-/// [`crate::engine::checkpoint`]), and on the way only at a statistics row,
+/// When checkpoints are due. One is taken only after a step that the
+/// model allows ([`Model::checkpoint_period`]), and on the way only at a
+/// statistics row,
 /// so that a resumed run's `stats.csv` equals the unbroken run's.
 struct CheckpointClock {
     every: Checkpoints,
     sort: u64,
     /// Steps a checkpoint on the way may fall on: the least common multiple
-    /// of the statistics and sort intervals.
+    /// of the statistics interval and the checkpoint period.
     align: u64,
     last: Instant,
     written: u32,
@@ -300,7 +300,7 @@ impl CheckpointClock {
     fn new(model: &Model, output: &OutputPlan) -> Self {
         let (a, b) = (
             output.stats_interval.max(1),
-            u64::from(model.sort_interval.max(1)),
+            model.checkpoint_period(),
         );
         let gcd = |mut x: u64, mut y: u64| {
             while y != 0 {

@@ -623,6 +623,16 @@ impl SceneBuilder {
         self.grid.set("cell_size", s);
         self
     }
+    /// The neighbour list's skin (m).
+    pub fn skin(mut self, s: f64) -> Self {
+        self.grid.set("skin", s);
+        self
+    }
+    /// The neighbour list's rebuild rule: `displacement` or `interval`.
+    pub fn rebuild(mut self, rule: &str) -> Self {
+        self.grid.set("rebuild", rule);
+        self
+    }
     pub fn stats_interval(mut self, n: u64) -> Self {
         self.output.set("stats_interval", n);
         self

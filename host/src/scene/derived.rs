@@ -290,6 +290,29 @@ pub fn check_extent(m: &Model, precision: Precision) -> Result<()> {
             ),
         });
     }
+    check_skin(m, step, name)
+}
+
+/// A rounding step of the positions the skin must exceed many times over:
+/// the list's margin, `(1 - 2 REBUILD_FRACTION)` of the skin, must hold the
+/// rounding of the distances it compares.
+const SKIN_ROUNDINGS: f64 = 64.0;
+
+/// The skin against the rounding of positions in the run's precision.
+fn check_skin(m: &Model, step: f64, name: &str) -> Result<()> {
+    let skin = m.neighbours.skin;
+    if skin > 0.0 && !(skin >= SKIN_ROUNDINGS * step) {
+        return Err(Error::SceneValue {
+            file: m.source.clone(),
+            field: "grid.skin".into(),
+            value: format!("{skin:e} m"),
+            reason: format!(
+                "in {name} the positions are rounded to steps of {step:e} m here; the skin must be \
+                 at least {SKIN_ROUNDINGS} of them ({:e} m) so that rounding cannot hide a contact",
+                SKIN_ROUNDINGS * step
+            ),
+        });
+    }
     Ok(())
 }
 

@@ -1,12 +1,13 @@
 //! The `[grid]` section: the cell size (at least the largest bounding
-//! diameter) and the domain, given or taken from the walls, the meshes,
-//! the discharge plane and the initial particles.
+//! diameter, plus the skin), the neighbour list's skin and rebuild rule,
+//! and the domain, given or taken from the walls, the meshes, the
+//! discharge plane and the initial particles.
 
 use serde::Deserialize;
 
 use super::walls::WallSpec;
 use super::{fmt3, Resolver};
-use crate::engine::model::{Discharge, ParticleInit, TypeDef, WallPlane};
+use crate::engine::model::{Discharge, NeighbourList, ParticleInit, Rebuild, TypeDef, WallPlane};
 use crate::error::Result;
 use crate::scene::mesh::MeshWall;
 
@@ -14,6 +15,10 @@ use crate::scene::mesh::MeshWall;
 #[serde(deny_unknown_fields)]
 pub(super) struct GridSpec {
     cell_size: Option<f64>,
+    /// The neighbour list's skin (m); 0 or absent: no list.
+    skin: Option<f64>,
+    /// `displacement` (default) or `interval`.
+    rebuild: Option<String>,
     domain_min: Option<[f64; 3]>,
     domain_max: Option<[f64; 3]>,
 }
@@ -28,25 +33,55 @@ pub(super) struct Extent<'a> {
 }
 
 impl Resolver<'_> {
-    /// The cell size, by default the largest bounding diameter.
-    pub(super) fn cell_size(&self, grid: &GridSpec, types: &[TypeDef]) -> Result<f64> {
+    /// The neighbour list: its skin (0: none) and rebuild rule.
+    pub(super) fn neighbours(&self, grid: &GridSpec) -> Result<NeighbourList> {
+        let skin = match grid.skin {
+            None => 0.0,
+            Some(x) => self.non_negative("grid.skin", x)?,
+        };
+        let rebuild = match grid.rebuild.as_deref() {
+            None | Some("displacement") => Rebuild::Displacement,
+            Some("interval") => Rebuild::Interval,
+            Some(other) => {
+                return Err(self.bad(
+                    "grid.rebuild",
+                    format!("{other:?}"),
+                    "expected \"displacement\" (once a particle has moved 0.45 of the skin) or \
+                     \"interval\" (every simulation.sort_interval steps)",
+                ))
+            }
+        };
+        if grid.rebuild.is_some() && skin == 0.0 {
+            return Err(self.bad(
+                "grid.rebuild",
+                format!("{:?}", grid.rebuild.as_deref().unwrap_or_default()),
+                "applies to a neighbour list: set grid.skin too",
+            ));
+        }
+        Ok(NeighbourList { skin, rebuild })
+    }
+
+    /// The cell size, by default the largest bounding diameter plus the
+    /// skin: a row reaches that far, and the 27 cells must hold it.
+    pub(super) fn cell_size(&self, grid: &GridSpec, types: &[TypeDef], skin: f64) -> Result<f64> {
         let max_radius = types.iter().map(|t| t.radius).fold(0.0, f64::max);
+        let least = 2.0 * max_radius + skin;
         match grid.cell_size {
             Some(c) => {
                 let c = self.positive("grid.cell_size", c)?;
-                if c < 2.0 * max_radius {
+                if c < least {
                     return Err(self.bad(
                         "grid.cell_size",
                         c,
                         format!(
-                            "must be at least the largest bounding diameter {:.4e} m",
-                            2.0 * max_radius
+                            "must be at least the largest bounding diameter{} {least:.4e} m",
+                            if skin > 0.0 { " plus grid.skin" } else { "" }
                         ),
                     ));
                 }
                 Ok(c)
             }
-            None => Ok(2.0 * max_radius),
+            None => Ok(least),
         }
     }
 

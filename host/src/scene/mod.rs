@@ -219,7 +219,8 @@ impl Resolver<'_> {
             rayleigh: laws.rayleigh(&types.types, &pair_params, &wall_params),
         };
         let time = self.time(&s.simulation, &contacts, opts)?;
-        let cell_size = self.cell_size(&s.grid, &types.types)?;
+        let neighbours = self.neighbours(&s.grid)?;
+        let cell_size = self.cell_size(&s.grid, &types.types, neighbours.skin)?;
         let discharge = self.discharge(s.discharge.as_ref())?;
         let extent = grid::Extent {
             particles: &placed.particles,
@@ -261,6 +262,7 @@ impl Resolver<'_> {
             steps: time.steps,
             start_step: 0,
             sort_interval: s.simulation.sort_interval,
+            neighbours,
             narrow_phase: time.narrow_phase,
             contact_slots: time.contact_slots,
             initial_contacts: Vec::new(),

@@ -144,11 +144,14 @@ pub fn packing_builder(n: usize, shape: BenchShape, packing: Packing) -> SceneBu
     packing_with_law(n, shape, packing, BenchLaw::Viscous.contact(0.4))
 }
 
+/// The benchmark particles' (bounding) radius, m.
+pub const BENCH_RADIUS: f64 = 0.005;
+
 /// The benchmark packing with the contact law `law` on every contact.
 fn packing_with_law(n: usize, shape: BenchShape, packing: Packing, law: Contact) -> SceneBuilder {
     let nx = ((n as f64 / 2.0).cbrt().ceil() as usize).max(1);
     let nz = n.div_ceil(nx * nx);
-    let r = 0.005;
+    let r = BENCH_RADIUS;
     let (spacing, jitter, velocity, random) = match packing {
         Packing::Loose => ([0.012; 3], 0.5, 0.5, false),
         Packing::Dense => ([1.8 * r; 3], 0.0, 0.0, shape != BenchShape::Sphere),
@@ -225,8 +228,24 @@ pub fn bench_model_with(
     packing: Packing,
     law: BenchLaw,
 ) -> Result<Model> {
+    bench_model_skin(n, shape, packing, law, 0.0)
+}
+
+/// [`bench_model_with`] with a neighbour list whose skin is `skin_radii`
+/// bounding radii (none at 0).
+pub fn bench_model_skin(
+    n: usize,
+    shape: BenchShape,
+    packing: Packing,
+    law: BenchLaw,
+    skin_radii: f64,
+) -> Result<Model> {
+    let mut scene = packing_with_law(n, shape, packing, law.contact(0.4));
+    if skin_radii > 0.0 {
+        scene = scene.skin(skin_radii * BENCH_RADIUS);
+    }
     parse_scene(
-        &packing_with_law(n, shape, packing, law.contact(0.4)).to_toml(),
+        &scene.to_toml(),
         &format!("<bench:packing-{n}>"),
         &LoadOptions::default(),
     )
@@ -244,6 +263,8 @@ pub struct BenchSpec {
     pub packing: Packing,
     pub narrow_phase: NarrowPhase,
     pub law: BenchLaw,
+    /// The neighbour list's skin in bounding radii (0: no list).
+    pub skin_radii: f64,
 }
 
 /// Runs `warmup` untimed steps, then `steps` timed ones. On the GPU the
@@ -261,11 +282,16 @@ pub fn run_bench(spec: &BenchSpec) -> Result<BenchResult> {
         packing,
         narrow_phase,
         law,
+        skin_radii,
     } = *spec;
-    let model = bench_model_with(n, shape, packing, law)?.with_narrow_phase(narrow_phase)?;
+    let model =
+        bench_model_skin(n, shape, packing, law, skin_radii)?.with_narrow_phase(narrow_phase)?;
     let mut scene = format!("gravity packing, {}, {}", shape.label(), packing.label());
     if law != BenchLaw::Viscous {
         scene.push_str(&format!(", {}", law.label()));
+    }
+    if skin_radii > 0.0 {
+        scene.push_str(&format!(", skin {skin_radii} r"));
     }
     let on_gpu = device == Device::Gpu
         || (device == Device::Auto && precision == Precision::F32 && gpu_available());

@@ -16,7 +16,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use crate::engine::model::Model;
+use crate::engine::model::{Model, NeighbourList, Rebuild};
 use crate::engine::sim::{build_backend, count_overlaps, Device, Precision};
 use crate::error::{Error, Result};
 use crate::io::output::write_atomic;
@@ -31,6 +31,8 @@ pub enum Setting {
     Dt(f64),
     Precision(Precision),
     SortInterval(u32),
+    /// The neighbour list's skin (m; 0: none), rebuilt by displacement.
+    Skin(f64),
 }
 
 /// Parses `name=v1,v2,...` from `--vary`.
@@ -57,10 +59,17 @@ pub fn parse_vary(arg: &str) -> Result<Vec<Setting>> {
                 .ok()
                 .filter(|x| *x > 0)
                 .map(Setting::SortInterval),
+            "skin" => v
+                .parse::<f64>()
+                .ok()
+                .filter(|x| *x >= 0.0 && x.is_finite())
+                .map(Setting::Skin),
             _ => None,
         })
         .collect::<Option<Vec<_>>>()
-        .ok_or_else(|| bad("names: dt (seconds > 0), precision (f32|f64), sort_interval (>= 1)"))
+        .ok_or_else(|| {
+            bad("names: dt (seconds > 0), precision (f32|f64), sort_interval (>= 1), skin (metres >= 0)")
+        })
 }
 
 #[derive(Clone, Debug)]
@@ -226,6 +235,12 @@ pub fn run_study(model: &Model, axes: &[Vec<Setting>], device: Device) -> Result
                 Setting::Dt(d) => m = with_dt(m, *d)?,
                 Setting::Precision(p) => precision = *p,
                 Setting::SortInterval(k) => m = m.with_sort_interval(*k)?,
+                Setting::Skin(x) => {
+                    m = m.with_neighbours(NeighbourList {
+                        skin: *x,
+                        rebuild: Rebuild::Displacement,
+                    })?
+                }
             }
         }
         // Report the step actually taken.
@@ -290,7 +305,7 @@ pub fn run_study(model: &Model, axes: &[Vec<Setting>], device: Device) -> Result
 }
 
 /// The built-in studies whose charts the README shows.
-pub const BUILTINS: [&str; 4] = ["free-fall-drag", "impact", "packing", "sort-interval"];
+pub const BUILTINS: [&str; 5] = ["free-fall-drag", "impact", "packing", "sort-interval", "skin"];
 
 /// A built-in study: its scene and its sweep.
 pub fn builtin(name: &str) -> Result<(Model, Vec<Vec<Setting>>)> {
@@ -334,6 +349,15 @@ pub fn builtin(name: &str) -> Result<(Model, Vec<Vec<Setting>>)> {
                 .map(|k| Setting::SortInterval(*k))
                 .collect()],
         )),
+        // Skins of 0 to 0.8 bead radii: each must miss no contact; the
+        // wall time tells which to take.
+        "skin" => Ok((
+            packing()?,
+            vec![[0.0, 0.05, 0.1, 0.2, 0.4, 0.8]
+                .iter()
+                .map(|k| Setting::Skin(k * crate::tools::bench::BENCH_RADIUS))
+                .collect()],
+        )),
         _ => Err(Error::BadOption {
             option: "--builtin".into(),
             value: name.into(),
@@ -355,6 +379,7 @@ pub fn setting_text(s: &Setting) -> (String, String) {
             },
         ),
         Setting::SortInterval(k) => ("sort_interval".into(), k.to_string()),
+        Setting::Skin(x) => ("skin_m".into(), format!("{x:.3e}")),
     }
 }
 
