@@ -349,14 +349,19 @@ pub fn builtin(name: &str) -> Result<(Model, Vec<Vec<Setting>>)> {
                 .map(|k| Setting::SortInterval(*k))
                 .collect()],
         )),
-        // Skins of 0 to 0.8 bead radii: each must miss no contact; the
-        // wall time tells which to take.
+        // Skins of 0 to 0.8 bead radii, in f32 and f64: each must miss no
+        // contact (in f32 the fresh search, in f64, differs from the run
+        // on a few pairs at the touching distance, with or without a
+        // list); the wall time tells which to take.
         "skin" => Ok((
             packing()?,
-            vec![[0.0, 0.05, 0.1, 0.2, 0.4, 0.8]
-                .iter()
-                .map(|k| Setting::Skin(k * crate::tools::bench::BENCH_RADIUS))
-                .collect()],
+            vec![
+                [0.0, 0.05, 0.1, 0.2, 0.4, 0.8]
+                    .iter()
+                    .map(|k| Setting::Skin(k * crate::tools::bench::BENCH_RADIUS))
+                    .collect(),
+                both,
+            ],
         )),
         _ => Err(Error::BadOption {
             option: "--builtin".into(),
