@@ -37,7 +37,10 @@ fn contacts_each_step(model: &Model, b: &mut dyn Backend, steps: u64) -> Vec<(u6
         .map(|_| {
             b.step().expect("step");
             let found = b.stats().expect("stats").contacts;
-            (found, count_overlaps(model, &b.snapshot().expect("snapshot")))
+            (
+                found,
+                count_overlaps(model, &b.snapshot().expect("snapshot")),
+            )
         })
         .collect()
 }
@@ -49,10 +52,16 @@ fn a_listed_fall_misses_no_contact_and_reuses_its_rows() {
     b.reset_phase_times();
     let counts = contacts_each_step(&m, b.as_mut(), 400);
     for (k, &(found, fresh)) in counts.iter().enumerate() {
-        assert_eq!(found, fresh, "step {k}: the list found {found} of {fresh} contacts");
+        assert_eq!(
+            found, fresh,
+            "step {k}: the list found {found} of {fresh} contacts"
+        );
     }
     let total: u64 = counts.iter().map(|c| c.1).sum();
-    assert!(total > 2000, "only {total} contacts over the run: nothing tested");
+    assert!(
+        total > 2000,
+        "only {total} contacts over the run: nothing tested"
+    );
     let rebuilds = b.phase_times().rebuilds;
     assert!(
         (1..100).contains(&rebuilds),
@@ -70,7 +79,10 @@ fn the_interval_rule_misses_contacts_the_check_sees() {
     let mut b = build_backend(&m, Device::Cpu, Precision::F64).expect("backend");
     let counts = contacts_each_step(&m, b.as_mut(), 400);
     let missed: u64 = counts.iter().map(|&(f, n)| n.saturating_sub(f)).sum();
-    assert!(missed > 0, "a row kept 50 steps with a thin skin missed nothing");
+    assert!(
+        missed > 0,
+        "a row kept 50 steps with a thin skin missed nothing"
+    );
 }
 
 /// The benchmark's fall and its dense bed, with and without a list, in
@@ -98,11 +110,16 @@ fn a_listed_run_moves_as_the_scanned_one() {
                 .zip(&listed)
                 .map(|(a, b)| {
                     assert_eq!(a.id, b.id);
-                    (0..3).map(|k| (a.pos[k] - b.pos[k]).abs()).fold(0.0, f64::max)
+                    (0..3)
+                        .map(|k| (a.pos[k] - b.pos[k]).abs())
+                        .fold(0.0, f64::max)
                 })
                 .fold(0.0, f64::max);
             assert!(n > 0, "{packing:?} {law:?}: no contact at the end");
-            assert!(worst < 1e-9, "{packing:?} {law:?}: positions differ by up to {worst:e} m");
+            assert!(
+                worst < 1e-9,
+                "{packing:?} {law:?}: positions differ by up to {worst:e} m"
+            );
         }
     }
 }
@@ -120,11 +137,7 @@ fn an_overflowing_row_misses_no_contact() {
         .contact("m", "m", law)
         .sphere_type("big", 0.02, 2500.0, "m")
         .sphere_type("bead", 0.001, 2500.0, "m")
-        .wall(Wall::boxed(
-            [-0.03, -0.03, 0.0],
-            [0.03, 0.03, 0.08],
-            "m",
-        ))
+        .wall(Wall::boxed([-0.03, -0.03, 0.0], [0.03, 0.03, 0.08], "m"))
         .particles(Particles::grid("big", [0.0, 0.0, 0.0201], 0.05, [1, 1, 1]))
         .particles(
             Particles::grid("bead", [-0.012, -0.012, 0.0405], 0.00215, [12, 12, 3])
@@ -146,12 +159,15 @@ fn an_overflowing_row_misses_no_contact() {
         total += fresh;
     }
     assert!(overflowed, "no row overflowed: the fallback was not tested");
-    assert!(total > 1000, "only {total} contacts over the run: nothing tested");
+    assert!(
+        total > 1000,
+        "only {total} contacts over the run: nothing tested"
+    );
 }
 
 fn refusal(scene: SceneBuilder) -> String {
-    let e = parse_scene(&scene.to_toml(), "bad.toml", &LoadOptions::default())
-        .expect_err("refused");
+    let e =
+        parse_scene(&scene.to_toml(), "bad.toml", &LoadOptions::default()).expect_err("refused");
     assert!(e.is_input_error(), "{e}");
     e.to_string()
 }
@@ -166,7 +182,10 @@ fn bad_list_settings_are_refused_by_name() {
     assert!(e.contains("grid.rebuild") && e.contains("grid.skin"), "{e}");
     // Cells must hold a diameter and the skin.
     let e = refusal(fall(10).skin(1e-3).cell_size(2.0 * BENCH_RADIUS));
-    assert!(e.contains("grid.cell_size") && e.contains("plus grid.skin"), "{e}");
+    assert!(
+        e.contains("grid.cell_size") && e.contains("plus grid.skin"),
+        "{e}"
+    );
     // A skin the positions' rounding could close.
     let m = model(fall(10).skin(1e-12), "thin");
     let e = match build_backend(&m, Device::Cpu, Precision::F32) {

@@ -55,7 +55,14 @@ fn dt_sweep_converges_at_second_order_and_marks_the_front() {
 
 #[test]
 fn bad_vary_is_an_input_error() {
-    for bad in ["dt", "dx=1", "dt=-1", "precision=f16", "sort_interval=0"] {
+    for bad in [
+        "dt",
+        "dx=1",
+        "dt=-1",
+        "precision=f16",
+        "sort_interval=0",
+        "skin=-1e-3",
+    ] {
         let e = parse_vary(bad).unwrap_err();
         assert!(
             e.is_input_error() && e.to_string().contains(bad),

@@ -16,9 +16,9 @@ use crate::contact_model::{
 };
 use crate::force_law::{contact_force, drag_force, predicted_velocity, ContactGeom};
 use crate::grid::cell_key;
-use crate::neighbours::{for_each_candidate, NeighbourView};
 use crate::history::{particle_key, wall_key, ContactMemory, NoMemory};
 use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
+use crate::neighbours::{for_each_candidate, NeighbourView};
 use crate::params::{
     pair_index, wall_index, ContactParams, GridParams, ParticleType, Plane, Triangle, ROLL_EPSD2,
     SHAPE_SPHERE, TRI_ENABLED,

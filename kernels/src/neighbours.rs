@@ -155,7 +155,9 @@ pub fn moved_beyond<R: Scalar>(
     types: &[ParticleType<R>],
     bound2: R,
 ) -> bool {
-    let live = ptype.get(i).is_some_and(|&t| types.get(t as usize).is_some());
+    let live = ptype
+        .get(i)
+        .is_some_and(|&t| types.get(t as usize).is_some());
     match (live, pos.get(i), built.get(i)) {
         // NaN moves beyond any bound; the guards then name the particle.
         (true, Some(&p), Some(&b)) => !((p - b).length_squared() <= bound2),

@@ -16,7 +16,9 @@ use blaze_kernels::forces::{
 };
 use blaze_kernels::history::{NoMemory, Row};
 use blaze_kernels::integrate::{acceleration, drift_compensated, kick_particle};
-use blaze_kernels::neighbours::{build_row, moved_beyond, NeighbourView, REBUILD_FRACTION, ROW_WIDTH};
+use blaze_kernels::neighbours::{
+    build_row, moved_beyond, NeighbourView, REBUILD_FRACTION, ROW_WIDTH,
+};
 use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
 use blaze_kernels::{with_flags, Scalar, Vector3, V3};
 use rayon::prelude::*;
@@ -317,7 +319,10 @@ impl<R: Scalar> CpuBackend<R> {
         };
         let inp = self.pair_inputs();
         let (built, ptype, skin) = (&l.built, &self.state.ptype, l.skin);
-        (l.slots.par_chunks_mut(ROW_WIDTH as usize), l.counts.par_iter_mut())
+        (
+            l.slots.par_chunks_mut(ROW_WIDTH as usize),
+            l.counts.par_iter_mut(),
+        )
             .into_par_iter()
             .enumerate()
             .for_each(|(i, (row, n))| *n = build_row(i, built, ptype, &inp, skin, row));

@@ -589,6 +589,7 @@ mod tests {
             particles: (0..3).map(slot).collect(),
             sums: vec![SlotSums::default(); 3],
             store: vec![(1, h), (9, h)],
+            built: (0..3).map(|i| [0.25 * f64::from(i), -2.5, 0.5]).collect(),
         }
     }
 
@@ -616,6 +617,30 @@ mod tests {
             h.shear = glam::DVec3::from(to_f64x3::<f64>(h.shear).map(f32s));
         }
         assert_eq!(Checkpoint::decode(&c.encode()), Ok(c));
+    }
+
+    /// A version-1 file (before the neighbour list) reads as a checkpoint
+    /// without build positions; a count of them that is neither 0 nor one
+    /// per slot is refused.
+    #[test]
+    fn a_version_1_checkpoint_still_reads() {
+        let c = Checkpoint {
+            built: Vec::new(),
+            ..sample(8)
+        };
+        let v2 = c.encode();
+        // Drop the hash and the build positions' count (0), say version 1.
+        let mut v1 = v2[..v2.len() - 16].to_vec();
+        v1[8..12].copy_from_slice(&1u32.to_le_bytes());
+        let hash = fnv1a(&v1);
+        v1.extend_from_slice(&hash.to_le_bytes());
+        assert_eq!(Checkpoint::decode(&v1), Ok(c));
+        let two = Checkpoint {
+            built: vec![[0.0; 3]; 2],
+            ..sample(8)
+        };
+        let e = Checkpoint::decode(&two.encode());
+        assert!(e.is_err_and(|e| e.contains("2 build positions for 3")));
     }
 
     #[test]

@@ -298,10 +298,7 @@ struct CheckpointClock {
 
 impl CheckpointClock {
     fn new(model: &Model, output: &OutputPlan) -> Self {
-        let (a, b) = (
-            output.stats_interval.max(1),
-            model.checkpoint_period(),
-        );
+        let (a, b) = (output.stats_interval.max(1), model.checkpoint_period());
         let gcd = |mut x: u64, mut y: u64| {
             while y != 0 {
                 (x, y) = (y, x % y);

@@ -39,18 +39,17 @@ impl Resolver<'_> {
             None => 0.0,
             Some(x) => self.non_negative("grid.skin", x)?,
         };
-        let rebuild = match grid.rebuild.as_deref() {
-            None | Some("displacement") => Rebuild::Displacement,
-            Some("interval") => Rebuild::Interval,
-            Some(other) => {
-                return Err(self.bad(
+        let rebuild =
+            match grid.rebuild.as_deref() {
+                None | Some("displacement") => Rebuild::Displacement,
+                Some("interval") => Rebuild::Interval,
+                Some(other) => return Err(self.bad(
                     "grid.rebuild",
                     format!("{other:?}"),
                     "expected \"displacement\" (once a particle has moved 0.45 of the skin) or \
                      \"interval\" (every simulation.sort_interval steps)",
-                ))
-            }
-        };
+                )),
+            };
         if grid.rebuild.is_some() && skin == 0.0 {
             return Err(self.bad(
                 "grid.rebuild",

@@ -305,7 +305,13 @@ pub fn run_study(model: &Model, axes: &[Vec<Setting>], device: Device) -> Result
 }
 
 /// The built-in studies whose charts the README shows.
-pub const BUILTINS: [&str; 5] = ["free-fall-drag", "impact", "packing", "sort-interval", "skin"];
+pub const BUILTINS: [&str; 5] = [
+    "free-fall-drag",
+    "impact",
+    "packing",
+    "sort-interval",
+    "skin",
+];
 
 /// A built-in study: its scene and its sweep.
 pub fn builtin(name: &str) -> Result<(Model, Vec<Vec<Setting>>)> {
