@@ -746,6 +746,21 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 println!("  contact {law}");
             }
             println!("  memory: {}", memory_words(&model, precision));
+            if model.lists() {
+                let r_min = model
+                    .types
+                    .iter()
+                    .map(|t| t.radius)
+                    .fold(f64::INFINITY, f64::min);
+                println!(
+                    "  neighbour list: skin {:.3e} m ({:.2} of the smallest radius), rebuilt by {}, \
+                     grid cell {:.3e} m (the CPU backend only, so far)",
+                    model.neighbours.skin,
+                    model.neighbours.skin / r_min,
+                    model.neighbours.rebuild.name(),
+                    model.cell_size
+                );
+            }
             if model.flags.history {
                 println!(
                     "  contact store: {} slots per particle ({:.1} MB)",

@@ -450,6 +450,25 @@ fn a_run_stopped_at_step_0_keeps_its_outputs() {
     assert!(out.join("failed.csv").is_file());
 }
 
+/// `blaze check` names a neighbour list's skin, rule and cell.
+#[test]
+fn check_prints_the_neighbour_list() {
+    let dir = common::scratch_dir("check-list");
+    let text = scene(Parts::default()).skin(5.0e-4).to_toml();
+    let path = write_scene(&dir, "list.toml", &text);
+    let (code, out, err) = blaze(&["check", path.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("neighbour list: skin 5.000e-4 m") && out.contains("rebuilt by displacement"),
+        "{out}"
+    );
+    let (_, out, _) = blaze(&[
+        "check",
+        write_scene(&dir, "base.toml", &base()).to_str().unwrap(),
+    ]);
+    assert!(!out.contains("neighbour list"), "{out}");
+}
+
 /// `blaze check` names each pair's law, and the contact store with its
 /// size; a bad tangential law exits 2 naming the field.
 #[test]
