@@ -85,6 +85,42 @@ fn the_interval_rule_misses_contacts_the_check_sees() {
     );
 }
 
+/// The same for the benchmark's prisms falling (the dynamic phase's split
+/// on the CPU, whose candidates come from the rows): the rows are reused,
+/// and the contacts are those of the run without a list, step by step
+/// (the bounding spheres are centred where the prisms turn, so a turn
+/// moves no bound). Against the fresh search (parry's oracle) both runs
+/// disagree on the same few near-parallel pairs at the touching distance.
+#[test]
+fn a_listed_fall_of_prisms_misses_no_contact() {
+    let run = |skin: f64| {
+        let scene = packing_builder(300, BenchShape::Polyhedron, Packing::Loose).steps(1200);
+        let scene = if skin > 0.0 { scene.skin(skin) } else { scene };
+        let m = model(scene, "prisms");
+        let mut b = build_backend(&m, Device::Cpu, Precision::F64).expect("backend");
+        b.reset_phase_times();
+        let counts = contacts_each_step(&m, b.as_mut(), 1200);
+        (counts, b.phase_times().rebuilds)
+    };
+    let ((listed, rebuilds), (scanned, _)) = (run(0.2 * BENCH_RADIUS), run(0.0));
+    for (k, (a, b)) in listed.iter().zip(&scanned).enumerate() {
+        assert_eq!(
+            a.0, b.0,
+            "step {k}: {} contacts with the list, {} without",
+            a.0, b.0
+        );
+    }
+    let total: u64 = scanned.iter().map(|c| c.0).sum();
+    assert!(
+        total > 1000,
+        "only {total} contacts over the run: nothing tested"
+    );
+    assert!(
+        rebuilds < 240,
+        "{rebuilds} rebuilds in 1,200 steps: the rows were not reused"
+    );
+}
+
 /// The benchmark's fall and its dense bed, with and without a list, in
 /// f64, under the viscous law and with tangential history: the rows give
 /// the contacts the 27 cells give, but the list rebuilds the grid only
