@@ -74,6 +74,15 @@ impl<R: Scalar> Grid<R> {
     /// many threads sort. Afterwards `order` is the permutation and `keys`
     /// the sorted keys; the caller gathers the state.
     pub fn sort(&mut self, pos: &[V3<R>]) {
+        self.hash(pos);
+        self.pairs.par_sort_unstable();
+        self.order.clear();
+        self.order
+            .par_extend(self.pairs.par_iter().map(|&(_, i)| i));
+    }
+
+    /// The (key, slot) pair of each position, in slot order.
+    fn hash(&mut self, pos: &[V3<R>]) {
         let g = self.params;
         self.pairs.clear();
         self.pairs.par_extend(
@@ -81,23 +90,13 @@ impl<R: Scalar> Grid<R> {
                 .enumerate()
                 .map(|(i, &p)| (hash_position(p, &g), i as u32)),
         );
-        self.pairs.par_sort_unstable();
-        self.order.clear();
-        self.order
-            .par_extend(self.pairs.par_iter().map(|&(_, i)| i));
     }
 
     /// Takes `pos` as already in the grid's order (a checkpoint's build
     /// positions, as the last sort left them): the keys without a sort,
     /// and the identity for `order`. False if they are not in order.
     pub fn index_sorted(&mut self, pos: &[V3<R>]) -> bool {
-        let g = self.params;
-        self.pairs.clear();
-        self.pairs.extend(
-            pos.iter()
-                .enumerate()
-                .map(|(i, &p)| (hash_position(p, &g), i as u32)),
-        );
+        self.hash(pos);
         self.order.clear();
         self.order.extend(0..pos.len() as u32);
         self.pairs.windows(2).all(|w| w[0].0 <= w[1].0)
