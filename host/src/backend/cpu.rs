@@ -16,9 +16,7 @@ use blaze_kernels::forces::{
 };
 use blaze_kernels::history::{NoMemory, Row};
 use blaze_kernels::integrate::{acceleration, drift_compensated, kick_particle};
-use blaze_kernels::neighbours::{
-    build_row, moved_beyond, NeighbourView, REBUILD_FRACTION, ROW_WIDTH,
-};
+use blaze_kernels::neighbours::{build_row, moved_beyond, NeighbourView, ROW_WIDTH};
 use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
 use blaze_kernels::{with_flags, Scalar, Vector3, V3};
 use rayon::prelude::*;
@@ -145,13 +143,12 @@ struct Lists<R: Scalar> {
 
 impl<R: Scalar> Lists<R> {
     fn new(model: &Model, n: usize) -> Self {
-        let bound = REBUILD_FRACTION * model.neighbours.skin;
         Lists {
             slots: vec![0; n * ROW_WIDTH as usize],
             counts: vec![0; n],
             built: Vec::with_capacity(n),
             skin: R::lit(model.neighbours.skin),
-            bound2: R::lit(bound * bound),
+            bound2: R::lit(model.neighbours.rebuild_bound2()),
             rule: model.neighbours.rebuild,
         }
     }

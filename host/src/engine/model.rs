@@ -153,6 +153,22 @@ pub struct NeighbourList {
     pub rebuild: Rebuild,
 }
 
+impl NeighbourList {
+    /// The square of the displacement from its build position that calls
+    /// for a rebuild: `REBUILD_FRACTION` of the skin.
+    pub fn rebuild_bound2(&self) -> f64 {
+        let bound = blaze_kernels::neighbours::REBUILD_FRACTION * self.skin;
+        bound * bound
+    }
+}
+
+/// The smallest cell a grid of `types` with a neighbour list of `skin`
+/// takes: the 27 cells must hold the largest bounding diameter and the
+/// skin.
+pub fn least_cell_size(types: &[TypeDef], skin: f64) -> f64 {
+    2.0 * types.iter().map(|t| t.radius).fold(0.0, f64::max) + skin
+}
+
 /// When a scene with a neighbour list rebuilds its grid and rows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Rebuild {
@@ -340,9 +356,8 @@ impl Model {
         if !(list.skin.is_finite() && list.skin >= 0.0) {
             return Err(self.bad("grid.skin", list.skin, "must be a finite length, 0 or more"));
         }
-        let diameter = 2.0 * self.types.iter().map(|t| t.radius).fold(0.0, f64::max);
         Ok(Model {
-            cell_size: self.cell_size.max(diameter + list.skin),
+            cell_size: self.cell_size.max(least_cell_size(&self.types, list.skin)),
             neighbours: list,
             ..self
         })

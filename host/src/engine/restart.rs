@@ -59,10 +59,10 @@ pub fn stop_at(model: Model, until: f64) -> Result<Model> {
     }
     // Rounded up to a step that a checkpoint can be taken at; a time past
     // the end is the end.
-    let sort = model.checkpoint_period();
+    let period = model.checkpoint_period();
     let at = (until / model.dt).round();
     let step = match at < model.steps as f64 {
-        true => (at as u64).div_ceil(sort).saturating_mul(sort),
+        true => (at as u64).div_ceil(period).saturating_mul(period),
         false => model.steps,
     };
     if step <= model.start_step {

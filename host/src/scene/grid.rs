@@ -7,7 +7,9 @@ use serde::Deserialize;
 
 use super::walls::WallSpec;
 use super::{fmt3, Resolver};
-use crate::engine::model::{Discharge, NeighbourList, ParticleInit, Rebuild, TypeDef, WallPlane};
+use crate::engine::model::{
+    least_cell_size, Discharge, NeighbourList, ParticleInit, Rebuild, TypeDef, WallPlane,
+};
 use crate::error::Result;
 use crate::scene::mesh::MeshWall;
 
@@ -63,8 +65,7 @@ impl Resolver<'_> {
     /// The cell size, by default the largest bounding diameter plus the
     /// skin: a row reaches that far, and the 27 cells must hold it.
     pub(super) fn cell_size(&self, grid: &GridSpec, types: &[TypeDef], skin: f64) -> Result<f64> {
-        let max_radius = types.iter().map(|t| t.radius).fold(0.0, f64::max);
-        let least = 2.0 * max_radius + skin;
+        let least = least_cell_size(types, skin);
         match grid.cell_size {
             Some(c) => {
                 let c = self.positive("grid.cell_size", c)?;
