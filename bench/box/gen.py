@@ -99,6 +99,13 @@ thermo_style custom step atoms ke c_rke
 thermo {max(1, steps // 5)}
 run {steps}
 """)
+    contacts = "\n".join(f"""{note}[[contact]]
+materials = ["grain", "{other}"]
+stiffness = {K!r}
+restitution = {e!r}
+friction = {MU!r}
+tangential = "history"
+""" for other, e, note in [("grain", E, ""), ("wall", e_wall, "# LAMMPS' one damping rate at a wall's effective mass\n")])
     with open(os.path.join(out, "box.toml"), "w") as f:
         f.write(f"""# the box scene of issue 27 (bench/box/gen.py), {n} spheres
 [simulation]
@@ -120,21 +127,7 @@ name = "grain"
 [[material]]
 name = "wall"
 
-[[contact]]
-materials = ["grain", "grain"]
-stiffness = {K!r}
-restitution = {E!r}
-friction = {MU!r}
-tangential = "history"
-
-# LAMMPS' one damping rate at a wall's effective mass
-[[contact]]
-materials = ["grain", "wall"]
-stiffness = {K!r}
-restitution = {e_wall!r}
-friction = {MU!r}
-tangential = "history"
-
+{contacts}
 [[particle_type]]
 name = "bead"
 shape = "sphere"
