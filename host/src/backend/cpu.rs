@@ -250,21 +250,10 @@ impl<R: Scalar> CpuBackend<R> {
             st.remap = false;
         }
         if let Some(l) = &mut self.lists {
-            if ck.built.len() != self.state.len() {
-                return Err(Error::Backend(format!(
-                    "the checkpoint holds build positions for {} particles; this run keeps a \
-                     neighbour list for {}",
-                    ck.built.len(),
-                    self.state.len()
-                )));
-            }
             l.built = ck.built_positions::<R>();
-            if !self.grid.index_sorted(&l.built) {
-                return Err(Error::Backend(
-                    "the checkpoint's build positions are not in the grid's order".into(),
-                ));
-            }
-            self.grid.build_ranges();
+            self.grid
+                .restore_cells(&l.built, self.state.len())
+                .map_err(Error::Backend)?;
             self.build_rows();
         }
         Ok(self)

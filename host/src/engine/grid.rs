@@ -95,11 +95,29 @@ impl<R: Scalar> Grid<R> {
     /// Takes `pos` as already in the grid's order (a checkpoint's build
     /// positions, as the last sort left them): the keys without a sort,
     /// and the identity for `order`. False if they are not in order.
-    pub fn index_sorted(&mut self, pos: &[V3<R>]) -> bool {
+    fn index_sorted(&mut self, pos: &[V3<R>]) -> bool {
         self.hash(pos);
         self.order.clear();
         self.order.extend(0..pos.len() as u32);
         self.pairs.windows(2).all(|w| w[0].0 <= w[1].0)
+    }
+
+    /// The cell tables as they were at a checkpoint's build positions, one
+    /// per slot of a run of `n` (no sort: the slots are in their order);
+    /// the error says what does not fit.
+    pub fn restore_cells(&mut self, built: &[V3<R>], n: usize) -> Result<(), String> {
+        if built.len() != n {
+            return Err(format!(
+                "the checkpoint holds build positions for {} particles; this run keeps a \
+                 neighbour list for {n}",
+                built.len()
+            ));
+        }
+        if !self.index_sorted(built) {
+            return Err("the checkpoint's build positions are not in the grid's order".into());
+        }
+        self.build_ranges();
+        Ok(())
     }
 
     /// Rebuilds the cell tables from the sorted keys. Only the cells the last
