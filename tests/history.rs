@@ -421,11 +421,7 @@ fn a_resumed_bed_keeps_its_springs(d: Device) {
     let model = stop_at(first.model, 0.15).expect("until");
     run_model(&model, &first.output, &opts("a", None), &mut |_| {}).expect("run");
     let store = read_contacts(&dir.join("a/contacts.csv")).expect("contacts.csv");
-    assert_eq!(
-        store.len(),
-        4,
-        "a cube resting flat has four corner contacts"
-    );
+    assert_eq!(store.len(), 1, "a cube resting flat has one patch contact");
     let whole_final = read_particles(&dir.join("whole/final.csv")).expect("whole");
     // From checkpoint.bin: the same to the bit.
     let second = scene();

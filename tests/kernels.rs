@@ -47,7 +47,9 @@ fn friction_is_capped_and_vanishes_without_slip() {
     let c = ContactGeom {
         normal12: DVec3::Z,
         depth: 1e-3,
+        overlap: 1e-3,
         point: DVec3::ZERO,
+        spread2: 0.0,
     };
     let p = ContactParams {
         kn: 1e4,

@@ -56,9 +56,9 @@ fn check(
         c.normal12
     );
     assert!(
-        (c.depth - h).abs() < 1e-9,
+        (c.overlap - h).abs() < 1e-9,
         "{name}: depth {} instead of {h}",
-        c.depth
+        c.overlap
     );
     assert!(
         (c.point - DVec3::from_array(point)).length() < 1e-9,
@@ -68,7 +68,7 @@ fn check(
     // Swapping the bodies flips the normal and keeps depth and point.
     let d = contact_polyhedron_polyhedron(s2, &p2, s1, &p1).unwrap();
     assert!(
-        (d.normal12 + c.normal12).length() < 1e-9 && (d.depth - c.depth).abs() < 1e-9,
+        (d.normal12 + c.normal12).length() < 1e-9 && (d.overlap - c.overlap).abs() < 1e-9,
         "{name}: not symmetric"
     );
     assert!(
@@ -322,19 +322,19 @@ fn agrees_with_parry3d() {
         match (oracle, ours) {
             (None, None) => continue,
             (Some(o), None) if -o.dist < 1e-9 => continue,
-            (None, Some(c)) if c.depth < 1e-9 => continue,
+            (None, Some(c)) if c.overlap < 1e-9 => continue,
             (Some(o), Some(c)) => {
                 let scale = reach;
-                depth_err.push((c.depth - (-o.dist)).abs() / scale);
+                depth_err.push((c.overlap - (-o.dist)).abs() / scale);
                 let exact = sat_depth(&ha, &p1, &hb, &p2);
                 assert!(
-                    c.depth >= exact - 1e-12 * scale
-                        && c.depth <= exact + 1e-5 * reach + 1e-12 * scale,
+                    c.overlap >= exact - 1e-12 * scale
+                        && c.overlap <= exact + 1e-5 * reach + 1e-12 * scale,
                     "depth {} against the exact {exact} (parry {})",
-                    c.depth,
+                    c.overlap,
                     -o.dist
                 );
-                worst_exact = worst_exact.max((c.depth - exact) / scale);
+                worst_exact = worst_exact.max((c.overlap - exact) / scale);
                 let on = DVec3::new(o.normal1.x, o.normal1.y, o.normal1.z);
                 angle_err.push(on.angle_between(c.normal12));
                 tested += 1;
@@ -342,7 +342,7 @@ fn agrees_with_parry3d() {
             (o, c) => panic!(
                 "disagree on touching: parry {:?}, ours {:?}",
                 o.map(|o| o.dist),
-                c.map(|c| c.depth)
+                c.map(|c| c.overlap)
             ),
         }
     }
@@ -424,7 +424,7 @@ fn near_parallel_flag_matches_brute_force() {
             continue;
         };
         let tol = 1e-3 * (sa.bound_radius + sb.bound_radius) * 1e-2;
-        let reach = 2.0 * c.depth + tol;
+        let reach = 2.0 * c.overlap + tol;
         let seg = |e: &(DVec3, DVec3)| {
             Segment::new(
                 PVec::new(e.0.x, e.0.y, e.0.z),
@@ -463,7 +463,7 @@ fn near_parallel_flag_matches_brute_force() {
         assert_eq!(
             flag, oracle,
             "case {case}: flag {flag}, brute force {oracle}, depth {}",
-            c.depth
+            c.overlap
         );
         if flag {
             flagged += 1;
@@ -509,10 +509,10 @@ fn edge_runs_change_no_contact() {
                 touching += 1;
                 assert_eq!(f, g, "flag");
                 assert!(
-                    (c.depth - d.depth).abs() <= 1e-12 * reach,
+                    (c.overlap - d.overlap).abs() <= 1e-12 * reach,
                     "depth {} vs {}",
-                    c.depth,
-                    d.depth
+                    c.overlap,
+                    d.overlap
                 );
                 assert!(c.normal12.angle_between(d.normal12) <= 1e-9, "normal");
                 assert!((c.point - d.point).length() <= 1e-9 * reach, "point");

@@ -21,10 +21,33 @@ use crate::params::ContactParams;
 pub struct ContactGeom<R: Scalar> {
     /// Unit normal from body 1 towards body 2.
     pub normal12: V3<R>,
-    /// Penetration depth delta (> 0).
+    /// The depth delta (> 0) the contact law loads by: the penetration
+    /// depth, or for a polyhedron patch the depth its points' shared
+    /// stiffness adds up to ([`pressure_centre`](crate::query::pressure_centre)).
     pub depth: R,
+    /// The penetration depth (the bodies' overlap along the normal), as
+    /// the statistics report it.
+    pub overlap: R,
     /// Contact point (world frame).
     pub point: V3<R>,
+    /// A patch's second moment about `point` per tangent axis (m^2), its
+    /// points weighted by their share of the stiffness: the lever of the
+    /// patch's damping against rocking ([`rocking_damping`]). 0 for a
+    /// point contact.
+    pub spread2: R,
+}
+
+/// The damping moment on body 1 of a patch rocking at `omega12` (body 1's
+/// angular velocity relative to body 2's) on normal `n`: each point of the
+/// patch damps its own normal velocity with its share of `eta`, which
+/// about the resultant's point is `-eta spread2 omega12` in the tangent
+/// plane. A resultant at one point damps only its own normal velocity, and
+/// a face rocking about it would not be damped at all.
+#[inline(always)]
+pub fn rocking_damping<R: Scalar>(c: &ContactGeom<R>, omega12: V3<R>, eta: R) -> V3<R> {
+    let n = c.normal12;
+    let rock = omega12 - n * omega12.dot(n);
+    rock * (-eta * c.spread2)
 }
 
 /// Force on body 1, given the velocity of body 1's material point at the

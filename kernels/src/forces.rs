@@ -14,7 +14,9 @@ use crate::contact_model::{
     epsd2_spring, hertz_mindlin, normal_force, rolling_cdt, rolling_spring_torque,
     tangential_force_slip, ContactCoefficients, ContactHistory, HertzPair,
 };
-use crate::force_law::{contact_force, drag_force, predicted_velocity, ContactGeom};
+use crate::force_law::{
+    contact_force, drag_force, predicted_velocity, rocking_damping, ContactGeom,
+};
 use crate::grid::cell_key;
 use crate::history::{particle_key, wall_key, ContactMemory, NoMemory};
 use crate::math::{Rotation, Scalar, TypeId, Vector3, Q, V3};
@@ -290,22 +292,34 @@ struct Touch<R: Scalar> {
 /// the history-free law of eqs. 2-3 (a store still keeps the contact's key,
 /// so that every contact has its slot).
 #[inline(always)]
-fn contact_law<R: Scalar, const FRICTION: bool, M: ContactMemory<R>>(
+fn contact_law<R: Scalar, const FRICTION: bool, const PATCH: bool, M: ContactMemory<R>>(
     t: &Touch<R>,
     p: &ContactParams<R>,
     mem: &mut M,
     dt: R,
 ) -> (V3<R>, V3<R>) {
-    let none = V3::<R>::ZERO;
+    let rock = |eta: R| {
+        if PATCH {
+            rocking_damping(&t.geom, t.omega12, eta)
+        } else {
+            V3::<R>::ZERO
+        }
+    };
     if !M::ON {
-        return (contact_force::<R, FRICTION>(&t.geom, t.vel12, p), none);
+        return (
+            contact_force::<R, FRICTION>(&t.geom, t.vel12, p),
+            rock(p.eta),
+        );
     }
     if !(FRICTION && p.kt > R::ZERO || p.y_eff > R::ZERO) {
         mem.keep(ContactHistory {
             partner: t.partner,
             ..ContactHistory::ZERO
         });
-        return (contact_force::<R, FRICTION>(&t.geom, t.vel12, p), none);
+        return (
+            contact_force::<R, FRICTION>(&t.geom, t.vel12, p),
+            rock(p.eta),
+        );
     }
     let old = mem.recall(t.partner);
     let n = t.geom.normal12;
@@ -319,7 +333,7 @@ fn contact_law<R: Scalar, const FRICTION: bool, M: ContactMemory<R>>(
     // settles.
     let tang = tangential_force_slip(old.shear, n, t.slip12, t.slip12 * step, &k, p.mu, fn_mag);
     let (roll, spring) = match (p.roll_mu > R::ZERO, p.rolling) {
-        (false, _) => (none, old.roll),
+        (false, _) => (V3::<R>::ZERO, old.roll),
         (true, ROLL_EPSD2) => {
             let s = epsd2_spring(k.kt, p.roll_mu, p.r_roll, fn_mag);
             let r = rolling_spring_torque(old.roll, t.omega12, n, step, &s);
@@ -335,7 +349,7 @@ fn contact_law<R: Scalar, const FRICTION: bool, M: ContactMemory<R>>(
         roll: spring,
         ..old
     });
-    (n * (-fn_mag) + tang.force, roll)
+    (n * (-fn_mag) + tang.force, roll + rock(k.gamma_n))
 }
 
 /// A law with a tangential spring at overlap `depth`: Hertz-Mindlin's
@@ -361,9 +375,16 @@ fn coefficients<R: Scalar>(p: &ContactParams<R>, depth: R) -> ContactCoefficient
 }
 
 /// Adds one contact's force and torque on body 1 (centre `centre`) to
-/// `sum`; returns the force and the rolling torque.
+/// `sum`; returns the force and the torque besides its moment (rolling
+/// resistance, and with `PATCH` a polyhedron patch's rocking damping).
 #[inline(always)]
-fn accumulate<R: Scalar, const FRICTION: bool, const SPIN: bool, M: ContactMemory<R>>(
+fn accumulate<
+    R: Scalar,
+    const FRICTION: bool,
+    const SPIN: bool,
+    const PATCH: bool,
+    M: ContactMemory<R>,
+>(
     sum: &mut ContactSum<R>,
     t: &Touch<R>,
     centre: V3<R>,
@@ -371,13 +392,13 @@ fn accumulate<R: Scalar, const FRICTION: bool, const SPIN: bool, M: ContactMemor
     mem: &mut M,
     dt: R,
 ) -> (V3<R>, V3<R>) {
-    let (f, roll) = contact_law::<R, FRICTION, M>(t, params, mem, dt);
+    let (f, roll) = contact_law::<R, FRICTION, PATCH, M>(t, params, mem, dt);
     sum.force += f;
     if SPIN {
         // eq. 4; a normal force through the centre of a sphere has no moment.
         sum.torque += (t.geom.point - centre).cross(f) + roll;
     }
-    sum.max_overlap = sum.max_overlap.max(t.geom.depth);
+    sum.max_overlap = sum.max_overlap.max(t.geom.overlap);
     (f, roll)
 }
 
@@ -395,7 +416,13 @@ struct WallBody<R: Scalar> {
 /// One wall contact of a particle: its force (and, with `SPIN`, torque) and
 /// count. `SPIN`: the contact feels rotation (friction, or a polyhedron).
 #[inline(always)]
-fn wall_hit<R: Scalar, const FRICTION: bool, const SPIN: bool, M: ContactMemory<R>>(
+fn wall_hit<
+    R: Scalar,
+    const FRICTION: bool,
+    const SPIN: bool,
+    const PATCH: bool,
+    M: ContactMemory<R>,
+>(
     sum: &mut ContactSum<R>,
     geom: ContactGeom<R>,
     partner: u32,
@@ -414,7 +441,7 @@ fn wall_hit<R: Scalar, const FRICTION: bool, const SPIN: bool, M: ContactMemory<
         omega12: b.w,
         partner,
     };
-    accumulate::<R, FRICTION, SPIN, M>(sum, &t, b.pos, params, mem, b.dt);
+    accumulate::<R, FRICTION, SPIN, PATCH, M>(sum, &t, b.pos, params, mem, b.dt);
     sum.wall_contacts += 1;
 }
 
@@ -628,17 +655,17 @@ fn pair_on<
     let mut one = ContactSum::ZERO;
     let torque2 = if FRICTION || POLY {
         let (f, roll) =
-            accumulate::<R, FRICTION, true, M>(&mut one, &t, b.pos, params, mem, inp.dt);
+            accumulate::<R, FRICTION, true, POLY, M>(&mut one, &t, b.pos, params, mem, inp.dt);
         (c.point - pos2).cross(-f) - roll
     } else {
-        accumulate::<R, FRICTION, false, M>(&mut one, &t, b.pos, params, mem, inp.dt);
+        accumulate::<R, FRICTION, false, false, M>(&mut one, &t, b.pos, params, mem, inp.dt);
         V3::<R>::ZERO
     };
     Some(PairForce {
         force: one.force,
         torque: one.torque,
         torque2,
-        depth: c.depth,
+        depth: c.overlap,
         flags: 1 | ((ill as u32) << 1),
     })
 }
@@ -814,10 +841,12 @@ pub fn gather_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
 }
 
 /// Adds wall contacts and drag on particle `i` to `sum`. A polyhedron
-/// meets a wall at each vertex behind it. `mem`: particle `i`'s contact
-/// store, after its particle contacts, or [`NoMemory`]. Wall contacts are
-/// keyed by plane (or the plane count plus the mesh triangle) and feature:
-/// the polyhedron's vertex, or a triangle edge after the vertices.
+/// meets a plane in one patch contact and a mesh triangle at each vertex
+/// that goes through it. `mem`: particle `i`'s contact store, after its
+/// particle contacts, or [`NoMemory`]. Wall contacts are keyed by plane
+/// (or the plane count plus the mesh triangle) and feature: 0 for a plane
+/// and a sphere, the polyhedron's vertex on a triangle, or a triangle edge
+/// after the vertices.
 #[inline(always)]
 pub fn world_contacts<
     R: Scalar,
@@ -870,17 +899,17 @@ pub fn world_contacts<
                 if (pos1 - plane.point).dot(plane.normal) >= type1.radius {
                     continue;
                 }
-                contact_polyhedron_plane(shape, &pose1, plane, |k, c| {
-                    let key = wall_key(w as u32, k);
-                    wall_hit::<R, FRICTION, true, M>(&mut sum, c, key, &b, params, mem)
-                });
+                if let Some(c) = contact_polyhedron_plane(shape, &pose1, plane) {
+                    let key = wall_key(w as u32, 0);
+                    wall_hit::<R, FRICTION, true, true, M>(&mut sum, c, key, &b, params, mem);
+                }
             }
             None => {
                 let Some(c) = contact_sphere_plane(pos1, type1.radius, plane) else {
                     continue;
                 };
                 let key = wall_key(w as u32, 0);
-                wall_hit::<R, FRICTION, FRICTION, M>(&mut sum, c, key, &b, params, mem);
+                wall_hit::<R, FRICTION, FRICTION, false, M>(&mut sum, c, key, &b, params, mem);
             }
         }
     }
@@ -901,14 +930,14 @@ pub fn world_contacts<
         match poly {
             Some(shape) => contact_polyhedron_triangle(shape, &pose1, tri, |k, c| {
                 let key = wall_key(item, k);
-                wall_hit::<R, FRICTION, true, M>(&mut sum, c, key, &b, params, mem)
+                wall_hit::<R, FRICTION, true, false, M>(&mut sum, c, key, &b, params, mem)
             }),
             None => {
                 let Some(c) = contact_sphere_triangle(pos1, type1.radius, tri) else {
                     continue;
                 };
                 let key = wall_key(item, 0);
-                wall_hit::<R, FRICTION, FRICTION, M>(&mut sum, c, key, &b, params, mem);
+                wall_hit::<R, FRICTION, FRICTION, false, M>(&mut sum, c, key, &b, params, mem);
             }
         }
     }

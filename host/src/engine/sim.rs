@@ -160,7 +160,7 @@ fn for_each_overlap(
             let Some(tj) = tj else { return };
             if let Some((c, _)) = narrow_phase::<f64, true>(pi, ti, qi, pj, tj, qj, &shapes, true) {
                 let (a, b) = (grid.order[i], grid.order[j]);
-                go = visit(a.min(b), a.max(b), c.depth);
+                go = visit(a.min(b), a.max(b), c.overlap);
             }
         });
         if !go {

@@ -43,11 +43,9 @@ impl Resolver<'_> {
                 let touches = if ty.shape == 0 {
                     contact_sphere_plane(pose.pos, ty.radius, plane).is_some()
                 } else {
-                    let mut hit = false;
-                    if let Some(sh) = kshapes.get(ty.shape as usize - 1) {
-                        contact_polyhedron_plane(sh, &pose, plane, |_, _| hit = true);
-                    }
-                    hit
+                    kshapes
+                        .get(ty.shape as usize - 1)
+                        .is_some_and(|sh| contact_polyhedron_plane(sh, &pose, plane).is_some())
                 };
                 if touches {
                     return Err(self.behind_plane(placed, idx, ty, w));

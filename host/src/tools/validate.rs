@@ -591,9 +591,9 @@ fn cube_scene_with(
         .to_toml()
 }
 
-/// A cube released flat just above a plane settles on its four lower
-/// corners, each a vertex-plane spring carrying m g / 4: it rests at
-/// penetration `m g / (4 K_N)`, level, and still. Checked after 10^5 steps:
+/// A cube released flat just above a plane settles on its lower face, one
+/// patch contact carrying m g: it rests at penetration `m g / K_N` (as on
+/// a particle of the same material), level, and still. Checked after 10^5 steps:
 /// depth, tilt, horizontal drift and the largest speed over the last
 /// 10^4 steps.
 pub fn cube_at_rest(device: Device) -> Result<Vec<Check>> {
@@ -605,7 +605,7 @@ pub fn cube_at_rest_with(device: Device, precision: Precision) -> Result<Vec<Che
     const CASE: &str = "cube-at-rest";
     let g = 9.81;
     let m = 2500.0 * (2.0 * CUBE_HALF).powi(3);
-    let delta = m * g / (4.0 * CUBE_K);
+    let delta = m * g / CUBE_K;
     let text = cube_scene(
         [0.0, 0.0, 1.0],
         [1.0, 0.0, 0.0, 0.0],
@@ -617,8 +617,7 @@ pub fn cube_at_rest_with(device: Device, precision: Precision) -> Result<Vec<Che
     // f64: truncation-level bounds. f32: the rest height z (near 1e-2 m)
     // has an ulp u = 9.3e-10 m, and a velocity v with v dt < u / 2 does
     // not move the cube at all: it sits still with such a velocity, held
-    // there by the spring's residual at a frozen height, K e = eta v per
-    // corner. So the state's speed is resolved only to u / (2 dt) (1e-5 m/s
+    // there by the spring's residual at a frozen height, K e = eta v. So the state's speed is resolved only to u / (2 dt) (1e-5 m/s
     // here), and the frozen depth to e = eta u / (2 K dt) plus u (2e-3 of
     // the depth). Tilt and drift are not frozen this way: q's small
     // components and x, y near 0 have fine ulps.
@@ -685,8 +684,8 @@ pub fn cube_at_rest_with(device: Device, precision: Precision) -> Result<Vec<Che
 /// (tan theta* = 0.5 at 26.6 degrees). Above the threshold it slides with
 /// acceleration g (sin theta - mu cos theta). Below it, the history-free
 /// law of eq. 3 has no true static friction: the cube does not accelerate
-/// but creeps at the speed where the viscous branch balances gravity,
-/// between `m g sin theta / (4 gamma)` and twice that.
+/// but creeps at the speed where the viscous branch of its one patch
+/// contact balances gravity, `m g sin theta / gamma`.
 pub fn cube_on_incline(device: Device) -> Result<Vec<Check>> {
     cube_on_incline_with(device, precisions(device)[0])
 }
@@ -725,8 +724,8 @@ pub fn cube_on_incline_with(device: Device, precision: Precision) -> Result<Vec<
         let tag = format!("theta={theta_deg} deg, {}", precision_name(precision));
         if th.tan() > mu {
             let a = g * (th.sin() - mu * th.cos());
-            // f64: 1e-3. f32 adds the depth's resolution: the vertex depths
-            // (about m g cos / 4 K = 5e-6 m) are differences of positions
+            // f64: 1e-3. f32 adds the depth's resolution: the depth
+            // (about m g cos / K = 2e-5 m) is a difference of positions
             // of size |x|, known to |x| 2^-24 each, and friction is
             // mu K delta, so the sliding resistance mu g cos may be off by
             // that fraction of delta.
@@ -735,7 +734,7 @@ pub fn cube_on_incline_with(device: Device, precision: Precision) -> Result<Vec<
                 Precision::F32 => {
                     let r = b.snapshot()?[0];
                     let x = r.pos.iter().map(|c| c.abs()).fold(0.0, f64::max) + CUBE_HALF;
-                    let delta = m * g * th.cos() / (4.0 * CUBE_K);
+                    let delta = m * g * th.cos() / CUBE_K;
                     1e-3 + mu * g * th.cos() * (x * 2f64.powi(-24) * 2.0 / delta) / a
                 }
             };
@@ -755,41 +754,29 @@ pub fn cube_on_incline_with(device: Device, precision: Precision) -> Result<Vec<
                 expected: 0.0,
                 criterion: Criterion::AbsErr(1e-3),
             });
-            // Creep lies between all four corners in the viscous branch
-            // (v0 = m g sin / 4 gamma) and only the two loaded downhill ones
-            // (2 v0), the uphill pair saturating at their small mu K delta:
-            // 1.5 v0 within a third.
-            let v0 = m * g * th.sin() / (4.0 * gamma);
+            // The one contact in the viscous branch, gamma v = m g sin.
             checks.push(Check {
                 case: CASE.into(),
                 quantity: format!("creep speed (m/s), {tag}"),
                 measured: v2,
-                expected: 1.5 * v0,
-                criterion: Criterion::RelErr(1.0 / 3.0),
+                expected: m * g * th.sin() / gamma,
+                criterion: Criterion::RelErr(1e-3),
             });
         }
     }
     Ok(checks)
 }
 
-/// The cube of the incline cases with a tangential spring at each corner
-/// (`tangential = "history"`, k_t = 2/7 K_N), settled flat on a level
-/// plane, then gravity tilted to theta (the plane inclined) with mu = 0.5,
-/// slowly (over 0.1 s, many tangential periods), so that the statics hold
-/// at every angle on the way. Below the friction angle (10, 15, 20
-/// degrees) the springs hold it: it comes to rest (speed along the plane
-/// below 1e-7 m/s), displaced down the slope by the corner springs'
-/// deflection plus the rocking of its normal springs. The friction at the
-/// base, `m g sin` at a lever arm equal to the half-width, tilts it by
-/// `m g sin / (4 K)` at the centre and moves `m g sin / 4` of normal load
-/// from each uphill corner to each downhill one; an uphill corner's
-/// spring takes `m g sin / 4` until that reaches `mu m g (cos - sin) / 4`
-/// (above 18.4 degrees), then slides and the downhill pair takes the rest.
-/// There (20 degrees) the rest state depends on the path (how far each
-/// ramp step's small transient relaxed the sliding corners from their
-/// cap), and is checked to lie between the uphill pair at its cap and the
-/// uphill pair carrying nothing. Above the friction angle (35 degrees) it
-/// slides at `g (sin - mu cos)`.
+/// The cube of the incline cases with a tangential spring in its patch
+/// contact (`tangential = "history"`, k_t = 2/7 K_N), settled flat on a
+/// level plane, then gravity tilted to theta (the plane inclined) with
+/// mu = 0.5, slowly (over 0.1 s, many tangential periods), so that the
+/// statics hold at every angle on the way. Below the friction angle (10,
+/// 15, 20 degrees) the spring holds it: it comes to rest (speed along the
+/// plane below 1e-7 m/s), displaced down the slope by the spring's
+/// deflection `m g sin / k_t` plus the rocking of the patch
+/// ([`incline_rest_displacement`]). Above the friction angle (35 degrees)
+/// it slides at `g (sin - mu cos)`.
 pub fn static_incline(device: Device) -> Result<Vec<Check>> {
     static_incline_with(device, precisions(device)[0])
 }
@@ -869,38 +856,37 @@ pub fn static_incline_with(device: Device, precision: Precision) -> Result<Vec<C
             expected: 0.0,
             criterion: Criterion::AbsErr(1e-7),
         });
-        let (low, high) = incline_rest_displacement(m, th, mu, kt);
-        let (expected, bound) = if high == low {
-            (low, 1e-3)
-        } else {
-            ((low + high) / 2.0, (high - low) / (high + low))
-        };
+        let expected = incline_rest_displacement(m, th, kt);
         checks.push(Check {
             case: CASE.into(),
             quantity: format!("displacement down the slope (m), theta={theta_deg} deg, {tag}"),
             measured: r.pos[0] - x0,
             expected,
-            criterion: Criterion::RelErr(bound),
+            criterion: Criterion::RelErr(1e-3),
         });
     }
     Ok(checks)
 }
 
-/// The static displacement of [`static_incline`]'s cube at `theta`: exact
-/// while every corner sticks (the two values equal), else the bracket
-/// from the uphill corners at their Coulomb cap to their carrying nothing.
-fn incline_rest_displacement(m: f64, theta: f64, mu: f64, kt: f64) -> (f64, f64) {
+/// The static displacement of [`static_incline`]'s cube at `theta`: the
+/// tangential spring's deflection, `m g sin / k_t`, plus the rocking of the
+/// centre of mass over the contact point, `u h` for a tilt u and the
+/// contact point h below the centre. The patch law (docs/physics.md)
+/// fixes u: tilted, the face's corners are `c + e` deep downhill and
+/// `c - e` uphill (`e = u a / 2`); their resultant `K (c^2 + e^2) / c`
+/// carries the normal load `K D` and acts `a c e / (c^2 + e^2) = a e / D`
+/// down the slope of the face's centre, which lies `e` up the slope of the
+/// centre of mass; balancing the friction couple puts the resultant
+/// `h tan` down the slope of the centre of mass: `e (a / D - 1) = h tan`.
+fn incline_rest_displacement(m: f64, theta: f64, kt: f64) -> f64 {
     let w = m * 9.81;
     let (sin, cos) = theta.sin_cos();
-    let rock = w * sin / (4.0 * CUBE_K);
-    let at = |uphill: f64| (w * sin - 2.0 * uphill) / (2.0 * kt) + rock;
-    let share = w * sin / 4.0;
-    let cap = mu * w * (cos - sin) / 4.0;
-    if share <= cap {
-        (at(share), at(share))
-    } else {
-        (at(cap), at(0.0))
-    }
+    let depth = w * cos / CUBE_K;
+    // The contact point sits half the depth above the face.
+    let h = CUBE_HALF - depth / 2.0;
+    let a = 2.0 * CUBE_HALF;
+    let e = h * (sin / cos) * depth / (a - depth);
+    w * sin / kt + 2.0 * e / a * h
 }
 
 /// Beverloo's correlation for the discharge of coarse, cohesionless grains

@@ -1,38 +1,31 @@
+use super::patch::pressure_centre;
 use super::Pose;
 use crate::force_law::ContactGeom;
-use crate::math::{Scalar, Vector3};
+use crate::math::{Rotation, Scalar, Vector3};
 use crate::params::Plane;
 use crate::shape::ConvexShape;
 
-/// Contacts of a polyhedron's vertices (body 1) with a plane wall (body 2),
-/// the paper's Check_WorldCollision: each vertex behind the plane is its
-/// own vertex-face contact, so a face resting on a wall is held at its
-/// corners and resists tipping. Calls `f` once per penetrating vertex, with
-/// the vertex's index.
+/// Contact of a polyhedron (body 1) with a plane wall (body 2), by the law
+/// of its contacts with other polyhedra: one patch contact over the
+/// vertices behind the plane, whose stiffness they share
+/// ([`pressure_centre`]). A face resting on a wall is then held with the
+/// stiffness of a face resting on a particle, and pushed back when tilted.
+/// `None` when no vertex is behind the plane.
 #[inline(always)]
-pub fn contact_polyhedron_plane<R: Scalar, F: FnMut(u32, ContactGeom<R>)>(
+pub fn contact_polyhedron_plane<R: Scalar>(
     s1: &ConvexShape<R>,
     pose1: &Pose<R>,
     plane: &Plane<R>,
-    mut f: F,
-) {
-    let mut k = 0;
-    while k < s1.n_vertices as usize {
-        if let Some(v) = s1.vertex(k) {
-            let w = pose1.to_world(v);
-            let dist = (w - plane.point).dot(plane.normal);
-            if dist < R::ZERO {
-                let depth = -dist;
-                f(
-                    k as u32,
-                    ContactGeom {
-                        normal12: -plane.normal,
-                        depth,
-                        point: w + plane.normal * (depth * R::HALF),
-                    },
-                );
-            }
-        }
-        k += 1;
-    }
+) -> Option<ContactGeom<R>> {
+    // The plane in body 1's frame: a vertex v is `d - n . v` behind it.
+    let n = pose1.rot.inverse_rotate(plane.normal);
+    let d = (plane.point - pose1.pos).dot(plane.normal);
+    let patch = pressure_centre(s1.vertices.get(..s1.n_vertices as usize)?, n, d)?;
+    Some(ContactGeom {
+        normal12: -plane.normal,
+        depth: patch.depth,
+        overlap: patch.deepest,
+        point: pose1.to_world(patch.point),
+        spread2: patch.spread2,
+    })
 }

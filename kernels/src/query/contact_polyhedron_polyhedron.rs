@@ -1,3 +1,4 @@
+use super::patch::{pressure_centre, Patch};
 use crate::force_law::ContactGeom;
 use crate::math::{Rotation, Scalar, Vector3, Q, V3};
 use crate::shape::{ConvexShape, EDGE_OPPOSITE, EDGE_OWN, MAX_VERTICES};
@@ -383,10 +384,10 @@ fn segment_closest<R: Scalar>(p0: V3<R>, p1: V3<R>, q0: V3<R>, q1: V3<R>) -> (V3
 
 const CLIP_MAX: usize = 2 * MAX_VERTICES;
 
-/// One contact point for a face-face or edge-face patch: the incident face
-/// of `inc` (posed in `refs`'s frame by `ir`) clipped by the side planes of
-/// face `f` of `refs`; the centroid of the clipped points below the face
-/// plane, lifted half their mean depth. `None` when nothing survives (then
+/// The contact point of a face-face, edge-face or vertex-face patch: the
+/// incident face of `inc` (posed in `refs`'s frame by `ir`) clipped by the
+/// side planes of face `f` of `refs`, and its centre of pressure below the
+/// face plane ([`pressure_centre`]). `None` when nothing survives (then
 /// the caller uses the deepest vertex).
 #[inline(always)]
 fn clipped_patch<R: Scalar>(
@@ -394,7 +395,7 @@ fn clipped_patch<R: Scalar>(
     f: usize,
     inc: &ConvexShape<R>,
     ir: &Relative<R>,
-) -> Option<V3<R>> {
+) -> Option<Patch<R>> {
     let (n, d) = refs.face(f)?;
     // Incident face: most anti-parallel to n.
     let n_inc = ir.rot.inverse_rotate(n);
@@ -451,25 +452,7 @@ fn clipped_patch<R: Scalar>(
             return None;
         }
     }
-    let mut sum = V3::<R>::ZERO;
-    let mut depth = R::ZERO;
-    let mut count = 0u32;
-    let mut k = 0;
-    while k < len {
-        let p = *buf_a.get(k)?;
-        let below = d - n.dot(p);
-        if below > R::ZERO {
-            sum += p;
-            depth += below;
-            count += 1;
-        }
-        k += 1;
-    }
-    if count == 0 {
-        return None;
-    }
-    let c = R::from_u32(count);
-    Some(sum / c + n * (R::HALF * depth / c))
+    pressure_centre(buf_a.get(..len)?, n, d)
 }
 
 /// Deepest vertex of `inc` (posed by `ir`) below face `f` of `refs`, lifted
@@ -503,11 +486,11 @@ fn deepest_point<R: Scalar>(
 /// exact penetration depth.
 ///
 /// Contact types (section 2.3): a face axis is vertex-face (type 1) or
-/// edge-face/face-face (type 2); there the contact point is the centroid of
-/// the incident face clipped to the reference face, one point for the
-/// whole patch (the paper's single-point assumption: it carries the right
-/// force and torque for a patch pressed evenly, and misses the restoring
-/// torque of an unevenly pressed one). An edge axis is edge-edge: the
+/// edge-face/face-face (type 2); there the force acts at the centre of
+/// pressure of the incident face clipped to the reference face
+/// ([`pressure_centre`]), which moves towards the deeper side of a tilted
+/// patch: the restoring moment the paper's single point at the patch's
+/// centroid lacks. An edge axis is edge-edge: the
 /// normal is the edges' cross product (exact, where the paper averages the
 /// two centre-to-point directions) and the point is the midpoint of the
 /// edges' closest points. Near-parallel edge pairs are left to the face
@@ -563,30 +546,46 @@ pub fn contact_polyhedron_polyhedron_flagged<R: Scalar>(
             let c = ContactGeom {
                 normal12: pose1.rot.rotate(h.axis),
                 depth: -h.sep,
+                overlap: -h.sep,
                 point: pose1.to_world((p + q) * R::HALF),
+                spread2: R::ZERO,
             };
             return Some((c, flag(c.depth)));
         }
     }
     if sep1 + tol >= sep2 {
-        let p = clipped_patch(s1, f1, s2, &r21).unwrap_or_else(|| deepest_point(s1, f1, s2, &r21));
+        let patch = clipped_patch(s1, f1, s2, &r21).unwrap_or_else(|| Patch {
+            point: deepest_point(s1, f1, s2, &r21),
+            depth: -sep1,
+            deepest: -sep1,
+            spread2: R::ZERO,
+        });
         let (n, _) = s1.face(f1)?;
         Some((
             ContactGeom {
                 normal12: pose1.rot.rotate(n),
-                depth: -sep1,
-                point: pose1.to_world(p),
+                depth: patch.depth,
+                overlap: -sep1,
+                point: pose1.to_world(patch.point),
+                spread2: patch.spread2,
             },
             flag(-sep1),
         ))
     } else {
-        let p = clipped_patch(s2, f2, s1, &r12).unwrap_or_else(|| deepest_point(s2, f2, s1, &r12));
+        let patch = clipped_patch(s2, f2, s1, &r12).unwrap_or_else(|| Patch {
+            point: deepest_point(s2, f2, s1, &r12),
+            depth: -sep2,
+            deepest: -sep2,
+            spread2: R::ZERO,
+        });
         let (n, _) = s2.face(f2)?;
         Some((
             ContactGeom {
                 normal12: -pose2.rot.rotate(n),
-                depth: -sep2,
-                point: pose2.to_world(p),
+                depth: patch.depth,
+                overlap: -sep2,
+                point: pose2.to_world(patch.point),
+                spread2: patch.spread2,
             },
             flag(-sep2),
         ))

@@ -100,7 +100,9 @@ pub fn contact_polyhedron_triangle<R: Scalar, F: FnMut(u32, ContactGeom<R>)>(
                     ContactGeom {
                         normal12: -n,
                         depth,
+                        overlap: depth,
                         point: w + n * (depth * R::HALF),
+                        spread2: R::ZERO,
                     },
                 );
             }
@@ -168,6 +170,8 @@ fn edge_in_polyhedron<R: Scalar>(
     Some(ContactGeom {
         normal12: pose1.rot.rotate(normal1),
         depth,
+        overlap: depth,
         point: pose1.to_world(mid1 + normal1 * (depth * R::HALF)),
+        spread2: R::ZERO,
     })
 }

@@ -51,7 +51,9 @@ pub fn contact_sphere_polyhedron<R: Scalar>(
         return Some(ContactGeom {
             normal12,
             depth,
+            overlap: depth,
             point: pos1 + normal12 * (r1 - depth * R::HALF),
+            spread2: R::ZERO,
         });
     }
     let mut best_d2 = R::MAX;
@@ -105,6 +107,8 @@ pub fn contact_sphere_polyhedron<R: Scalar>(
     Some(ContactGeom {
         normal12,
         depth,
+        overlap: depth,
         point: pos1 + normal12 * (r1 - depth * R::HALF),
+        spread2: R::ZERO,
     })
 }

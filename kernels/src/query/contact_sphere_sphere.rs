@@ -31,6 +31,8 @@ pub fn contact_sphere_sphere<R: Scalar>(
     Some(ContactGeom {
         normal12,
         depth,
+        overlap: depth,
         point: pos1 + normal12 * (r1 - depth * R::HALF),
+        spread2: R::ZERO,
     })
 }

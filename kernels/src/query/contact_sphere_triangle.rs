@@ -111,6 +111,8 @@ pub fn contact_sphere_triangle<R: Scalar>(
     Some(ContactGeom {
         normal12,
         depth,
+        overlap: depth,
         point: pos1 + normal12 * (r1 - depth * R::HALF),
+        spread2: R::ZERO,
     })
 }

@@ -9,6 +9,7 @@ mod contact_sphere_plane;
 mod contact_sphere_polyhedron;
 mod contact_sphere_sphere;
 mod contact_sphere_triangle;
+mod patch;
 
 pub use contact_polyhedron_plane::contact_polyhedron_plane;
 pub use contact_polyhedron_polyhedron::{
@@ -21,3 +22,4 @@ pub use contact_sphere_sphere::contact_sphere_sphere;
 pub use contact_sphere_triangle::{
     closest_point_triangle, contact_sphere_triangle, owns_feature, TriangleFeature,
 };
+pub use patch::pressure_centre;
