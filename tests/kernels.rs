@@ -59,19 +59,19 @@ fn friction_is_capped_and_vanishes_without_slip() {
         ..ContactParams::default()
     };
     // No relative velocity: only the spring.
-    let f = contact_force::<f64, true>(&c, DVec3::ZERO, &p);
+    let f = contact_force::<f64, true>(&c, DVec3::ZERO, &p, 0.0);
     assert_eq!(f, DVec3::new(0.0, 0.0, -10.0));
     // Fast slip along x: the Coulomb cap mu K delta = 5 N, opposing the slip.
-    let f = contact_force::<f64, true>(&c, DVec3::new(3.0, 0.0, 0.0), &p);
+    let f = contact_force::<f64, true>(&c, DVec3::new(3.0, 0.0, 0.0), &p, 0.0);
     assert!(
         (f.x + 5.0).abs() < 1e-12 && f.y == 0.0 && (f.z + 10.0).abs() < 1e-12,
         "{f:?}"
     );
     // Slow slip: the viscous branch gamma |v_T|.
-    let f = contact_force::<f64, true>(&c, DVec3::new(1e-6, 0.0, 0.0), &p);
+    let f = contact_force::<f64, true>(&c, DVec3::new(1e-6, 0.0, 0.0), &p, 0.0);
     assert!((f.x + 1.0).abs() < 1e-9, "{f:?}");
     // Without friction compiled in, no tangential force at all.
-    let f = contact_force::<f64, false>(&c, DVec3::new(3.0, 0.0, 0.0), &p);
+    let f = contact_force::<f64, false>(&c, DVec3::new(3.0, 0.0, 0.0), &p, 0.0);
     assert_eq!(f.x, 0.0);
 }
 

@@ -12,6 +12,14 @@
 //!
 //! Tangential force (eq. 3): `F_T = -min(mu K_N delta, gamma |v_T|) v_T/|v_T|`,
 //! zero when `|v_T| = 0`.
+//!
+//! A contact that begins or ends inside a step takes the impulse the law
+//! gives over the part of the step it touches ([`window`]), instead of the
+//! force at the step's depth for the whole step: the dashpot's force jumps
+//! where a contact begins and ends, and at the automatic step a strongly
+//! damped contact lasts some 30 steps, so where in a step those fell
+//! decided the rebound by several per cent (docs/physics.md, "Contacts
+//! that begin and end inside a step").
 
 use crate::math::{Scalar, Vector3, V3};
 use crate::params::ContactParams;
@@ -21,9 +29,12 @@ use crate::params::ContactParams;
 pub struct ContactGeom<R: Scalar> {
     /// Unit normal from body 1 towards body 2.
     pub normal12: V3<R>,
-    /// The depth delta (> 0) the contact law loads by: the penetration
-    /// depth, or for a polyhedron patch the depth its points' shared
-    /// stiffness adds up to ([`pressure_centre`](crate::query::pressure_centre)).
+    /// The depth delta the contact law loads by: the penetration depth,
+    /// or for a polyhedron patch the depth its points' shared stiffness
+    /// adds up to ([`pressure_centre`](crate::query::pressure_centre)).
+    /// Negative (a gap) for a near contact of spheres, one within the
+    /// margin that lets the law see a step it touches for part of
+    /// ([`window`]).
     pub depth: R,
     /// The penetration depth (the bodies' overlap along the normal), as
     /// the statistics report it.
@@ -50,17 +61,76 @@ pub fn rocking_damping<R: Scalar>(c: &ContactGeom<R>, omega12: V3<R>, eta: R) ->
     rock * (-eta * c.spread2)
 }
 
+/// The part of a step a contact touches for. The force at step `k` stands
+/// for the impulse over `[t_k - dt/2, t_k + dt/2]` (velocity Verlet is the
+/// central difference `x_(k+1) - 2 x_k + x_(k-1) = a_k dt^2`). With the
+/// depth linear in time at closing speed `vn` over that window, a contact
+/// whose depth lies within half the window's sweep `|vn| dt` of zero
+/// touches for part of it: from the crossing to the window's deeper edge,
+/// where the depth is `reach`. A contact that is not yet, or no longer,
+/// touching at the step (depth down to minus half the sweep) thereby gets
+/// its share too, so the kernels hand the law such near contacts of
+/// spheres ([`contact_sphere_sphere`](crate::query::contact_sphere_sphere)'s
+/// margin).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Window<R: Scalar> {
+    /// Touching for the whole step.
+    Whole,
+    /// Touching from the crossing to the edge where the depth is `reach`,
+    /// for `reach / |vn|`; `sweep = |vn| dt`.
+    Part { reach: R, sweep: R },
+    /// Not touching within the step.
+    Apart,
+}
+
+/// The [`Window`] of a contact at `depth` (negative: a gap) closing at
+/// `vn` (either sign) over a step `dt`; `dt = 0` takes a contact as it
+/// is at the step (touching for the whole step when `depth > 0`).
+#[inline(always)]
+pub fn window<R: Scalar>(depth: R, vn: R, dt: R) -> Window<R> {
+    let half = vn.abs() * dt * R::HALF;
+    if depth > R::ZERO && depth >= half {
+        Window::Whole
+    } else if depth > -half {
+        Window::Part {
+            reach: depth + half,
+            sweep: half + half,
+        }
+    } else {
+        Window::Apart
+    }
+}
+
+/// The linear law's normal force `K delta + eta vn`, as the step's mean
+/// over its [`window`]: for part of a step, `(K reach^2 / 2 + eta vn
+/// reach) / sweep`, the spring's and the dashpot's integrals over a depth
+/// growing linearly from 0 to `reach`. Returns the spring's part and the
+/// dashpot's.
+#[inline(always)]
+pub fn linear_normal<R: Scalar>(kn: R, eta: R, depth: R, vn: R, dt: R) -> (R, R) {
+    match window(depth, vn, dt) {
+        Window::Whole => (kn * depth, eta * vn),
+        Window::Part { reach, sweep } => (
+            kn * reach * reach * R::HALF / sweep,
+            eta * vn * reach / sweep,
+        ),
+        Window::Apart => (R::ZERO, R::ZERO),
+    }
+}
+
 /// Force on body 1, given the velocity of body 1's material point at the
-/// contact relative to body 2's (`vel12 = v1 - v2`, each with omega x r).
+/// contact relative to body 2's (`vel12 = v1 - v2`, each with omega x r),
+/// over the [`window`] of a step `dt` (0: the contact as it is).
 #[inline(always)]
 pub fn contact_force<R: Scalar, const FRICTION: bool>(
     c: &ContactGeom<R>,
     vel12: V3<R>,
     p: &ContactParams<R>,
+    dt: R,
 ) -> V3<R> {
     let vn = vel12.dot(c.normal12);
-    let spring = p.kn * c.depth;
-    let mut f = c.normal12 * (-(spring + p.eta * vn));
+    let (spring, dashpot) = linear_normal(p.kn, p.eta, c.depth, vn, dt);
+    let mut f = c.normal12 * (-(spring + dashpot));
     if FRICTION {
         let vt = vel12 - c.normal12 * vn;
         let vt_len = vt.length();

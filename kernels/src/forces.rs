@@ -15,7 +15,8 @@ use crate::contact_model::{
     tangential_force_slip, ContactCoefficients, ContactHistory, HertzPair,
 };
 use crate::force_law::{
-    contact_force, drag_force, predicted_velocity, rocking_damping, ContactGeom,
+    contact_force, drag_force, linear_normal, predicted_velocity, rocking_damping, window,
+    ContactGeom, Window,
 };
 use crate::grid::cell_key;
 use crate::history::{particle_key, wall_key, ContactMemory, NoMemory};
@@ -47,6 +48,12 @@ pub struct ContactSum<R: Scalar> {
     /// Ill-conditioned polyhedron contacts of this particle: near-parallel
     /// touching edges (see `contact_polyhedron_polyhedron_flagged`).
     pub near_parallel: u32,
+    /// Near contacts of this particle, with particles and walls: touching
+    /// for part of the step's window only ([`window`]), with a force and
+    /// a record in the contact store, and counted in neither
+    /// `contacts` nor `wall_contacts`. A row's records are `contacts +
+    /// near` after the particle pass.
+    pub near: u32,
 }
 
 impl<R: Scalar> ContactSum<R> {
@@ -57,7 +64,15 @@ impl<R: Scalar> ContactSum<R> {
         wall_contacts: 0,
         max_overlap: R::ZERO,
         near_parallel: 0,
+        near: 0,
     };
+
+    /// The records a particle pass kept in the contact store's row: where
+    /// the world pass goes on.
+    #[inline(always)]
+    pub fn records(&self) -> u32 {
+        self.contacts + self.near
+    }
 }
 
 /// One particle's record in array-of-structures layout (the paper's AoS
@@ -77,7 +92,7 @@ unsafe impl bytemuck::Zeroable for ContactSum<f32> {}
 unsafe impl bytemuck::Pod for ContactSum<f32> {}
 unsafe impl bytemuck::Zeroable for ParticleAos<f32> {}
 unsafe impl bytemuck::Pod for ParticleAos<f32> {}
-const _: () = assert!(core::mem::size_of::<ContactSum<f32>>() == 40);
+const _: () = assert!(core::mem::size_of::<ContactSum<f32>>() == 44);
 const _: () = assert!(core::mem::size_of::<ParticleAos<f32>>() == 52);
 
 /// The state arrays a force pass reads, all in the same (sorted) order.
@@ -281,6 +296,11 @@ struct Touch<R: Scalar> {
     omega12: V3<R>,
     /// The contact store's key of body 2.
     partner: u32,
+    /// The step over whose [`window`](crate::force_law::window) the normal
+    /// force is taken: the step for contacts of spheres with spheres and
+    /// planes, whose near contacts the kernels find; 0 (the contact as it
+    /// is at the step) for the rest, whose near contacts they do not.
+    window: R,
 }
 
 /// The force on body 1 of one contact, and the torque on it besides the
@@ -307,7 +327,7 @@ fn contact_law<R: Scalar, const FRICTION: bool, const PATCH: bool, M: ContactMem
     };
     if !M::ON {
         return (
-            contact_force::<R, FRICTION>(&t.geom, t.vel12, p),
+            contact_force::<R, FRICTION>(&t.geom, t.vel12, p, t.window),
             rock(p.eta),
         );
     }
@@ -317,14 +337,14 @@ fn contact_law<R: Scalar, const FRICTION: bool, const PATCH: bool, M: ContactMem
             ..ContactHistory::ZERO
         });
         return (
-            contact_force::<R, FRICTION>(&t.geom, t.vel12, p),
+            contact_force::<R, FRICTION>(&t.geom, t.vel12, p, t.window),
             rock(p.eta),
         );
     }
     let old = mem.recall(t.partner);
     let n = t.geom.normal12;
     let k = coefficients(p, t.geom.depth);
-    let fn_mag = normal_force(&k, t.geom.depth, t.vel12.dot(n));
+    let fn_mag = normal_in_step(p, &k, t.geom.depth, t.vel12.dot(n), t.window);
     let step = if mem.advances() { dt } else { R::ZERO };
     // The dashpot reads the velocity the last drift moved the contact by,
     // as velocity Verlet's half-step velocity (LIGGGHTS' nve/sphere): at the
@@ -340,7 +360,13 @@ fn contact_law<R: Scalar, const FRICTION: bool, const PATCH: bool, M: ContactMem
             (r.torque, r.spring)
         }
         (true, _) => (
-            rolling_cdt(t.omega12, n, k.kn * t.geom.depth, p.roll_mu, p.r_roll),
+            rolling_cdt(
+                t.omega12,
+                n,
+                k.kn * t.geom.depth.max(R::ZERO),
+                p.roll_mu,
+                p.r_roll,
+            ),
             old.roll,
         ),
     };
@@ -350,6 +376,34 @@ fn contact_law<R: Scalar, const FRICTION: bool, const PATCH: bool, M: ContactMem
         ..old
     });
     (n * (-fn_mag) + tang.force, roll + rock(k.gamma_n))
+}
+
+/// The normal force magnitude of [`coefficients`] `k` at `depth`, closing
+/// at `vn`, as the mean over the [`window`] of a step `dt`, as
+/// [`linear_normal`] for the linear law. Hertz's spring `kn(d) d` grows as
+/// `d^(3/2)` and its dashpot as `d^(1/4)`, so over part of a step their
+/// integrals up to `reach` are 2/5 and 4/5 of the linear forms taken with
+/// the coefficients at `reach`.
+#[inline(always)]
+fn normal_in_step<R: Scalar>(
+    p: &ContactParams<R>,
+    k: &ContactCoefficients<R>,
+    depth: R,
+    vn: R,
+    dt: R,
+) -> R {
+    if !(p.y_eff > R::ZERO) {
+        let (spring, dashpot) = linear_normal(k.kn, k.gamma_n, depth, vn, dt);
+        return spring + dashpot;
+    }
+    match window(depth, vn, dt) {
+        Window::Whole => normal_force(k, depth, vn),
+        Window::Part { reach, sweep } => {
+            let kr = coefficients(p, reach);
+            (R::lit(0.4) * kr.kn * reach * reach + R::lit(0.8) * kr.gamma_n * vn * reach) / sweep
+        }
+        Window::Apart => R::ZERO,
+    }
 }
 
 /// A law with a tangential spring at overlap `depth`: Hertz-Mindlin's
@@ -414,7 +468,9 @@ struct WallBody<R: Scalar> {
 }
 
 /// One wall contact of a particle: its force (and, with `SPIN`, torque) and
-/// count. `SPIN`: the contact feels rotation (friction, or a polyhedron).
+/// count (a near contact, one not yet touching, has no count).
+/// `SPIN`: the contact feels rotation (friction, or a polyhedron).
+/// `window_dt`: [`Touch::window`].
 #[inline(always)]
 fn wall_hit<
     R: Scalar,
@@ -429,6 +485,7 @@ fn wall_hit<
     b: &WallBody<R>,
     params: &ContactParams<R>,
     mem: &mut M,
+    window_dt: R,
 ) {
     let t = Touch {
         geom,
@@ -440,14 +497,26 @@ fn wall_hit<
         },
         omega12: b.w,
         partner,
+        window: window_dt,
     };
+    // A near contact the step's window does not reach: no contact.
+    if window_dt > R::ZERO
+        && window(geom.depth, t.vel12.dot(geom.normal12), window_dt) == Window::Apart
+    {
+        return;
+    }
     accumulate::<R, FRICTION, SPIN, PATCH, M>(sum, &t, b.pos, params, mem, b.dt);
-    sum.wall_contacts += 1;
+    if geom.overlap > R::ZERO {
+        sum.wall_contacts += 1;
+    } else {
+        sum.near += 1;
+    }
 }
 
 /// The narrow phase for a pair of particle types: spheres, polyhedra, or
 /// one of each, after a bounding-sphere cull; with the contact, whether it
-/// is ill-conditioned.
+/// is ill-conditioned. `margin`: how far apart two spheres are still a
+/// near contact ([`contact_sphere_sphere`]).
 #[inline(always)]
 #[allow(
     clippy::too_many_arguments,
@@ -462,9 +531,10 @@ pub fn narrow_phase<R: Scalar, const POLY: bool>(
     rot2: Q<R>,
     shapes: &[ConvexShape<R>],
     first: bool,
+    margin: R,
 ) -> Option<(ContactGeom<R>, bool)> {
     if !POLY || (type1.shape == SHAPE_SPHERE && type2.shape == SHAPE_SPHERE) {
-        return contact_sphere_sphere(pos1, type1.radius, pos2, type2.radius, first)
+        return contact_sphere_sphere(pos1, type1.radius, pos2, type2.radius, first, margin)
             .map(|c| (c, false));
     }
     let reach = type1.radius + type2.radius;
@@ -562,7 +632,8 @@ pub struct PairForce<R: Scalar> {
     /// Torque of `-force` about particle 2's centre.
     pub torque2: V3<R>,
     pub depth: R,
-    /// Bit 0: a contact; bit 1: an ill-conditioned one (near-parallel edges).
+    /// Bit 0: a contact; bit 1: an ill-conditioned one (near-parallel
+    /// edges); bit 2: a near contact, with a force and no count.
     pub flags: u32,
 }
 
@@ -600,6 +671,10 @@ impl<R: Scalar> ContactSum<R> {
         }
         self.force += p.force;
         self.torque += p.torque;
+        if p.flags & 4 != 0 {
+            self.near += 1;
+            return;
+        }
         self.max_overlap = self.max_overlap.max(p.depth);
         self.contacts += 1;
         self.near_parallel += (p.flags >> 1) & 1;
@@ -628,17 +703,37 @@ fn pair_on<
     } else {
         Q::<R>::IDENTITY
     };
-    let (c, ill) =
-        narrow_phase::<R, POLY>(b.pos, b.ty, b.rot, pos2, type2, rot2, inp.shapes, b.i < j)?;
-    let params = inp.pairs.get(pair_index(b.t, t2, inp.n_types))?;
     let (v2, a2, w2) = src.motion(j)?;
     let vel2 = predicted_velocity(v2, a2, inp.dt);
+    // Spheres close at most at their centres' relative speed: within half
+    // of what that sweeps in a step they are a near contact.
+    let spheres = b.ty.shape == SHAPE_SPHERE && type2.shape == SHAPE_SPHERE;
+    let window_dt = if spheres { inp.dt } else { R::ZERO };
+    let margin = (b.vel - vel2).length() * window_dt * R::HALF;
+    let (c, ill) = narrow_phase::<R, POLY>(
+        b.pos,
+        b.ty,
+        b.rot,
+        pos2,
+        type2,
+        rot2,
+        inp.shapes,
+        b.i < j,
+        margin,
+    )?;
+    let params = inp.pairs.get(pair_index(b.t, t2, inp.n_types))?;
     let vel12 = if FRICTION || POLY {
         point_velocity::<R, true>(b.vel, b.w, b.pos, c.point)
             - point_velocity::<R, true>(vel2, w2, pos2, c.point)
     } else {
         b.vel - vel2
     };
+    // A near contact the step's window does not reach is no contact: it
+    // has no force, and a record kept for it would carry a damping-made
+    // spring into the touch that follows.
+    if spheres && window(c.depth, vel12.dot(c.normal12), window_dt) == Window::Apart {
+        return None;
+    }
     let slip12 = if M::ON {
         point_velocity::<R, true>(b.drift, b.w, b.pos, c.point)
             - point_velocity::<R, true>(drift_velocity(v2, a2, inp.dt), w2, pos2, c.point)
@@ -651,6 +746,7 @@ fn pair_on<
         slip12,
         omega12: b.w - w2,
         partner: if M::ON { src.key(j) } else { 0 },
+        window: window_dt,
     };
     let mut one = ContactSum::ZERO;
     let torque2 = if FRICTION || POLY {
@@ -666,7 +762,7 @@ fn pair_on<
         torque: one.torque,
         torque2,
         depth: c.overlap,
-        flags: 1 | ((ill as u32) << 1),
+        flags: 1 | ((ill as u32) << 1) | (((c.overlap <= R::ZERO) as u32) << 2),
     })
 }
 
@@ -889,6 +985,10 @@ pub fn world_contacts<
         pos: pos1,
         rot: s.quat.get(i).copied().unwrap_or(Q::<R>::IDENTITY),
     };
+    // Planes and mesh triangles the sphere meets stand still (a moving
+    // mesh moves between steps): a sphere closes on one at most at its
+    // speed.
+    let margin = b.vel.length() * inp.dt * R::HALF;
     for (w, plane) in inp.planes.iter().enumerate() {
         let Some(params) = inp.wall_params.get(wall_index(w, t1, inp.n_types)) else {
             continue;
@@ -901,15 +1001,25 @@ pub fn world_contacts<
                 }
                 if let Some(c) = contact_polyhedron_plane(shape, &pose1, plane) {
                     let key = wall_key(w as u32, 0);
-                    wall_hit::<R, FRICTION, true, true, M>(&mut sum, c, key, &b, params, mem);
+                    wall_hit::<R, FRICTION, true, true, M>(
+                        &mut sum,
+                        c,
+                        key,
+                        &b,
+                        params,
+                        mem,
+                        R::ZERO,
+                    );
                 }
             }
             None => {
-                let Some(c) = contact_sphere_plane(pos1, type1.radius, plane) else {
+                let Some(c) = contact_sphere_plane(pos1, type1.radius, plane, margin) else {
                     continue;
                 };
                 let key = wall_key(w as u32, 0);
-                wall_hit::<R, FRICTION, FRICTION, false, M>(&mut sum, c, key, &b, params, mem);
+                wall_hit::<R, FRICTION, FRICTION, false, M>(
+                    &mut sum, c, key, &b, params, mem, b.dt,
+                );
             }
         }
     }
@@ -930,14 +1040,16 @@ pub fn world_contacts<
         match poly {
             Some(shape) => contact_polyhedron_triangle(shape, &pose1, tri, |k, c| {
                 let key = wall_key(item, k);
-                wall_hit::<R, FRICTION, true, false, M>(&mut sum, c, key, &b, params, mem)
+                wall_hit::<R, FRICTION, true, false, M>(&mut sum, c, key, &b, params, mem, R::ZERO)
             }),
             None => {
-                let Some(c) = contact_sphere_triangle(pos1, type1.radius, tri) else {
+                let Some(c) = contact_sphere_triangle(pos1, type1.radius, tri, margin) else {
                     continue;
                 };
                 let key = wall_key(item, 0);
-                wall_hit::<R, FRICTION, FRICTION, false, M>(&mut sum, c, key, &b, params, mem);
+                wall_hit::<R, FRICTION, FRICTION, false, M>(
+                    &mut sum, c, key, &b, params, mem, b.dt,
+                );
             }
         }
     }

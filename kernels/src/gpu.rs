@@ -254,7 +254,7 @@ entries!([FRICTION "friction", DRAG "drag", POLY "poly", HISTORY "history"] entr
     let inp = a.inputs();
     let out = a.sums.at(i);
     *out = if HISTORY {
-        let mut row = a.history.row(i, (*out).contacts);
+        let mut row = a.history.row(i, (*out).records());
         let sum = world_contacts::<f32, FRICTION, DRAG, POLY, _>(i, *out, &inp, &mut row);
         row.close();
         sum

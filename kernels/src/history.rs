@@ -121,7 +121,10 @@ impl<R: Scalar> Row<'_, R> {
     }
 }
 
-/// Contacts of one particle that found no free slot, from its counts.
+/// Contacts of one particle that found no free slot, from its counts: its
+/// records of particle contacts (near ones too,
+/// [`ContactSum::records`](crate::forces::ContactSum::records)) and
+/// of wall contacts.
 #[inline(always)]
 pub fn overflow(contacts: u32, wall_contacts: u32, slots: u32) -> u32 {
     (contacts + wall_contacts).saturating_sub(slots)

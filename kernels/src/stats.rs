@@ -162,7 +162,7 @@ pub fn chunk_partial<R: Scalar>(
         }
         p.near_parallel += sum.near_parallel as u64;
         if inp.history_slots > 0 {
-            let lost = overflow(sum.contacts, sum.wall_contacts, inp.history_slots);
+            let lost = overflow(sum.records(), sum.wall_contacts, inp.history_slots);
             if lost > 0 && p.history_overflow == 0 {
                 p.history_overflow_slot = k as u64;
             }

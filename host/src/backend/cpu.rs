@@ -101,7 +101,8 @@ impl<R: Scalar> Store<R> {
     /// Calls `f(i, sum, row)` for each particle `i` in parallel, with its
     /// sum and its row: the old one (read at the slot it came from, after
     /// a re-sort) and the new one. The `world` pass goes on after the
-    /// `sum.contacts` particle contacts already in the row, and closes it.
+    /// particle contacts' records already in the row
+    /// ([`ContactSum::records`]), and closes it.
     fn each_row(
         &mut self,
         order: &[u32],
@@ -118,7 +119,7 @@ impl<R: Scalar> Store<R> {
                 let mut row = Row {
                     old: old.get(from * slots..(from + 1) * slots).unwrap_or(&[]),
                     new,
-                    n: if world { out.contacts } else { 0 },
+                    n: if world { out.records() } else { 0 },
                     advance,
                 };
                 f(i, out, &mut row);

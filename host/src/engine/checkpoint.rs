@@ -218,6 +218,10 @@ impl Checkpoint {
                 wall_contacts: m.wall_contacts,
                 max_overlap: R::lit(m.max_overlap),
                 near_parallel: m.near_parallel,
+                // Read only by the step that writes it anew (where the
+                // world pass goes on in the store's row, and the
+                // overflow count): a checkpoint need not carry it.
+                near: 0,
             })
             .collect()
     }

@@ -158,7 +158,9 @@ fn for_each_overlap(
             }
             let (pj, tj, qj) = body(j);
             let Some(tj) = tj else { return };
-            if let Some((c, _)) = narrow_phase::<f64, true>(pi, ti, qi, pj, tj, qj, &shapes, true) {
+            if let Some((c, _)) =
+                narrow_phase::<f64, true>(pi, ti, qi, pj, tj, qj, &shapes, true, 0.0)
+            {
                 let (a, b) = (grid.order[i], grid.order[j]);
                 go = visit(a.min(b), a.max(b), c.overlap);
             }

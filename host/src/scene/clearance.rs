@@ -41,7 +41,7 @@ impl Resolver<'_> {
             let pose = pose_of(p);
             for (w, plane) in walls.iter().zip(&planes) {
                 let touches = if ty.shape == 0 {
-                    contact_sphere_plane(pose.pos, ty.radius, plane).is_some()
+                    contact_sphere_plane(pose.pos, ty.radius, plane, 0.0).is_some()
                 } else {
                     kshapes
                         .get(ty.shape as usize - 1)
@@ -104,7 +104,7 @@ impl Resolver<'_> {
                 let tri = &mesh.triangles[t as usize];
                 let mut hit = false;
                 if ty.shape == 0 {
-                    hit = contact_sphere_triangle(pos, ty.radius, tri).is_some();
+                    hit = contact_sphere_triangle(pos, ty.radius, tri, 0.0).is_some();
                 } else if let Some(sh) = kshapes.get(ty.shape as usize - 1) {
                     contact_polyhedron_triangle(sh, &pose, tri, |_, _| hit = true);
                 }

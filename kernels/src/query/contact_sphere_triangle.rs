@@ -87,17 +87,21 @@ pub fn owns_feature<R: Scalar>(t: &Triangle<R>, f: TriangleFeature) -> bool {
 /// Contact of a sphere (body 1) with a triangle of a mesh wall (body 2),
 /// from either side: the normal points from the centre to the closest
 /// point. A contact on an edge or vertex counts only for the triangle that
-/// owns it.
+/// owns it. A sphere off the triangle by less than `margin` is a near
+/// contact, of negative depth ([`window`](crate::force_law::window)), as
+/// on a plane ([`contact_sphere_plane`](super::contact_sphere_plane)).
 #[inline(always)]
 pub fn contact_sphere_triangle<R: Scalar>(
     pos1: V3<R>,
     r1: R,
     tri: &Triangle<R>,
+    margin: R,
 ) -> Option<ContactGeom<R>> {
     let (q, feature) = closest_point_triangle::<R>(pos1, tri.a, tri.b, tri.c);
     let d: V3<R> = q - pos1;
     let dist2 = d.length_squared();
-    if !(dist2 < r1 * r1) || !owns_feature::<R>(tri, feature) {
+    let near = r1 + margin;
+    if !(dist2 < near * near) || !owns_feature::<R>(tri, feature) {
         return None;
     }
     let dist = dist2.sqrt();
