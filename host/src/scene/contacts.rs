@@ -548,3 +548,42 @@ impl Resolver<'_> {
         Ok(wall_params)
     }
 }
+
+/// Sets each linear law's dashpot between spheres, and between a sphere
+/// and a wall (`n_walls` rows: the planes, then the meshes), to the damping ratio at which the integrator's collision
+/// at step `dt` rebounds as the law's ratio does in continuous time
+/// ([`closed_form::stepped_damping_ratio`]): the contacts whose beginning
+/// and end the kernels resolve within a step, so that what is left of
+/// the step's error is this smooth one (docs/physics.md, "Contacts that
+/// begin and end inside a step"). Hertz's law and the contacts of
+/// polyhedra keep theirs.
+pub(super) fn step_dashpots(
+    pair_params: &mut [ContactParams<f64>],
+    wall_params: &mut [ContactParams<f64>],
+    types: &[TypeDef],
+    n_walls: usize,
+    dt: f64,
+) {
+    let n = types.len();
+    let stepped = |p: &mut ContactParams<f64>, m_eff: f64| {
+        if p.y_eff > 0.0 || !(p.eta > 0.0 && p.kn > 0.0) {
+            return;
+        }
+        let zeta = closed_form::damping_ratio(p.eta, p.kn, m_eff);
+        let h = dt * (p.kn / m_eff).sqrt();
+        let z = closed_form::stepped_damping_ratio(zeta, h);
+        p.eta = closed_form::damping_coefficient(z, p.kn, m_eff);
+    };
+    for (a, ta) in types.iter().enumerate().filter(|(_, t)| t.shape == 0) {
+        for (b, tb) in types.iter().enumerate().filter(|(_, t)| t.shape == 0) {
+            if let Some(p) = pair_params.get_mut(a * n + b) {
+                stepped(p, closed_form::effective_mass(ta.mass, tb.mass));
+            }
+        }
+        for w in 0..n_walls {
+            if let Some(p) = wall_params.get_mut(w * n + a) {
+                stepped(p, ta.mass);
+            }
+        }
+    }
+}

@@ -188,9 +188,9 @@ impl Resolver<'_> {
         let elastic = self.elastic(&s.material)?;
         let laws = self.laws(materials, elastic, &s.contact)?;
         let types = self.particle_types(&s.particle_type, &laws.materials)?;
-        let pair_params = self.pair_params(&laws, &types.types)?;
+        let mut pair_params = self.pair_params(&laws, &types.types)?;
         let mut world = self.walls(&s.wall, &laws.materials)?;
-        let wall_params = self.wall_params(&laws, &types.types, &world.walls, &world.meshes)?;
+        let mut wall_params = self.wall_params(&laws, &types.types, &world.walls, &world.meshes)?;
         world.number_meshes();
 
         let mut placed = self.particles(&s.particles, &types.types)?;
@@ -219,6 +219,13 @@ impl Resolver<'_> {
             rayleigh: laws.rayleigh(&types.types, &pair_params, &wall_params),
         };
         let time = self.time(&s.simulation, &contacts, opts)?;
+        contacts::step_dashpots(
+            &mut pair_params,
+            &mut wall_params,
+            &types.types,
+            world.walls.len() + world.meshes.len(),
+            time.dt,
+        );
         let neighbours = self.neighbours(&s.grid)?;
         let cell_size = self.cell_size(&s.grid, &types.types, neighbours.skin)?;
         let discharge = self.discharge(s.discharge.as_ref())?;
