@@ -281,10 +281,20 @@ pub struct MeshGrid {
     pub gates: Vec<(f64, std::ops::Range<usize>)>,
 }
 
+/// How far, in bounding radii, the mesh grid lists a triangle from a
+/// sphere's centre: a near contact is missed only by a sphere that moves
+/// more than half its radius in a step, a step at which no contact could
+/// be resolved at all.
+pub const NEAR_REACH: f64 = 1.25;
+
 impl MeshGrid {
-    /// Builds the grid over every mesh wall; `reach` is the largest
-    /// bounding radius of any particle type.
-    pub fn build(meshes: &[MeshWall], reach: f64) -> MeshGrid {
+    /// Builds the grid over every mesh wall; `radius` is the largest
+    /// bounding radius of any particle type. A cell lists the triangles
+    /// within [`NEAR_REACH`] radii of it, so that a sphere's near contact
+    /// (a gap under half of what it moves in a step,
+    /// [`window`](blaze_kernels::force_law::window)) is found as on a plane.
+    pub fn build(meshes: &[MeshWall], radius: f64) -> MeshGrid {
+        let reach = NEAR_REACH * radius;
         let mut triangles = Vec::new();
         let mut gates = Vec::new();
         for m in meshes {
