@@ -1,7 +1,8 @@
 //! Every `blaze validate` case passes on every backend: free fall with drag
 //! (second-order convergence), normal impacts against the spring-dashpot
-//! closed forms, the grid against brute force, and hopper discharge against
-//! Beverloo's correlation.
+//! closed forms, the restitution coefficient at the automatic step wherever
+//! in a step the contact begins, the grid against brute force, and hopper
+//! discharge against Beverloo's correlation.
 
 mod common;
 
@@ -36,6 +37,9 @@ fn impact_sphere_sphere(d: Device) {
 fn impact_sphere_wall(d: Device) {
     assert_case("impact-sphere-wall", d)
 }
+fn restitution_auto_dt(d: Device) {
+    assert_case("restitution-auto-dt", d)
+}
 fn grid_brute_force(_d: Device) {
     assert_case("grid-brute-force", Device::Cpu)
 }
@@ -43,6 +47,7 @@ fn grid_brute_force(_d: Device) {
 test_device!(free_fall, free_fall_drag);
 test_device!(impact_pair, impact_sphere_sphere);
 test_device!(impact_wall, impact_sphere_wall);
+test_device!(auto_dt, restitution_auto_dt);
 test_device!(grid, grid_brute_force);
 
 fn hopper_beverloo(d: Device) {

@@ -68,11 +68,12 @@ impl Check {
 }
 
 /// The cases `blaze validate` knows, in the order it runs them.
-pub const CASES: [&str; 9] = [
+pub const CASES: [&str; 10] = [
     "free-fall-drag",
     "impact-sphere-sphere",
     "impact-sphere-wall",
     "hertz-impact",
+    "restitution-auto-dt",
     "grid-brute-force",
     "cube-at-rest",
     "cube-on-incline",
@@ -87,6 +88,7 @@ pub fn run_case(name: &str, device: Device) -> Result<Vec<Check>> {
         "impact-sphere-sphere" => impacts(device, false),
         "impact-sphere-wall" => impacts(device, true),
         "hertz-impact" => hertz_impacts(device),
+        "restitution-auto-dt" => restitution_at_auto_dt(device),
         "grid-brute-force" => grid_brute_force(device),
         "cube-at-rest" => cube_at_rest(device),
         "cube-on-incline" => cube_on_incline(device),
@@ -341,6 +343,101 @@ pub fn impact(
     Ok(checks)
 }
 
+/// Onset phases the automatic-step sweep tries: where in a step the
+/// contact begins, as a fraction of the step.
+const ONSET_PHASES: [f64; 8] = [0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875];
+
+/// The restitution coefficient at the default `dt = "auto"`, for a sphere
+/// on a plane under the linear law and two spheres under Hertz's, for each
+/// e of [`RESTITUTIONS`]: the worst of [`ONSET_PHASES`] against e within
+/// 0.5 %. At the automatic step a strongly damped contact lasts some 30
+/// steps, and where the contact begins inside a step is then what decides
+/// the rebound (docs/physics.md, "Contact onset inside a step").
+pub fn restitution_at_auto_dt(device: Device) -> Result<Vec<Check>> {
+    const CASE: &str = "restitution-auto-dt";
+    let mut checks = Vec::new();
+    for p in precisions(device) {
+        for hertz in [false, true] {
+            for e in RESTITUTIONS {
+                let mut worst = e;
+                for phase in ONSET_PHASES {
+                    let e_meas = auto_dt_rebound(device, p, hertz, e, phase)?;
+                    if (e_meas / e - 1.0).abs() > (worst / e - 1.0).abs() {
+                        worst = e_meas;
+                    }
+                }
+                let law = if hertz {
+                    "Hertz, sphere-sphere"
+                } else {
+                    "linear, sphere-wall"
+                };
+                checks.push(Check {
+                    case: CASE.into(),
+                    quantity: format!(
+                        "restitution, worst of {} onsets, {law}, e={e}, {}",
+                        ONSET_PHASES.len(),
+                        precision_name(p)
+                    ),
+                    measured: worst,
+                    expected: e,
+                    criterion: Criterion::RelErr(5e-3),
+                });
+            }
+        }
+    }
+    Ok(checks)
+}
+
+/// One rebound of [`restitution_at_auto_dt`]: the beads start a whole
+/// number of steps plus `phase` of one from touching, at the automatic
+/// step of the scene.
+fn auto_dt_rebound(device: Device, p: Precision, hertz: bool, e: f64, phase: f64) -> Result<f64> {
+    const CASE: &str = "restitution-auto-dt";
+    let (r, density, v) = (0.005_f64, 2500.0_f64, 0.5_f64);
+    let scene_with = |gap: f64, duration: f64| {
+        let contact = if hertz {
+            Contact::hertz().restitution(e)
+        } else {
+            Contact::linear(1.0e4).restitution(e)
+        };
+        let b = SceneBuilder::new()
+            .dt_auto()
+            .duration(duration)
+            .gravity([0.0; 3])
+            .stats_interval(1)
+            .impact_velocity(v)
+            .elastic_material("glass", 5.0e8, 0.3)
+            .contact("glass", "glass", contact)
+            .sphere_type("bead", r, density, "glass");
+        let at = |x: f64, z: f64, u: [f64; 3]| Particle::at([x, 0.0, z]).velocity(u);
+        if hertz {
+            b.particles(
+                Particles::list("bead")
+                    .with(at(-(r + gap / 2.0), 0.0, [v / 2.0, 0.0, 0.0]))
+                    .with(at(r + gap / 2.0, 0.0, [-v / 2.0, 0.0, 0.0])),
+            )
+        } else {
+            b.wall(Wall::floor("glass"))
+                .particles(Particles::list("bead").with(at(0.0, r + gap, [0.0, 0.0, -v])))
+        }
+        .to_toml()
+    };
+    let dt = scene(&scene_with(r, 1.0), CASE)?.dt;
+    let gap = v * dt * (10.0 + phase);
+    // Long enough for the slowest (Hertz at e = 1, some 200 steps) to part.
+    let model = scene(&scene_with(gap, (10.0 + phase) * dt + 400.0 * dt), CASE)?;
+    let mut b = build_backend(&model, device, p)?;
+    for _ in 0..model.steps {
+        b.step()?;
+    }
+    let rows = b.snapshot()?;
+    Ok(if hertz {
+        (rows[1].vel[0] - rows[0].vel[0]) / v
+    } else {
+        rows[0].vel[2] / v
+    })
+}
+
 /// Contact pairs found through the sorted grid against the O(N^2) set, for
 /// random polydisperse clouds (radius ratio 2), some particles outside the
 /// grid's domain. On the GPU, whose pairs stay on the device, the count of
@@ -443,7 +540,7 @@ pub fn contact_pairs_grid_vs_brute(seed: u64, n: usize) -> Result<(PairSet, Pair
                 return;
             }
             let rj = model.types[s.ptype[j] as usize].radius;
-            if contact_sphere_sphere(s.pos[i], ri, s.pos[j], rj, i < j).is_some() {
+            if contact_sphere_sphere(s.pos[i], ri, s.pos[j], rj, i < j, 0.0).is_some() {
                 let (a, c) = (s.id[i], s.id[j]);
                 found.insert((a.min(c), a.max(c)));
             }
