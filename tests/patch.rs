@@ -54,6 +54,17 @@ impl Body {
 /// large, heavy base) meets the floor with a stiffness that holds it
 /// within a micron, and the others meet the floor as they meet each other.
 fn scene(bodies: &[Body], e: f64, mu: f64, steps: u64, dt: Option<f64>) -> Model {
+    let text = builder(bodies, e, mu, steps, dt).to_toml();
+    parse_scene(&text, "patch.toml", &LoadOptions::default()).expect("scene parses")
+}
+
+/// The tower's scene as [`a_tower_of_five_cubes_stands`] runs it.
+fn tower_scene(bodies: &[Body]) -> SceneBuilder {
+    builder(bodies, 0.3, 0.5, 0, None)
+}
+
+/// [`scene`]'s builder.
+fn builder(bodies: &[Body], e: f64, mu: f64, steps: u64, dt: Option<f64>) -> SceneBuilder {
     let law = |k: f64| {
         let c = Contact::linear(k).restitution(e);
         if mu > 0.0 {
@@ -98,7 +109,7 @@ fn scene(bodies: &[Body], e: f64, mu: f64, steps: u64, dt: Option<f64>) -> Model
                 ),
             );
     }
-    parse_scene(&b.to_toml(), "patch.toml", &LoadOptions::default()).expect("scene parses")
+    b
 }
 
 fn tilt_of(q: [f64; 4]) -> f64 {
@@ -337,10 +348,9 @@ test_device!(
     an_offset_cube_stays_or_topples_by_its_centre_of_mass
 );
 
-/// Five cubes stacked, each set off by up to 0.05 degrees and 0.5 % of
-/// the edge: the tower stands for 2 s, every cube within 0.1 degrees and
-/// at the height its faces' loads give.
-fn a_tower_of_five_cubes_stands(device: Device) {
+/// The tower's five cubes: each set off by up to 0.05 degrees and 0.5 %
+/// of the edge.
+fn tower() -> Vec<Body> {
     let mut rng = 12345u64;
     let mut next = || {
         rng = rng
@@ -348,7 +358,7 @@ fn a_tower_of_five_cubes_stands(device: Device) {
             .wrapping_add(1442695040888963407);
         (rng >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
     };
-    let bodies: Vec<Body> = (0..5)
+    (0..5)
         .map(|k| {
             let q = DQuat::from_rotation_x(next() * 0.05f64.to_radians())
                 * DQuat::from_rotation_y(next() * 0.05f64.to_radians());
@@ -362,8 +372,20 @@ fn a_tower_of_five_cubes_stands(device: Device) {
                 ..Body::block([S; 3], pos)
             }
         })
-        .collect();
-    let model = scene(&bodies, 0.3, 0.5, 0, None);
+        .collect()
+}
+
+/// Five cubes stacked, each set off by up to 0.05 degrees and 0.5 % of
+/// the edge: the tower stands for 2 s, every cube within 0.1 degrees and
+/// at the height its faces' loads give.
+fn a_tower_of_five_cubes_stands(device: Device) {
+    let bodies = tower();
+    let model = parse_scene(
+        &tower_scene(&bodies).to_toml(),
+        "tower.toml",
+        &LoadOptions::default(),
+    )
+    .expect("scene parses");
     let mut b = build_backend(&model, device, common::best_precision(device)).expect("backend");
     run(&mut b, (2.0 / model.dt) as u64);
     let rows = b.snapshot().expect("snapshot");
@@ -383,6 +405,42 @@ fn a_tower_of_five_cubes_stands(device: Device) {
     }
 }
 test_device!(tower, a_tower_of_five_cubes_stands);
+
+/// The GPU's tower stays where the CPU's stands in f32, with either narrow
+/// phase, every 100 steps for 2 s: the first step and cube where a height
+/// leaves the other backend's by the tower's own bound are named.
+#[test]
+#[ignore = "needs a CUDA GPU"]
+fn the_gpu_tower_follows_the_cpus() {
+    common::init_gpu();
+    let w = mass([S; 3]) * G / K;
+    for phase in ["flat", "dynamic"] {
+        let model = parse_scene(
+            &tower_scene(&tower()).narrow_phase(phase).to_toml(),
+            "tower.toml",
+            &LoadOptions::default(),
+        )
+        .expect("scene parses");
+        let mut cpu = build_backend(&model, Device::Cpu, Precision::F32).expect("cpu");
+        let mut gpu = build_backend(&model, Device::Gpu, Precision::F32).expect("gpu");
+        for step in 1..=(2.0 / model.dt) as u64 {
+            cpu.step().expect("step");
+            gpu.step().expect("step");
+            if step % 100 != 0 {
+                continue;
+            }
+            let (a, b) = (cpu.snapshot().expect("cpu"), gpu.snapshot().expect("gpu"));
+            for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+                assert!(
+                    (x.pos[2] - y.pos[2]).abs() < 1e-2 * w,
+                    "{phase}: step {step}, cube {k}: CPU z {}, GPU z {}",
+                    x.pos[2],
+                    y.pos[2]
+                );
+            }
+        }
+    }
+}
 
 /// A frictionless, perfectly elastic gas of 216 hexagonal prisms in a
 /// closed box with no gravity, over 2e4 steps at the default step (about
