@@ -8,11 +8,18 @@
 //! is behind (a newer frame came while one was still leaving) gets the
 //! next [`DECIMATED_FRAMES`] frames decimated to the server's budget, so
 //! that it sees the run move at all; then it is tried on full frames again.
+//!
+//! A page reads the socket faster than it draws, so its link is never
+//! behind by that test. The page therefore says `drawn` after it has drawn
+//! a frame, and from a viewer that has said it once the session sends the
+//! next frame only after the last was drawn; a draw that took longer than
+//! [`SLOW_DRAW`] (the page below 10 frames a second) makes the next
+//! [`DECIMATED_FRAMES`] frames decimated, as a link behind does.
 
 use std::net::TcpStream;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use tungstenite::protocol::{Role, WebSocketConfig};
 use tungstenite::{Error as WsError, Message, WebSocket};
@@ -29,6 +36,8 @@ const TICK: Duration = Duration::from_millis(10);
 const MAX_WS_MESSAGE: usize = 64 << 10;
 /// Frames sent decimated once a link is found behind.
 pub const DECIMATED_FRAMES: u32 = 8;
+/// A page that takes longer than this to draw a frame is behind.
+pub const SLOW_DRAW: Duration = Duration::from_millis(100);
 
 fn json_reply(kind: &str, key: &str, text: &str) -> Message {
     Message::text(serde_json::json!({"type": kind, key: text}).to_string())
@@ -58,6 +67,8 @@ pub fn serve(stream: TcpStream, shared: Arc<Shared>, id: u64) {
         seen: 0,
         flushed: true,
         decimate: 0,
+        acks: false,
+        sent: None,
     };
     if ws
         .write(Message::text(session.shared.hello.clone()))
@@ -79,13 +90,18 @@ struct Session {
     flushed: bool,
     /// Frames still to send decimated.
     decimate: u32,
+    /// The viewer says when it has drawn a frame.
+    acks: bool,
+    /// The last frame's step and when it was sent, until the viewer says
+    /// it was drawn.
+    sent: Option<(u64, Instant)>,
 }
 
 impl Session {
     fn run(&mut self, ws: &mut WebSocket<TcpStream>) {
         while !self.shared.stop.load(Ordering::Relaxed) {
             let reply = match ws.read() {
-                Ok(Message::Text(t)) => Some(self.command(t.as_str())),
+                Ok(Message::Text(t)) => self.text(t.as_str()),
                 Ok(Message::Binary(_)) => Some(json_reply(
                     "error",
                     "message",
@@ -122,6 +138,10 @@ impl Session {
             self.decimate = DECIMATED_FRAMES;
             return true;
         }
+        if self.acks && self.sent.is_some() {
+            // The last is not drawn yet.
+            return true;
+        }
         self.seen = p.seq;
         let bytes = if self.decimate > 0 {
             self.decimate -= 1;
@@ -129,14 +149,33 @@ impl Session {
         } else {
             p.bytes()
         };
+        // The draw is timed from here: the encoding is the server's time.
+        self.sent = Some((p.step(), Instant::now()));
         self.write(ws, Message::Binary(bytes))
     }
 
-    /// A text message: a command queued for the run (acknowledged), or
-    /// the reason it was refused. An inspection goes to the inspector; its
-    /// answer is the acknowledgement.
-    fn command(&self, text: &str) -> Message {
-        let parsed = Command::parse(text, &self.shared.commands).and_then(|c| match c {
+    /// A text message: `drawn` (no answer), or [`Session::command`].
+    fn text(&mut self, text: &str) -> Option<Message> {
+        let parsed = Command::parse(text, &self.shared.commands);
+        if let Ok(Command::Drawn { step }) = parsed {
+            self.acks = true;
+            // A late word for an earlier frame releases nothing.
+            if let Some((_, at)) = self.sent.filter(|&(s, _)| s == step) {
+                self.sent = None;
+                if at.elapsed() > SLOW_DRAW {
+                    self.decimate = DECIMATED_FRAMES;
+                }
+            }
+            return None;
+        }
+        Some(self.command(parsed))
+    }
+
+    /// A command queued for the run (acknowledged), or the reason it was
+    /// refused. An inspection goes to the inspector; its answer is the
+    /// acknowledgement.
+    fn command(&self, parsed: Result<Command, CommandError>) -> Message {
+        let parsed = parsed.and_then(|c| match c {
             Command::Inspect { id } => {
                 self.shared.inspector.ask(self.id, id);
                 Ok(c)

@@ -12,6 +12,7 @@
 //! | `gravity` | `g`: `[x, y, z]` (m/s², finite, at most [`MAX_GRAVITY`]) | tilt gravity |
 //! | `save_snapshot`, `save_png` | | write a snapshot or a rendered frame into the run's outputs |
 //! | `inspect` | `id` (a particle's id, below the scene's count) | send back that particle's exact state (`crate::view::inspect`); not queued for the run's steering |
+//! | `drawn` | `step` (the frame's step) | the page has drawn the last frame it was sent; from a viewer that has said it once, the next frame waits for it (`crate::view::client`); not queued and not answered |
 //!
 //! Anything else (not JSON, not an object, an unknown type or field, a
 //! value out of range, more than [`MAX_MESSAGE_BYTES`]) is refused with a
@@ -56,6 +57,10 @@ pub enum Command {
     /// Send this particle's state to the asking viewer.
     Inspect {
         id: u32,
+    },
+    /// The viewer has drawn the frame of this step.
+    Drawn {
+        step: u64,
     },
 }
 
@@ -168,6 +173,7 @@ impl Command {
             "open_gate" => &["gate"],
             "gravity" => &["g"],
             "inspect" => &["id"],
+            "drawn" => &["step"],
             _ => &[],
         };
         f.only(allowed)?;
@@ -176,6 +182,7 @@ impl Command {
             "resume" => Ok(Command::Resume),
             "save_snapshot" => Ok(Command::SaveSnapshot),
             "save_png" => Ok(Command::SavePng),
+            "drawn" => parse_drawn(&f),
             "step" => Ok(Command::Step {
                 steps: f.integer("steps", 1, (1, MAX_SINGLE_STEPS))?,
             }),
@@ -208,6 +215,7 @@ impl Command {
             Command::SaveSnapshot => serde_json::json!({"type": "save_snapshot"}),
             Command::SavePng => serde_json::json!({"type": "save_png"}),
             Command::Inspect { id } => serde_json::json!({"type": "inspect", "id": id}),
+            Command::Drawn { step } => serde_json::json!({"type": "drawn", "step": step}),
         };
         v.to_string()
     }
@@ -239,6 +247,15 @@ fn parse_inspect(f: &Fields, ctx: &CommandContext) -> Result<Command, CommandErr
     let id = f.integer("id", 0, (0, last - 1))?;
     // In range of u32: `last` is at most u32::MAX.
     Ok(Command::Inspect { id: id as u32 })
+}
+
+fn parse_drawn(f: &Fields) -> Result<Command, CommandError> {
+    if !f.map.contains_key("step") {
+        return Err(f.bad("step", "missing"));
+    }
+    Ok(Command::Drawn {
+        step: f.integer("step", 0, (0, u64::MAX))?,
+    })
 }
 
 fn parse_gravity(f: &Fields) -> Result<Command, CommandError> {
@@ -318,6 +335,7 @@ mod tests {
             (r#"{"type":"save_snapshot"}"#, Command::SaveSnapshot),
             (r#"{"type":"save_png"}"#, Command::SavePng),
             (r#"{"type":"inspect","id":9}"#, Command::Inspect { id: 9 }),
+            (r#"{"type":"drawn","step":12}"#, Command::Drawn { step: 12 }),
         ];
         for (text, want) in cases {
             let got = parse(text).unwrap();
@@ -365,6 +383,8 @@ mod tests {
             r#"{"type":"inspect","id":10}"#,
             r#"{"type":"inspect","id":-1}"#,
             r#"{"type":"inspect"}"#,
+            r#"{"type":"drawn"}"#,
+            r#"{"type":"drawn","step":-1}"#,
         ] {
             assert!(
                 matches!(parse(text), Err(CommandError::BadValue { .. })),

@@ -145,9 +145,10 @@ impl LiveView {
             }
             // The page saves the picture it draws; the run has none.
             Command::SavePng => {}
-            // Sessions hand these to the inspector, never to the queue;
-            // one that came here steers nothing and is not logged.
-            Command::Inspect { .. } => return Ok(false),
+            // Sessions keep these (an inspection goes to the inspector),
+            // never the queue; one that came here steers nothing and is
+            // not logged.
+            Command::Inspect { .. } | Command::Drawn { .. } => return Ok(false),
         }
         self.log_line(dir, step, c)?;
         Ok(physics)

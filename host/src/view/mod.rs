@@ -33,9 +33,10 @@
 //! without viewers reads nothing back from the device.
 //!
 //! A viewer whose link is behind (a frame still leaving its socket when
-//! the next is published) is sent decimated frames, every k-th particle
-//! within [`ViewOptions::slow_frame_bytes`], for a while, rather than
-//! a backlog ([`client`]).
+//! the next is published), or a page that draws slowly (it says when it
+//! has drawn a frame, and gets the next only then), is sent decimated
+//! frames, every k-th particle within [`ViewOptions::slow_frame_bytes`],
+//! for a while, rather than a backlog ([`client`]).
 //!
 //! Commands arrive validated ([`command::Command`]); the run applies them
 //! between steps in order. An `inspect` goes to [`inspect::Inspector`]

@@ -22,6 +22,11 @@ pub struct Published {
 }
 
 impl Published {
+    /// The frame's step.
+    pub fn step(&self) -> u64 {
+        self.frame.step
+    }
+
     /// The encoded frame; `Bytes` clones share one buffer.
     pub fn bytes(&self) -> Bytes {
         self.bytes

@@ -537,3 +537,90 @@ fn view_sends_a_slow_reader_decimated_frames_and_the_run_never_waits() {
         "full frames again"
     );
 }
+
+/// Reads the next frame, or `None` if none comes within `wait`.
+fn frame_within(ws: &mut WebSocket<TcpStream>, wait: Duration) -> Option<DecodedFrame> {
+    ws.get_mut().set_read_timeout(Some(wait)).unwrap();
+    let got = loop {
+        match ws.read() {
+            Ok(Message::Binary(b)) => break Some(decode(&b).unwrap()),
+            Ok(_) => continue,
+            Err(tungstenite::Error::Io(e))
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                break None
+            }
+            Err(e) => panic!("{e}"),
+        }
+    };
+    ws.get_mut().set_read_timeout(Some(WAIT)).unwrap();
+    got
+}
+
+/// A page that says `drawn`: once it has said it, no frame comes until
+/// the last is drawn, however many the run publishes; a draw slower than
+/// [`super::client::SLOW_DRAW`] brings the newest frame decimated, for
+/// [`super::client::DECIMATED_FRAMES`] frames, then full frames again.
+/// A reader that never says it gets frames as they come (the tests above).
+#[test]
+fn a_page_gets_the_next_frame_once_it_has_drawn_the_last() {
+    use super::client::{DECIMATED_FRAMES, SLOW_DRAW};
+    const N: usize = 20_000;
+    let budget = 64 << 10;
+    let opts = ViewOptions {
+        slow_frame_bytes: budget,
+        ..ViewOptions::default()
+    };
+    let server = ViewServer::start("127.0.0.1:0".parse().unwrap(), scene(), &opts).unwrap();
+    let mut ws = viewer(loopback(&server));
+    let drawn = |ws: &mut WebSocket<TcpStream>, step: u64| {
+        ws.send(Message::text(format!(
+            r#"{{"type":"drawn","step":{step}}}"#
+        )))
+        .unwrap();
+    };
+    server.publish(wide_frame(1, N));
+    assert_eq!(next_frame(&mut ws).stride, 1);
+    drawn(&mut ws, 1);
+    server.publish(wide_frame(2, N));
+    let second = next_frame(&mut ws);
+    assert_eq!(
+        (second.step, second.stride),
+        (2, 1),
+        "a quick draw: full frames"
+    );
+    // Not drawn yet: frames 3 and 4 are published, none is sent.
+    server.publish(wide_frame(3, N));
+    server.publish(wide_frame(4, N));
+    assert!(
+        frame_within(&mut ws, 3 * SLOW_DRAW).is_none(),
+        "a frame came before the last was drawn"
+    );
+    // A word for an earlier frame releases nothing.
+    drawn(&mut ws, 1);
+    assert!(
+        frame_within(&mut ws, SLOW_DRAW).is_none(),
+        "a stale drawn released a frame"
+    );
+    drawn(&mut ws, 2);
+    let late = next_frame(&mut ws);
+    assert_eq!(late.step, 4, "the newest frame, not a backlog");
+    assert!(late.stride > 1, "a slow draw: decimated");
+    let mut last = late.step;
+    for k in 1..DECIMATED_FRAMES as u64 {
+        drawn(&mut ws, last);
+        last = 4 + k;
+        server.publish(wide_frame(last, N));
+        assert!(
+            next_frame(&mut ws).stride > 1,
+            "frame {k} after the slow draw"
+        );
+    }
+    drawn(&mut ws, last);
+    server.publish(wide_frame(100, N));
+    let again = next_frame(&mut ws);
+    assert_eq!((again.step, again.stride), (100, 1), "full frames again");
+}

@@ -232,6 +232,8 @@ const state = {
   scene: null, frame: null, groups: [], typeTex: null, lines: null,
   cam: { yaw: -0.6, pitch: 0.45, dist: 1, target: [0, 0, 0] },
   colourMode: 0, framesReceived: 0, history: [], dirty: true,
+  // A frame came that is not drawn yet: the server waits for 'drawn'.
+  undrawn: false,
 };
 // For tests and the console: what the page has received and drawn.
 window.blazeView = state;
@@ -502,7 +504,13 @@ function drawWalls(cam) {
 }
 
 function loop() {
-  if (state.dirty) { draw(); state.dirty = false; }
+  if (state.dirty) {
+    try { draw(); } finally {
+      state.dirty = false;
+      // The server sends the next frame once this one is drawn.
+      if (state.undrawn) { state.undrawn = false; send({ type: 'drawn', step: state.frame.step }); }
+    }
+  }
   requestAnimationFrame(loop);
 }
 
@@ -573,6 +581,7 @@ function onFrame(buf) {
   showReadout(f);
   drawChart();
   state.dirty = true;
+  state.undrawn = true;
 }
 
 // ---------- the stream ----------
