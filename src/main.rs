@@ -1029,8 +1029,9 @@ fn view_replay(dir: &std::path::Path, port: u16, public: bool) -> anyhow::Result
         Err(ViewError::Run(e)) => return Err(e.into()),
         other => other?,
     };
-    println!("view: {}", server.url());
-    println!("from another machine: {}", server.ssh_line());
+    // On stderr, as `run --view` prints them: stdout is for data.
+    eprintln!("view: {}", server.url());
+    eprintln!("from another machine: {}", server.ssh_line());
     loop {
         std::thread::sleep(std::time::Duration::from_millis(500));
         for c in server.drain_commands() {

@@ -14,8 +14,8 @@
 //! # fn f(model: &blaze_host::engine::model::Model, frame: Frame) -> Result<(), blaze_host::view::ViewError> {
 //! let addr = "127.0.0.1:8080".parse().expect("an address");
 //! let server = ViewServer::start(addr, ViewScene::from_model(model), &ViewOptions::default())?;
-//! println!("view: {}", server.url());
-//! println!("from another machine: {}", server.ssh_line());
+//! eprintln!("view: {}", server.url());
+//! eprintln!("from another machine: {}", server.ssh_line());
 //! // between steps:
 //! for command in server.drain_commands() { /* apply, log */ }
 //! if server.wants_frame() {

@@ -5,6 +5,7 @@
 use std::net::SocketAddr;
 use std::path::Path;
 
+use crate::backend::ParticleRow;
 use crate::io::output::{read_particles, StatsTable};
 use crate::scene::{load_scene, LoadOptions};
 use crate::view::frame::{DischargeReading, Frame, FrameParticle};
@@ -41,6 +42,11 @@ fn last_stats(path: &Path) -> Option<LastStats> {
 
 /// The frame a finished run in `dir` ends with, and its scene.
 pub fn replay_frame(dir: &Path) -> Result<(Frame, ViewScene), ViewError> {
+    replay_parts(dir).map(|(frame, scene, _)| (frame, scene))
+}
+
+/// [`replay_frame`] and the rows of `final.csv` it was made from.
+fn replay_parts(dir: &Path) -> Result<(Frame, ViewScene, Vec<ParticleRow>), ViewError> {
     // The run checked its step already; a replay does not step.
     let opts = LoadOptions {
         force_dt: true,
@@ -68,7 +74,7 @@ pub fn replay_frame(dir: &Path) -> Result<(Frame, ViewScene), ViewError> {
         domain: model.domain,
         particles,
     };
-    Ok((frame, ViewScene::from_model(&model)))
+    Ok((frame, ViewScene::from_model(&model), rows))
 }
 
 /// Serves the last frame of the finished run in `dir`; the caller keeps
@@ -81,9 +87,9 @@ pub fn serve_replay(
     addr: SocketAddr,
     opts: &ViewOptions,
 ) -> Result<ViewServer, ViewError> {
-    let (frame, scene) = replay_frame(dir)?;
+    let (frame, scene, rows) = replay_parts(dir)?;
     let server = ViewServer::start(addr, scene, opts)?;
-    server.serve_rows(frame.step, read_particles(&dir.join("final.csv"))?);
+    server.serve_rows(frame.step, rows);
     server.publish(frame);
     Ok(server)
 }
