@@ -2,7 +2,7 @@
 # Runs on the GPU machine, from the repository root, with the binaries of
 # scripts/stage-gpu.sh in .gpu/: GPU tests, validate, compute-sanitizer,
 # then the benchmarks; prints a short table last. Logs go to $OUT.
-#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|packcaps|profile|ab|abrows|laws|regs]
+#   usage: scripts/gpu-check.sh [quick|full|scenes|packing|final|hoppers|all|corn|pack|packcaps|profile|ab|abrows|laws|regs|twins]
 # scenes: the GPU tests of walls and hoppers, then the marble and corn
 # hoppers with frames and plots; packing: the million-polyhedra packing;
 # final: the narrow phases' GPU tests, and flat against dynamic across N,
@@ -17,7 +17,11 @@
 # tests in TESTS; laws: the tangential laws' cost; regs:
 # the dynamic module with its registers capped against uncapped;
 # packcaps: the next pieces of the million-prism packing, the first few
-# under each register cap, then on to END seconds under the fastest.
+# under each register cap, then on to END seconds under the fastest;
+# twins: every staged test binary's GPU twins at once (or those in TESTS,
+# each `name` or `name:filter`), each under TWIN_LIMIT seconds, into
+# $OUT/tests.log with every failure's message (then abrows or laws may
+# follow in the same call, with TESTS empty).
 set -uo pipefail
 mode="${1:-full}"
 OUT="${OUT:-/tmp/blaze-gpu}"
@@ -139,6 +143,28 @@ benches_then_piece() { # prefix default-piece: after a mode's benches,
   grep -h "^done\|^stopped\|error" "$LOGS"/corn-*.log "$LOGS"/gp-*.log 2>/dev/null
   exit 0
 }
+if [ "$mode" = twins ]; then
+  # In parallel: one GPU runs them all in about the longest one's time.
+  LOGS=/tmp/blaze-twins; mkdir -p "$LOGS"
+  specs="${TESTS:-$(ls "$G" | sed -n 's/^test-\([a-z_]*\)$/\1/p')}"
+  pids=()
+  for spec in $specs; do
+    t=${spec%%:*}; filter=""; [ "$spec" != "$t" ] && filter=${spec#*:}
+    ( timeout "${TWIN_LIMIT:-200}" "$G/test-$t" $filter --ignored --test-threads=1 > "$LOGS/$t.log" 2>&1
+      echo "rc=$?" >> "$LOGS/$t.log" ) &
+    pids+=($!)
+  done
+  wait "${pids[@]}"
+  for f in "$LOGS"/*.log; do
+    echo "=== $(basename "$f" .log)"
+    # The outcome lines, and each failure's message (the lines after its
+    # "panicked at", up to the backtrace).
+    awk '/^test .*(ok|FAILED)$|^test result|^rc=/ {print; next}
+         /stack backtrace/ {p = 0} /panicked at/ {p = 4} p > 0 {print; p--}' "$f"
+  done > "$OUT/tests.log"
+  echo "twins done at $SECONDS s" >> "$OUT/tests.log"
+  exit 0
+fi
 if [ "$mode" = profile ]; then
   LOGS=/tmp/blaze-logs; mkdir -p "$LOGS"
   exec > >(tee "$OUT/summary.log") 2>&1
