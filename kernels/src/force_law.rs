@@ -83,6 +83,16 @@ pub enum Window<R: Scalar> {
     Apart,
 }
 
+/// The largest margin of a near contact of two spheres, as a fraction of
+/// their reach (the sum of the radii), so that a pair further apart is no
+/// contact without a read of the partner's motion. It cuts a near contact
+/// short only where the spheres close by more than a tenth of their reach
+/// in a step: at the automatic step, in an impact whose overlap would
+/// pass half the reach (four times what the overlap guard allows), and
+/// at the critical step, one past a twentieth. Such a contact begins at
+/// the next step, as before near contacts.
+pub const NEAR_MARGIN: f64 = 0.05;
+
 /// The [`Window`] of a contact at `depth` (negative: a gap) closing at
 /// `vn` (either sign) over a step `dt`; `dt = 0` takes a contact as it
 /// is at the step (touching for the whole step when `depth > 0`).

@@ -16,7 +16,7 @@ use crate::contact_model::{
 };
 use crate::force_law::{
     contact_force, drag_force, linear_normal, predicted_velocity, rocking_damping, window,
-    ContactGeom, Window,
+    ContactGeom, Window, NEAR_MARGIN,
 };
 use crate::grid::cell_key;
 use crate::history::{particle_key, wall_key, ContactMemory, NoMemory};
@@ -703,13 +703,19 @@ fn pair_on<
     } else {
         Q::<R>::IDENTITY
     };
-    let (v2, a2, w2) = src.motion(j)?;
-    let vel2 = predicted_velocity(v2, a2, inp.dt);
     // Spheres close at most at their centres' relative speed: within half
-    // of what that sweeps in a step they are a near contact.
+    // of what that sweeps in a step they are a near contact. The margin's
+    // cap spares a pair further apart the read of particle 2's motion.
     let spheres = b.ty.shape == SHAPE_SPHERE && type2.shape == SHAPE_SPHERE;
     let window_dt = if spheres { inp.dt } else { R::ZERO };
-    let margin = (b.vel - vel2).length() * window_dt * R::HALF;
+    let reach = b.ty.radius + type2.radius;
+    let far = reach * R::lit(1.0 + NEAR_MARGIN);
+    if spheres && !((pos2 - b.pos).length_squared() < far * far) {
+        return None;
+    }
+    let (v2, a2, w2) = src.motion(j)?;
+    let vel2 = predicted_velocity(v2, a2, inp.dt);
+    let margin = ((b.vel - vel2).length() * window_dt * R::HALF).min(reach * R::lit(NEAR_MARGIN));
     let (c, ill) = narrow_phase::<R, POLY>(
         b.pos,
         b.ty,
