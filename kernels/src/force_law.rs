@@ -111,6 +111,15 @@ pub fn window<R: Scalar>(depth: R, vn: R, dt: R) -> Window<R> {
     }
 }
 
+/// Whether a near contact at `depth` closing at `vn` lies outside the
+/// [`window`] of a step `dt`, so that it has no force and keeps no record
+/// (a record would carry a damping-made spring into the touch that
+/// follows); never with `dt = 0`, a contact as it is at the step.
+#[inline(always)]
+pub fn misses_window<R: Scalar>(depth: R, vn: R, dt: R) -> bool {
+    dt > R::ZERO && window(depth, vn, dt) == Window::Apart
+}
+
 /// The linear law's normal force `K delta + eta vn`, as the step's mean
 /// over its [`window`]: for part of a step, `(K reach^2 / 2 + eta vn
 /// reach) / sweep`, the spring's and the dashpot's integrals over a depth

@@ -15,8 +15,8 @@ use crate::contact_model::{
     tangential_force_slip, ContactCoefficients, ContactHistory, HertzPair,
 };
 use crate::force_law::{
-    contact_force, drag_force, linear_normal, predicted_velocity, rocking_damping, window,
-    ContactGeom, Window, NEAR_MARGIN,
+    contact_force, drag_force, linear_normal, misses_window, predicted_velocity, rocking_damping,
+    window, ContactGeom, Window, NEAR_MARGIN,
 };
 use crate::grid::cell_key;
 use crate::history::{particle_key, wall_key, ContactMemory, NoMemory};
@@ -297,9 +297,10 @@ struct Touch<R: Scalar> {
     /// The contact store's key of body 2.
     partner: u32,
     /// The step over whose [`window`](crate::force_law::window) the normal
-    /// force is taken: the step for contacts of spheres with spheres and
-    /// planes, whose near contacts the kernels find; 0 (the contact as it
-    /// is at the step) for the rest, whose near contacts they do not.
+    /// force is taken: the step for contacts of spheres with spheres,
+    /// planes and mesh triangles, whose near contacts the kernels find; 0
+    /// (the contact as it is at the step) for the rest, whose near
+    /// contacts they do not.
     window: R,
 }
 
@@ -499,10 +500,7 @@ fn wall_hit<
         partner,
         window: window_dt,
     };
-    // A near contact the step's window does not reach: no contact.
-    if window_dt > R::ZERO
-        && window(geom.depth, t.vel12.dot(geom.normal12), window_dt) == Window::Apart
-    {
+    if misses_window(geom.depth, t.vel12.dot(geom.normal12), window_dt) {
         return;
     }
     accumulate::<R, FRICTION, SPIN, PATCH, M>(sum, &t, b.pos, params, mem, b.dt);
@@ -734,10 +732,7 @@ fn pair_on<
     } else {
         b.vel - vel2
     };
-    // A near contact the step's window does not reach is no contact: it
-    // has no force, and a record kept for it would carry a damping-made
-    // spring into the touch that follows.
-    if spheres && window(c.depth, vel12.dot(c.normal12), window_dt) == Window::Apart {
+    if misses_window(c.depth, vel12.dot(c.normal12), window_dt) {
         return None;
     }
     let slip12 = if M::ON {
