@@ -343,6 +343,8 @@ pub fn impact(
     Ok(checks)
 }
 
+const AUTO_DT_CASE: &str = "restitution-auto-dt";
+
 /// Onset phases the automatic-step sweep tries: where in a step the
 /// contact begins, as a fraction of the step.
 const ONSET_PHASES: [f64; 8] = [0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875];
@@ -352,9 +354,9 @@ const ONSET_PHASES: [f64; 8] = [0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875
 /// e of [`RESTITUTIONS`]: the worst of [`ONSET_PHASES`] against e within
 /// 0.5 %. At the automatic step a strongly damped contact lasts some 30
 /// steps, and where the contact begins inside a step is then what decides
-/// the rebound (docs/physics.md, "Contact onset inside a step").
+/// the rebound (docs/physics.md, "Contacts that begin and end inside a
+/// step").
 pub fn restitution_at_auto_dt(device: Device) -> Result<Vec<Check>> {
-    const CASE: &str = "restitution-auto-dt";
     let mut checks = Vec::new();
     for p in precisions(device) {
         for hertz in [false, true] {
@@ -372,7 +374,7 @@ pub fn restitution_at_auto_dt(device: Device) -> Result<Vec<Check>> {
                     "linear, sphere-wall"
                 };
                 checks.push(Check {
-                    case: CASE.into(),
+                    case: AUTO_DT_CASE.into(),
                     quantity: format!(
                         "restitution, worst of {} onsets, {law}, e={e}, {}",
                         ONSET_PHASES.len(),
@@ -392,7 +394,6 @@ pub fn restitution_at_auto_dt(device: Device) -> Result<Vec<Check>> {
 /// number of steps plus `phase` of one from touching, at the automatic
 /// step of the scene.
 fn auto_dt_rebound(device: Device, p: Precision, hertz: bool, e: f64, phase: f64) -> Result<f64> {
-    const CASE: &str = "restitution-auto-dt";
     let (r, density, v) = (0.005_f64, 2500.0_f64, 0.5_f64);
     let scene_with = |gap: f64, duration: f64| {
         let contact = if hertz {
@@ -422,10 +423,13 @@ fn auto_dt_rebound(device: Device, p: Precision, hertz: bool, e: f64, phase: f64
         }
         .to_toml()
     };
-    let dt = scene(&scene_with(r, 1.0), CASE)?.dt;
+    let dt = scene(&scene_with(r, 1.0), AUTO_DT_CASE)?.dt;
     let gap = v * dt * (10.0 + phase);
     // Long enough for the slowest (Hertz at e = 1, some 200 steps) to part.
-    let model = scene(&scene_with(gap, (10.0 + phase) * dt + 400.0 * dt), CASE)?;
+    let model = scene(
+        &scene_with(gap, (10.0 + phase) * dt + 400.0 * dt),
+        AUTO_DT_CASE,
+    )?;
     let mut b = build_backend(&model, device, p)?;
     for _ in 0..model.steps {
         b.step()?;
