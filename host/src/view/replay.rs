@@ -40,13 +40,9 @@ fn last_stats(path: &Path) -> Option<LastStats> {
     })
 }
 
-/// The frame a finished run in `dir` ends with, and its scene.
-pub fn replay_frame(dir: &Path) -> Result<(Frame, ViewScene), ViewError> {
-    replay_parts(dir).map(|(frame, scene, _)| (frame, scene))
-}
-
-/// [`replay_frame`] and the rows of `final.csv` it was made from.
-fn replay_parts(dir: &Path) -> Result<(Frame, ViewScene, Vec<ParticleRow>), ViewError> {
+/// The frame a finished run in `dir` ends with, its scene, and the rows of
+/// `final.csv` it was made from.
+pub fn replay_frame(dir: &Path) -> Result<(Frame, ViewScene, Vec<ParticleRow>), ViewError> {
     // The run checked its step already; a replay does not step.
     let opts = LoadOptions {
         force_dt: true,
@@ -87,7 +83,7 @@ pub fn serve_replay(
     addr: SocketAddr,
     opts: &ViewOptions,
 ) -> Result<ViewServer, ViewError> {
-    let (frame, scene, rows) = replay_parts(dir)?;
+    let (frame, scene, rows) = replay_frame(dir)?;
     let server = ViewServer::start(addr, scene, opts)?;
     server.serve_rows(frame.step, rows);
     server.publish(frame);
