@@ -467,6 +467,15 @@ fn wide_frame(step: u64, n: usize) -> Frame {
     f
 }
 
+/// A loopback server that decimates to `budget` bytes.
+fn budget_server(budget: usize) -> ViewServer {
+    let opts = ViewOptions {
+        slow_frame_bytes: budget,
+        ..ViewOptions::default()
+    };
+    ViewServer::start("127.0.0.1:0".parse().unwrap(), scene(), &opts).unwrap()
+}
+
 /// A reader that stops reading while a frame far larger than the socket's
 /// buffers is on its way: the publisher goes on regardless (every frame
 /// published while nothing is read), and once the reader reads again it
@@ -478,12 +487,7 @@ fn view_sends_a_slow_reader_decimated_frames_and_the_run_never_waits() {
     use std::sync::Arc;
     const N: usize = 1_000_000;
     let budget = 64 << 10;
-    let opts = ViewOptions {
-        slow_frame_bytes: budget,
-        ..ViewOptions::default()
-    };
-    let server =
-        Arc::new(ViewServer::start("127.0.0.1:0".parse().unwrap(), scene(), &opts).unwrap());
+    let server = Arc::new(budget_server(budget));
     let mut ws = viewer(loopback(&server));
     eventually("a viewer counted", || server.clients() == 1);
     let big = wide_frame(1, N);
@@ -570,11 +574,7 @@ fn a_page_gets_the_next_frame_once_it_has_drawn_the_last() {
     use super::client::{DECIMATED_FRAMES, SLOW_DRAW};
     const N: usize = 20_000;
     let budget = 64 << 10;
-    let opts = ViewOptions {
-        slow_frame_bytes: budget,
-        ..ViewOptions::default()
-    };
-    let server = ViewServer::start("127.0.0.1:0".parse().unwrap(), scene(), &opts).unwrap();
+    let server = budget_server(budget);
     let mut ws = viewer(loopback(&server));
     let drawn = |ws: &mut WebSocket<TcpStream>, step: u64| {
         ws.send(Message::text(format!(
