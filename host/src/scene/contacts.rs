@@ -550,8 +550,9 @@ impl Resolver<'_> {
 }
 
 /// Sets each linear law's dashpot between spheres, and between a sphere
-/// and a wall (`n_walls` rows: the planes, then the meshes), to the damping ratio at which the integrator's collision
-/// at step `dt` rebounds as the law's ratio does in continuous time
+/// and a wall (a row of `wall_params` per plane, then per mesh), to the
+/// damping ratio at which the integrator's collision at step `dt`
+/// rebounds as the law's ratio does in continuous time
 /// ([`closed_form::stepped_damping_ratio`]): the contacts whose beginning
 /// and end the kernels resolve within a step, so that what is left of
 /// the step's error is this smooth one (docs/physics.md, "Contacts that
@@ -561,10 +562,8 @@ pub(super) fn step_dashpots(
     pair_params: &mut [ContactParams<f64>],
     wall_params: &mut [ContactParams<f64>],
     types: &[TypeDef],
-    n_walls: usize,
     dt: f64,
 ) {
-    let n = types.len();
     let stepped = |p: &mut ContactParams<f64>, m_eff: f64| {
         if p.y_eff > 0.0 || !(p.eta > 0.0 && p.kn > 0.0) {
             return;
@@ -574,16 +573,19 @@ pub(super) fn step_dashpots(
         let z = closed_form::stepped_damping_ratio(zeta, h);
         p.eta = closed_form::damping_coefficient(z, p.kn, m_eff);
     };
-    for (a, ta) in types.iter().enumerate().filter(|(_, t)| t.shape == 0) {
-        for (b, tb) in types.iter().enumerate().filter(|(_, t)| t.shape == 0) {
-            if let Some(p) = pair_params.get_mut(a * n + b) {
-                stepped(p, closed_form::effective_mass(ta.mass, tb.mass));
-            }
+    let n = types.len().max(1);
+    for (row, ta) in pair_params
+        .chunks_mut(n)
+        .zip(types)
+        .filter(|(_, t)| t.shape == 0)
+    {
+        for (p, tb) in row.iter_mut().zip(types).filter(|(_, t)| t.shape == 0) {
+            stepped(p, closed_form::effective_mass(ta.mass, tb.mass));
         }
-        for w in 0..n_walls {
-            if let Some(p) = wall_params.get_mut(w * n + a) {
-                stepped(p, ta.mass);
-            }
+    }
+    for row in wall_params.chunks_mut(n) {
+        for (p, t) in row.iter_mut().zip(types).filter(|(_, t)| t.shape == 0) {
+            stepped(p, t.mass);
         }
     }
 }

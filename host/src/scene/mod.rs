@@ -219,13 +219,7 @@ impl Resolver<'_> {
             rayleigh: laws.rayleigh(&types.types, &pair_params, &wall_params),
         };
         let time = self.time(&s.simulation, &contacts, opts)?;
-        contacts::step_dashpots(
-            &mut pair_params,
-            &mut wall_params,
-            &types.types,
-            world.walls.len() + world.meshes.len(),
-            time.dt,
-        );
+        contacts::step_dashpots(&mut pair_params, &mut wall_params, &types.types, time.dt);
         let neighbours = self.neighbours(&s.grid)?;
         let cell_size = self.cell_size(&s.grid, &types.types, neighbours.skin)?;
         let discharge = self.discharge(s.discharge.as_ref())?;
