@@ -2,7 +2,7 @@
 //! target, and nothing calls an unresolved function but the CUDA device
 //! runtime's.
 
-use blaze_host::backend::cuda::select_ptx;
+use blaze_host::backend::cuda::{select_ptx, with_launch_bounds};
 use std::collections::HashSet;
 
 use blaze_kernels::registry::{Family, Flags, Kernel};
@@ -127,4 +127,74 @@ fn the_newest_target_not_above_the_device_is_chosen() {
     assert_eq!(select_ptx(ptx::PTX, 75).map(|p| p.0), Some(70));
     assert_eq!(select_ptx(ptx::PTX, 61).map(|p| p.0), Some(35));
     assert_eq!(select_ptx(ptx::PTX, 30), None);
+}
+
+/// The header of `k`'s entry in `text`: from `.entry` to its body's `{`.
+fn entry_header<'a>(text: &'a str, k: &Kernel) -> &'a str {
+    let entry = format!(".entry {k}(");
+    let start = text.find(&entry).expect("the entry is in the PTX");
+    let open = text[start..].find('{').expect("the entry has a body");
+    &text[start..start + open]
+}
+
+/// Each bounded kernel gets its bounds between its parameter list and its
+/// body, every other entry is left as it was, and nothing else changes.
+#[test]
+fn launch_bounds_sit_between_each_bounded_entrys_parameters_and_body() {
+    let bounded: Vec<Kernel> = Kernel::all(true)
+        .filter(|k| k.min_blocks().is_some())
+        .collect();
+    assert!(!bounded.is_empty(), "no kernel has launch bounds");
+    for (dynamic, table) in [(false, ptx::PTX), (true, ptx::PTX_DYNAMIC)] {
+        for (cc, text) in table {
+            let out = with_launch_bounds(text, dynamic).expect("bounds written");
+            for k in Kernel::all(dynamic) {
+                let header = entry_header(&out, &k);
+                match k.min_blocks() {
+                    Some(b) => {
+                        let (params, bounds) = header.rsplit_once(")").expect("a parameter list");
+                        let want = format!(".maxntid 256, 1, 1\n.minnctapersm {b}\n");
+                        assert!(
+                            bounds.ends_with(&want) && !params.contains(".maxntid"),
+                            "sm_{cc} {k}: bounds not after the parameters: {header}"
+                        );
+                    }
+                    None => assert!(
+                        !header.contains(".minnctapersm"),
+                        "sm_{cc} {k} is bounded but should not be"
+                    ),
+                }
+            }
+            let unbounded = out
+                .lines()
+                .filter(|l| !l.starts_with(".maxntid ") && !l.starts_with(".minnctapersm "))
+                .collect::<Vec<_>>();
+            assert_eq!(
+                unbounded,
+                text.lines().collect::<Vec<_>>(),
+                "sm_{cc}: more than the bounds changed"
+            );
+        }
+    }
+}
+
+/// On the GPU the JIT keeps the bounds: the sphere pair pass, with and
+/// without friction, fits the blocks its bounds ask for.
+#[test]
+#[ignore = "needs a CUDA GPU"]
+fn the_sphere_pass_fits_its_bounds_on_the_gpu() {
+    use blaze_host::backend::cuda::{register_ptx, CudaBackend, Layout};
+    use blaze_host::tools::bench::{ablation_model, bench_model};
+    register_ptx(ptx::PTX, ptx::PTX_DYNAMIC);
+    for model in [bench_model(1000), ablation_model(1000)] {
+        let model = model.expect("bench scene");
+        let b = CudaBackend::new(&model, Layout::Sorted).expect("backend");
+        let (k, regs, blocks) = b.occupancy(Family::Contacts).expect("occupancy");
+        let want = k.min_blocks().expect("the sphere pass is bounded");
+        eprintln!("{k}: {regs} registers, {blocks} blocks of 256 a multiprocessor");
+        assert!(
+            blocks >= want,
+            "{k}: {blocks} blocks fit, its bounds ask {want}"
+        );
+    }
 }

@@ -172,6 +172,9 @@ impl Family {
     }
 }
 
+/// Threads per block of the launches that give each particle a thread.
+pub const BLOCK: u32 = 256;
+
 /// A GPU entry point: a family compiled for some flags.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Kernel {
@@ -186,6 +189,24 @@ impl Kernel {
         Kernel {
             family,
             flags: flags.intersect(family.varies()),
+        }
+    }
+
+    /// The blocks of [`BLOCK`] threads the variant is compiled to keep
+    /// on one multiprocessor at once (PTX `.minnctapersm`, what CUDA C's
+    /// `__launch_bounds__` writes), which caps its registers; `None`
+    /// leaves them to the JIT. The sphere pair pass spends its time
+    /// waiting on its partners' reads, so it runs as fast as the warps it
+    /// keeps in flight: the near contacts' window cost it a block of
+    /// occupancy, and these bounds give back the blocks it had before
+    /// (bench/RESULTS.md, "the sphere pass's occupancy").
+    pub const fn min_blocks(self) -> Option<u32> {
+        let f = self.flags;
+        match self.family {
+            Family::Contacts if f.contains(Flags::POLY) || f.contains(Flags::HISTORY) => None,
+            Family::Contacts if f.contains(Flags::FRICTION) => Some(3),
+            Family::Contacts => Some(4),
+            _ => None,
         }
     }
 

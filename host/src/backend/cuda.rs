@@ -25,7 +25,7 @@ use blaze_kernels::contact_model::ContactHistory;
 use blaze_kernels::dynamic::{DynArgs, CHILD_BLOCK, PARENT_BLOCK, SPLIT_SPREAD};
 use blaze_kernels::forces::{ContactSum, ParticleAos};
 use blaze_kernels::params::{ContactParams, ParticleType, Plane, Triangle};
-use blaze_kernels::registry::{Family, Flags, Kernel};
+use blaze_kernels::registry::{Family, Flags, Kernel, BLOCK};
 use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::StatsPartial;
 use cudarc::driver::{
@@ -37,8 +37,8 @@ use glam::{Quat, Vec3};
 use super::cuda_dynamic::DynamicPhase;
 use super::cuda_module::load_module;
 pub use super::cuda_module::{
-    auto_picks_dynamic, devices, driver_present, register_ptx, select_ptx, DeviceInfo, Layout,
-    PtxTable,
+    auto_picks_dynamic, devices, driver_present, register_ptx, select_ptx, with_launch_bounds,
+    DeviceInfo, Layout, PtxTable,
 };
 use super::device_buf::DeviceBuf;
 use super::tables::Tables;
@@ -64,7 +64,6 @@ struct ByValue<T>(T);
 // SAFETY: T is Pod (plain bytes); kernels take it as the same repr(C) type.
 unsafe impl<T: bytemuck::Pod> DeviceRepr for ByValue<T> {}
 
-const BLOCK: u32 = 256;
 /// Items per thread in the scan's chunks.
 const SCAN_CHUNK: usize = 128;
 
@@ -492,6 +491,23 @@ impl CudaBackend {
         self.sums
             .download(&self.stream)
             .map_err(|e| self.launch_error("reading the contact sums", e))
+    }
+
+    /// The variant of `family` this scene runs, with its registers a
+    /// thread and the blocks of [`BLOCK`] threads that fit on one
+    /// multiprocessor at once, as the loaded module has them.
+    pub fn occupancy(&self, family: Family) -> Result<(Kernel, u32, u32)> {
+        let k = self.kernel(family);
+        let f = self
+            .funcs
+            .get(&k)
+            .ok_or_else(|| Error::Backend(format!("kernel {k} is not loaded")))?;
+        let e = |err| self.launch_error("reading a kernel's occupancy", err);
+        let regs = f.num_regs().map_err(e)?;
+        let blocks = f
+            .occupancy_max_active_blocks_per_multiprocessor(BLOCK, 0, None)
+            .map_err(e)?;
+        Ok((k, regs.max(0) as u32, blocks))
     }
 
     /// The polyhedron narrow phase that runs: flat, dynamic or split.

@@ -13,6 +13,7 @@ use super::cuda_dynamic::{
 };
 use crate::engine::model::{Model, NarrowPhase};
 use crate::error::{Error, Result};
+use blaze_kernels::registry::{Kernel, BLOCK};
 
 /// Embedded PTX, oldest target first, as (compute capability x 10, text).
 pub type PtxTable = &'static [(u32, &'static str)];
@@ -52,11 +53,43 @@ fn load_dynamic(
     })?;
     ctx.bind_to_thread()
         .map_err(|e| format!("binding the context: {e}"))?;
-    let cubin = link_with_devrt(ptx, &devrt, max_registers)?;
+    let cubin = link_with_devrt(&with_launch_bounds(ptx, true)?, &devrt, max_registers)?;
     let module = ctx
         .load_module(cudarc::nvrtc::Ptx::from_binary(cubin))
         .map_err(|e| format!("loading the linked module: {e}"))?;
     Ok((module, target, devrt))
+}
+
+/// `ptx` with each of its kernels' launch bounds ([`Kernel::min_blocks`])
+/// on the line after the entry's parameter list, where ptxas reads them.
+/// They are written here, at load, rather than by rustc, which has no way
+/// to say them; the committed PTX is the compiler's.
+pub fn with_launch_bounds(ptx: &str, dynamic: bool) -> std::result::Result<String, String> {
+    let mut out = ptx.to_string();
+    for k in Kernel::all(dynamic) {
+        let Some(blocks) = k.min_blocks() else {
+            continue;
+        };
+        let entry = format!(".entry {k}(");
+        let start = out
+            .find(&entry)
+            .ok_or_else(|| format!("the PTX has no entry {k}"))?;
+        // The parameter list ends on a line of its own that opens with
+        // `)` (a comment may follow it).
+        let body = out[start..]
+            .find("\n)")
+            .and_then(|close| {
+                out[start + close + 2..]
+                    .find('\n')
+                    .map(|e| start + close + 3 + e)
+            })
+            .ok_or_else(|| format!("{k}'s parameter list does not end in the PTX"))?;
+        out.insert_str(
+            body,
+            &format!(".maxntid {BLOCK}, 1, 1\n.minnctapersm {blocks}\n"),
+        );
+    }
+    Ok(out)
 }
 
 /// The newest embedded PTX whose target does not exceed `cc` (x 10).
@@ -194,6 +227,7 @@ pub(super) fn load_module(ctx: &Arc<CudaContext>, model: &Model, layout: Layout)
             }
         }
     }
+    let ptx = with_launch_bounds(ptx, false).map_err(Error::Backend)?;
     let module = ctx
         .load_module(cudarc::nvrtc::Ptx::from_src(ptx))
         .map_err(be("loading the PTX"))?;
