@@ -481,6 +481,15 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 summary.particle_steps_per_s,
                 out.display()
             );
+            if let Some((frames, cost)) = live.as_ref().map(|l| l.frames_built()) {
+                let wall = summary.wall_time.as_secs_f64();
+                eprintln!(
+                    "view: {frames} frames built in {:.3} s ({:.2} ms each, {:.1} % of the run's wall time)",
+                    cost.as_secs_f64(),
+                    1e3 * cost.as_secs_f64() / frames.max(1) as f64,
+                    100.0 * cost.as_secs_f64() / wall.max(f64::MIN_POSITIVE)
+                );
+            }
             if summary.checkpoints > 0 {
                 eprintln!(
                     "checkpoints: {} written in {:.2} s ({}/checkpoint.bin)",

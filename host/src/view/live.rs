@@ -45,6 +45,8 @@ pub struct LiveView {
     last: (Instant, u64),
     /// How long the last frame took to build, and when it was done.
     build: (Duration, Instant),
+    /// Frames built so far and the run's time spent building them.
+    built: (u64, Duration),
 }
 
 impl LiveView {
@@ -61,6 +63,7 @@ impl LiveView {
             log: None,
             last: (Instant::now(), 0),
             build: (Duration::ZERO, Instant::now()),
+            built: (0, Duration::ZERO),
         }
     }
 
@@ -75,6 +78,13 @@ impl LiveView {
 
     pub fn server(&self) -> &ViewServer {
         &self.server
+    }
+
+    /// The frames built so far and the time the run spent building them
+    /// (reading the state back and converting it; the encoding is the
+    /// sessions' work, off the run's thread).
+    pub fn frames_built(&self) -> (u64, Duration) {
+        self.built
     }
 
     /// The frame of the backend's current state.
@@ -120,6 +130,7 @@ impl LiveView {
         let t = Instant::now();
         let f = self.frame(b, step)?;
         self.build = (t.elapsed(), Instant::now());
+        self.built = (self.built.0 + 1, self.built.1 + self.build.0);
         self.server.publish(f);
         self.steps_since_frame = 0;
         Ok(())
