@@ -26,8 +26,9 @@ use super::inspect::particle_json;
 use super::ViewServer;
 
 /// The largest share of wall time a running simulation spends building
-/// frames for viewers.
-pub const FRAME_SHARE: f64 = 0.1;
+/// frames for viewers: the slowdown a viewer may cost a run (issue 28
+/// allows 5 %).
+pub const FRAME_SHARE: f64 = 0.05;
 
 /// How often a paused run looks for commands.
 const PAUSED_POLL: Duration = Duration::from_millis(20);
