@@ -144,6 +144,22 @@ pub struct DriftArgs {
     pub grid: GridParams<f32>,
 }
 
+/// The live view's frame (`blaze_frame`): each particle of `state`
+/// quantized ([`crate::frame`]) into `out`, `PARTICLE_BYTES * state.n`
+/// bytes, at its id.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct FrameArgs {
+    pub state: StatePtrs,
+    pub out: DevPtr<u8>,
+    /// The domain box positions are quantized over.
+    pub lo: [f32; 3],
+    pub hi: [f32; 3],
+    /// The speed the largest quantized speed stands for.
+    pub max_speed: f32,
+    pub _pad: u32,
+}
+
 /// The grid family: hash and count, scatter, sort inside cells, and the
 /// gather from `src` into `dst`.
 #[repr(C)]

@@ -9,9 +9,14 @@
 
 use core::sync::atomic::{AtomicU32, Ordering};
 
-use crate::args::{ContactArgs, DriftArgs, GridArgs, KickArgs, ScanArgs, StatsArgs, WorldArgs};
+use glam::Vec3;
+
+use crate::args::{
+    ContactArgs, DriftArgs, FrameArgs, GridArgs, KickArgs, ScanArgs, StatsArgs, WorldArgs,
+};
 use crate::discharge::discharge_particle;
 use crate::forces::{particle_contacts, world_contacts, ParticleAos, Unsorted};
+use crate::frame::frame_entry;
 use crate::grid::hash_position;
 use crate::history::NoMemory;
 use crate::integrate::{drift_compensated, kick_particle};
@@ -124,6 +129,29 @@ entries!([] entry "blaze_discharge" (a: DriftArgs) {
         &plane,
         &grid,
     );
+});
+
+// Each particle's quantized frame entry, written at its id.
+entries!([] entry "blaze_frame" (a: FrameArgs) {
+    let s = a.state;
+    let Some(i) = item(s.n) else { return };
+    let id = *s.id.at(i) as usize;
+    let n = s.n as usize;
+    if id >= n {
+        return;
+    }
+    let (lo, hi) = (Vec3::from_array(a.lo), Vec3::from_array(a.hi));
+    let e = frame_entry(
+        *s.pos.at(i) + *s.carry.at(i),
+        *s.quat.at(i),
+        *s.vel.at(i),
+        *s.ptype.at(i),
+        (lo, hi),
+        a.max_speed,
+    );
+    for (k, b) in e.bytes_at(id, n) {
+        *a.out.at(k) = b;
+    }
 });
 
 // Cell key of each particle, and its rank among the particles of its cell

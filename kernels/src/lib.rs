@@ -36,6 +36,7 @@ pub mod discharge;
 pub mod dynamic;
 pub mod force_law;
 pub mod forces;
+pub mod frame;
 // The entry points: PTX kernels, or host functions under `gpu-lint`, so
 // that clippy reads them.
 #[cfg(any(target_arch = "nvptx64", feature = "gpu-lint"))]

@@ -86,6 +86,8 @@ pub enum Family {
     World,
     Kick,
     StatsPartials,
+    /// The live view's quantized frame.
+    Frame,
     SplitRows,
     SplitPairs,
     DynGather,
@@ -96,7 +98,7 @@ pub enum Family {
 }
 
 impl Family {
-    pub const ALL: [Family; 21] = [
+    pub const ALL: [Family; 22] = [
         Family::Drift,
         Family::Discharge,
         Family::HashCount,
@@ -113,6 +115,7 @@ impl Family {
         Family::World,
         Family::Kick,
         Family::StatsPartials,
+        Family::Frame,
         Family::SplitRows,
         Family::SplitPairs,
         Family::DynGather,
@@ -139,6 +142,7 @@ impl Family {
             Family::World => "blaze_world",
             Family::Kick => "blaze_kick",
             Family::StatsPartials => "blaze_stats_partials",
+            Family::Frame => "blaze_frame",
             Family::SplitRows => "blaze_contacts_split_rows",
             Family::SplitPairs => "blaze_contacts_split_pairs",
             Family::DynGather => "blaze_contacts_dyn_gather",

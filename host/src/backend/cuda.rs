@@ -18,12 +18,13 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use blaze_kernels::args::{
-    ContactArgs, DevPtr, DriftArgs, GridArgs, HistoryArgs, KickArgs, PairTables, ScanArgs,
-    StatePtrs, StatsArgs, WorldArgs,
+    ContactArgs, DevPtr, DriftArgs, FrameArgs, GridArgs, HistoryArgs, KickArgs, PairTables,
+    ScanArgs, StatePtrs, StatsArgs, WorldArgs,
 };
 use blaze_kernels::contact_model::ContactHistory;
 use blaze_kernels::dynamic::{DynArgs, CHILD_BLOCK, PARENT_BLOCK, SPLIT_SPREAD};
 use blaze_kernels::forces::{ContactSum, ParticleAos};
+use blaze_kernels::frame::PARTICLE_BYTES;
 use blaze_kernels::params::{ContactParams, ParticleType, Plane, Triangle};
 use blaze_kernels::registry::{Family, Flags, Kernel, BLOCK};
 use blaze_kernels::shape::ConvexShape;
@@ -203,6 +204,8 @@ pub struct CudaBackend {
     split: bool,
     /// The contact store, for scenes with tangential history.
     store: Option<DeviceStore>,
+    /// The live view's quantized frame, allocated at the first.
+    frame_out: Option<DeviceBuf<u8>>,
 }
 
 /// The contact store on the device: two sets of rows, `slots` records per
@@ -442,6 +445,7 @@ impl CudaBackend {
             dynamic: None,
             split: loaded.split,
             store,
+            frame_out: None,
             _module: loaded.module,
             funcs,
             stream,
@@ -1263,6 +1267,33 @@ impl Backend for CudaBackend {
         let mut st = step_stats(&total, self.n, self.steps, self.dt_f64);
         st.launch_failures = self.dynamic_failures()?;
         Ok(st)
+    }
+
+    fn frame_arrays(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<Vec<u8>> {
+        let bytes = PARTICLE_BYTES * self.n;
+        if self.frame_out.as_ref().map(DeviceBuf::len) != Some(bytes) {
+            let buf = DeviceBuf::zeros(&self.stream, bytes)
+                .map_err(|err| self.launch_error("the live view's frame", err))?;
+            self.frame_out = Some(buf);
+        }
+        let e = |err| self.launch_error("the live view's frame", err);
+        let out = self
+            .frame_out
+            .as_ref()
+            .ok_or_else(|| Error::Backend("no frame buffer".into()))?;
+        let f32x3 = |v: [f64; 3]| v.map(|c| c as f32);
+        let a = FrameArgs {
+            state: self.blocks().drift.state,
+            out: out.ptr(&self.stream),
+            lo: f32x3(domain.0),
+            hi: f32x3(domain.1),
+            max_speed,
+            _pad: 0,
+        };
+        // SAFETY: blaze_frame takes FrameArgs of the current state; `out`
+        // holds PARTICLE_BYTES for each of its particles.
+        unsafe { self.launch(self.kernel(Family::Frame), grid_for(self.n), a) }.map_err(e)?;
+        out.download(&self.stream).map_err(e)
     }
 
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {

@@ -160,6 +160,12 @@ pub trait Backend {
     fn trace(&mut self, ids: &[u32]) -> Result<Vec<ParticleRow>>;
     /// The particle in a state slot (as [`StepStats`] reports them).
     fn row_at_slot(&mut self, slot: u64) -> Result<ParticleRow>;
+    /// The live view's particle arrays, quantized where the state lives
+    /// ([`blaze_kernels::frame`]): `PARTICLE_BYTES` a particle in the
+    /// frame's layout and id order, positions over `domain`, speeds over
+    /// `[0, max_speed]`. Cheaper than a snapshot: no f64 rows, no sort,
+    /// and on the GPU one copy of 14 bytes a particle.
+    fn frame_arrays(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<Vec<u8>>;
     fn phase_times(&self) -> PhaseTimes;
     fn reset_phase_times(&mut self);
     /// Steering: opens every mesh gate now, whatever time the scene gave

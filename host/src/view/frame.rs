@@ -37,15 +37,11 @@ pub const MAGIC: [u8; 4] = *b"BLZ1";
 pub const VERSION: u16 = 2;
 /// Bytes before the particle arrays.
 pub const HEADER_BYTES: usize = 104;
-/// Bytes per particle: 3 positions, 4 orientation bytes, a type, a speed.
-pub const PARTICLE_BYTES: usize = 14;
-/// The type a removed (discharged) particle is sent with.
-pub const HIDDEN_TYPE: u16 = u16::MAX;
+use blaze_kernels::frame::{frame_type, quantize_axis, quantize_quat, STEPS_U16};
+pub use blaze_kernels::frame::{HIDDEN_TYPE, PARTICLE_BYTES};
 
 const FLAG_DISCHARGE: u16 = 1;
 const FLAG_PAUSED: u16 = 2;
-/// Steps of a quantized position axis or speed.
-const STEPS_U16: f64 = 65535.0;
 
 /// Mass out of the bed and its rate, in a scene with a discharge plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -76,10 +72,7 @@ impl FrameParticle {
         FrameParticle {
             pos: r.pos,
             quat: r.quat,
-            ptype: u16::try_from(r.ptype)
-                .ok()
-                .filter(|&t| t != HIDDEN_TYPE)
-                .unwrap_or(HIDDEN_TYPE),
+            ptype: frame_type(r.ptype),
             speed: (vx * vx + vy * vy + vz * vz).sqrt() as f32,
         }
     }
@@ -101,7 +94,23 @@ pub struct Frame {
     pub paused: bool,
     /// The box positions are quantized over (the model's domain).
     pub domain: ([f64; 3], [f64; 3]),
+    /// The particles, in id order; empty where `packed` holds them.
     pub particles: Vec<FrameParticle>,
+    /// The particles already quantized (by the GPU), in place of
+    /// `particles`.
+    pub packed: Option<PackedParticles>,
+}
+
+/// A frame's particle arrays as the encoding lays them out (positions,
+/// orientations, types, speeds; each in id order), quantized by
+/// [`blaze_kernels::frame`] where the state lives.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PackedParticles {
+    pub n: usize,
+    /// The speed the largest quantized speed stands for.
+    pub max_speed: f32,
+    /// `PARTICLE_BYTES * n` bytes.
+    pub bytes: Vec<u8>,
 }
 
 /// What [`decode`] gives back: the frame, quantized.
@@ -140,24 +149,6 @@ pub enum FrameError {
     },
 }
 
-fn quantize_axis(x: f64, lo: f64, hi: f64) -> u16 {
-    let span = hi - lo;
-    if !(span > 0.0) {
-        return 0;
-    }
-    // NaN clamps to 0 too: `clamp` keeps NaN, the cast turns it into 0.
-    ((x - lo) / span * STEPS_U16).round().clamp(0.0, STEPS_U16) as u16
-}
-
-fn quantize_quat(q: [f64; 4]) -> [i8; 4] {
-    let n = q.iter().map(|c| c * c).sum::<f64>().sqrt();
-    if !(n > 0.0) {
-        return [127, 0, 0, 0];
-    }
-    let sign = if q[0] < 0.0 { -1.0 } else { 1.0 };
-    q.map(|c| (sign * c / n * 127.0).round().clamp(-127.0, 127.0) as i8)
-}
-
 fn put_f64(out: &mut Vec<u8>, v: f64) {
     out.extend_from_slice(&v.to_le_bytes());
 }
@@ -168,8 +159,16 @@ fn put_f32x3(out: &mut Vec<u8>, v: [f64; 3]) {
 }
 
 impl Frame {
+    /// The particles in the frame.
+    pub fn n_particles(&self) -> usize {
+        self.packed.as_ref().map_or(self.particles.len(), |p| p.n)
+    }
+
     /// The largest speed, the scale of the quantized speeds.
     fn max_speed(&self) -> f32 {
+        if let Some(p) = &self.packed {
+            return p.max_speed;
+        }
         self.particles
             .iter()
             .map(|p| p.speed)
@@ -208,7 +207,7 @@ impl Frame {
         out.extend_from_slice(&max_speed.to_le_bytes());
         // More than u32::MAX particles cannot be in a model (indices are
         // 32-bit), so the count fits.
-        let n = self.particles.len().div_ceil(stride);
+        let n = self.n_particles().div_ceil(stride);
         out.extend_from_slice(&(n as u32).to_le_bytes());
         out.extend_from_slice(&(stride as u32).to_le_bytes());
     }
@@ -222,7 +221,7 @@ impl Frame {
     /// whole frame fits, or the budget is below even one particle's).
     pub fn stride_for(&self, budget: usize) -> usize {
         let room = budget.saturating_sub(HEADER_BYTES) / PARTICLE_BYTES;
-        self.particles.len().div_ceil(room.max(1)).max(1)
+        self.n_particles().div_ceil(room.max(1)).max(1)
     }
 
     /// Every k-th particle, k the [`Frame::stride_for`] `budget`.
@@ -231,6 +230,9 @@ impl Frame {
     }
 
     fn encode_strided(&self, stride: usize) -> Vec<u8> {
+        if let Some(p) = &self.packed {
+            return self.encode_packed(p, stride);
+        }
         let kept = || self.particles.iter().step_by(stride);
         let n = self.particles.len().div_ceil(stride);
         let mut out = Vec::with_capacity(HEADER_BYTES + PARTICLE_BYTES * n);
@@ -251,6 +253,23 @@ impl Frame {
         for p in kept() {
             let s = quantize_axis(f64::from(p.speed), 0.0, f64::from(max_speed));
             out.extend_from_slice(&s.to_le_bytes());
+        }
+        out
+    }
+
+    /// [`Self::encode_strided`] of packed particles: every `stride`-th
+    /// entry of each array.
+    fn encode_packed(&self, p: &PackedParticles, stride: usize) -> Vec<u8> {
+        let n = p.n.div_ceil(stride);
+        let mut out = Vec::with_capacity(HEADER_BYTES + PARTICLE_BYTES * n);
+        self.encode_header(&mut out, p.max_speed, stride);
+        let mut at = 0;
+        for width in [6, 4, 2, 2] {
+            let array = p.bytes.get(at..at + width * p.n).unwrap_or(&[]);
+            for entry in array.chunks(width).step_by(stride) {
+                out.extend_from_slice(entry);
+            }
+            at += width * p.n;
         }
         out
     }
@@ -398,6 +417,7 @@ mod tests {
             paused: true,
             domain: ([0.0, 0.0, 0.0], [0.2, 0.2, 0.4]),
             particles,
+            packed: None,
         }
     }
 
@@ -435,6 +455,29 @@ mod tests {
             assert!((d.speeds[i] - p.speed).abs() <= d.max_speed / 65535.0 + 1e-6);
             assert_eq!(d.types[i], p.ptype);
         }
+    }
+
+    /// A frame whose particles came packed encodes, whole and decimated,
+    /// byte for byte as the same particles encoded from their rows.
+    #[test]
+    fn packed_particles_encode_as_their_rows() {
+        let f = sample();
+        let whole = f.encode();
+        let n = f.particles.len();
+        let packed = Frame {
+            particles: Vec::new(),
+            packed: Some(PackedParticles {
+                n,
+                max_speed: decode(&whole).unwrap().max_speed,
+                bytes: whole[HEADER_BYTES..].to_vec(),
+            }),
+            ..f.clone()
+        };
+        assert_eq!(packed.n_particles(), n);
+        assert_eq!(packed.encode(), whole);
+        let budget = HEADER_BYTES + PARTICLE_BYTES * 12;
+        assert_eq!(packed.stride_for(budget), 5);
+        assert_eq!(packed.encode_decimated(budget), f.encode_decimated(budget));
     }
 
     #[test]

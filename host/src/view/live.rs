@@ -7,10 +7,10 @@
 //! server wants one (a viewer is connected and the frame interval passed),
 //! and a paused run waits here, between two steps, for a resume or a step.
 //! Inspected particles are read and answered between steps too, only
-//! when a viewer has asked. Reading a frame back costs the run (10^6
-//! particles: a snapshot and its sort, every step when steps are slower
-//! than the frame interval), so frames are also spaced so that building
-//! them takes at most [`FRAME_SHARE`] of the run's wall time.
+//! when a viewer has asked. The backend quantizes a frame's particles
+//! where its state lives (on the GPU, one copy of 14 bytes a particle),
+//! and frames are spaced so that building them takes at most
+//! [`FRAME_SHARE`] of the run's wall time.
 
 use std::io::Write;
 use std::path::Path;
@@ -21,7 +21,7 @@ use crate::engine::run::{write_final, Observer};
 use crate::error::{Error, Result};
 
 use super::command::Command;
-use super::frame::{DischargeReading, Frame, FrameParticle};
+use super::frame::{DischargeReading, Frame, PackedParticles};
 use super::inspect::particle_json;
 use super::ViewServer;
 
@@ -88,14 +88,17 @@ impl LiveView {
         self.built
     }
 
-    /// The frame of the backend's current state.
+    /// The frame of the backend's current state, its particles quantized
+    /// by the backend.
     fn frame(&mut self, b: &mut dyn Backend, step: u64) -> Result<Frame> {
         let s = b.stats()?;
-        let rows = b.snapshot()?;
+        let max_speed = s.max_speed as f32;
+        let n = b.n_particles();
+        let bytes = b.frame_arrays(self.domain, max_speed)?;
         let (t0, s0) = self.last;
         let dt = t0.elapsed().as_secs_f64();
         let rate = if dt > 0.0 && step > s0 {
-            (step - s0) as f64 * rows.len() as f64 / dt
+            (step - s0) as f64 * n as f64 / dt
         } else {
             0.0
         };
@@ -112,7 +115,12 @@ impl LiveView {
             gravity: self.gravity,
             paused: self.paused,
             domain: self.domain,
-            particles: rows.iter().map(FrameParticle::from_row).collect(),
+            particles: Vec::new(),
+            packed: Some(PackedParticles {
+                n,
+                max_speed,
+                bytes,
+            }),
         })
     }
 

@@ -69,6 +69,7 @@ pub fn replay_frame(dir: &Path) -> Result<(Frame, ViewScene, Vec<ParticleRow>), 
         paused: true,
         domain: model.domain,
         particles,
+        packed: None,
     };
     Ok((frame, ViewScene::from_model(&model), rows))
 }

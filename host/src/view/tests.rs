@@ -50,6 +50,7 @@ fn frame(step: u64) -> Frame {
             ptype: 0,
             speed: 1.0,
         }],
+        packed: None,
     }
 }
 
