@@ -99,8 +99,7 @@ fn list_bytes<R: Scalar>(model: &Model) -> u64 {
 
 /// Per-particle bytes of a backend in precision `R`: the state and its
 /// sorted copy, the sums, the grid's keys, order and sort pairs, the
-/// store, the candidates, the neighbour list, and a snapshot's rows for
-/// the outputs.
+/// store, the candidates and the neighbour list.
 fn per_particle<R: Scalar>(model: &Model) -> u64 {
     let grid = (2 * size_of::<CellKey>() + 2 * size_of::<u32>()) as u64;
     2 * state_bytes::<R>()
@@ -109,8 +108,11 @@ fn per_particle<R: Scalar>(model: &Model) -> u64 {
         + store_bytes::<R>(model)
         + split_bytes::<R>(model)
         + list_bytes::<R>(model)
-        + size_of::<ParticleRow>() as u64
 }
+
+/// Per-particle bytes of a snapshot's rows, which the outputs take on the
+/// host (never on the device).
+const ROW_BYTES: u64 = size_of::<ParticleRow>() as u64;
 
 /// The grid's cell tables (start and end, and on the device the counts).
 fn cell_bytes(model: &Model, tables: u64) -> u64 {
@@ -127,13 +129,15 @@ pub fn estimate(model: &Model, device: Device, precision: Precision) -> Estimate
     };
     match device {
         Device::Cpu | Device::Auto => Estimate {
-            host: n.saturating_mul(cpu).saturating_add(cell_bytes(model, 2)),
+            host: n
+                .saturating_mul(cpu + ROW_BYTES)
+                .saturating_add(cell_bytes(model, 2)),
             device: 0,
         },
         Device::Gpu => Estimate {
             // The host keeps a state to upload and read back, and a grid.
             host: n
-                .saturating_mul(state_bytes::<f32>() + size_of::<ParticleRow>() as u64)
+                .saturating_mul(state_bytes::<f32>() + ROW_BYTES)
                 .saturating_add(cell_bytes(model, 2)),
             device: n
                 .saturating_mul(per_particle::<f32>(model))
