@@ -7,6 +7,7 @@
 //! would have encoded from the same state, up to the f32 sum of a
 //! compensated position.
 
+use crate::forces::StateView;
 use crate::math::{Rotation, Scalar, Vector3, Q, V3};
 
 /// Steps of a quantized position axis or speed.
@@ -74,13 +75,13 @@ pub struct FrameEntry {
     pub speed: u16,
 }
 
-/// A particle at `pos` turned by `quat`, moving at `vel`, in the domain
-/// `lo`..`hi`, its speed over `[0, max_speed]`.
+/// A particle at `pos` turned by `quat`, moving at `speed`, in the
+/// domain `lo`..`hi`, its speed over `[0, max_speed]`.
 #[inline(always)]
 pub fn frame_entry<R: Scalar>(
     pos: V3<R>,
     quat: Q<R>,
-    vel: V3<R>,
+    speed: R,
     ptype: u32,
     (lo, hi): (V3<R>, V3<R>),
     max_speed: R,
@@ -91,8 +92,35 @@ pub fn frame_entry<R: Scalar>(
         pos: [0, 1, 2].map(|a| quantize_axis(p[a], l[a], h[a])),
         quat: quantize_quat(quat.wxyz()),
         ptype: frame_type(ptype),
-        speed: quantize_axis(vel.length(), R::ZERO, max_speed),
+        speed: quantize_axis(speed, R::ZERO, max_speed),
     }
+}
+
+/// Slot `i` of a state of `n` particles (its compensated position
+/// `pos + carry`) as its bytes in the frame's arrays, each with its
+/// offset; `None` where the slot is past the state or its id past `n`.
+#[inline(always)]
+pub fn slot_bytes<R: Scalar>(
+    i: usize,
+    s: &StateView<'_, R>,
+    carry: &[V3<R>],
+    bounds: (V3<R>, V3<R>),
+    max_speed: R,
+) -> Option<[(usize, u8); PARTICLE_BYTES]> {
+    let n = s.pos.len();
+    let id = *s.id.get(i)? as usize;
+    if id >= n {
+        return None;
+    }
+    let e = frame_entry(
+        *s.pos.get(i)? + *carry.get(i)?,
+        *s.quat.get(i)?,
+        s.vel.get(i)?.length(),
+        *s.ptype.get(i)?,
+        bounds,
+        max_speed,
+    );
+    Some(e.bytes_at(id, n))
 }
 
 impl FrameEntry {

@@ -16,7 +16,7 @@ use crate::args::{
 };
 use crate::discharge::discharge_particle;
 use crate::forces::{particle_contacts, world_contacts, ParticleAos, Unsorted};
-use crate::frame::frame_entry;
+use crate::frame::slot_bytes;
 use crate::grid::hash_position;
 use crate::history::NoMemory;
 use crate::integrate::{drift_compensated, kick_particle};
@@ -135,21 +135,11 @@ entries!([] entry "blaze_discharge" (a: DriftArgs) {
 entries!([] entry "blaze_frame" (a: FrameArgs) {
     let s = a.state;
     let Some(i) = item(s.n) else { return };
-    let id = *s.id.at(i) as usize;
-    let n = s.n as usize;
-    if id >= n {
+    let bounds = (Vec3::from_array(a.lo), Vec3::from_array(a.hi));
+    let Some(bytes) = slot_bytes(i, &s.view(), s.carry.slice(s.n), bounds, a.max_speed) else {
         return;
-    }
-    let (lo, hi) = (Vec3::from_array(a.lo), Vec3::from_array(a.hi));
-    let e = frame_entry(
-        *s.pos.at(i) + *s.carry.at(i),
-        *s.quat.at(i),
-        *s.vel.at(i),
-        *s.ptype.at(i),
-        (lo, hi),
-        a.max_speed,
-    );
-    for (k, b) in e.bytes_at(id, n) {
+    };
+    for (k, b) in bytes {
         *a.out.at(k) = b;
     }
 });

@@ -14,7 +14,7 @@ use blaze_kernels::forces::{
     world_contacts, CandidateRows, ContactSum, MeshView, PairForce, PairInputs, StateView,
     WorldInputs, MAX_CANDIDATES,
 };
-use blaze_kernels::frame::{frame_entry, PARTICLE_BYTES};
+use blaze_kernels::frame::{slot_bytes, PARTICLE_BYTES};
 use blaze_kernels::history::{NoMemory, Row};
 use blaze_kernels::integrate::{acceleration, drift_compensated, kick_particle};
 use blaze_kernels::neighbours::{build_row, moved_beyond, NeighbourView, ROW_WIDTH};
@@ -654,17 +654,16 @@ impl<R: Scalar> Backend for CpuBackend<R> {
     }
 
     fn frame_arrays(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<Vec<u8>> {
-        let s = &self.state;
-        let n = s.len();
+        let n = self.state.len();
         let mut out = vec![0u8; PARTICLE_BYTES * n];
         let v3 = blaze_kernels::math::v3::<R>;
         let bounds = (v3(domain.0), v3(domain.1));
         let max_speed = R::lit(f64::from(max_speed));
-        for i in 0..n {
-            let id = s.id[i] as usize;
-            let pos = s.pos[i] + s.pos_carry[i];
-            let e = frame_entry(pos, s.quat[i], s.vel[i], s.ptype[i], bounds, max_speed);
-            for (k, b) in e.bytes_at(id, n) {
+        let view = self.view();
+        for bytes in
+            (0..n).filter_map(|i| slot_bytes(i, &view, &self.state.pos_carry, bounds, max_speed))
+        {
+            for (k, b) in bytes {
                 if let Some(o) = out.get_mut(k) {
                     *o = b;
                 }

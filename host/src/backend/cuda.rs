@@ -1270,9 +1270,8 @@ impl Backend for CudaBackend {
     }
 
     fn frame_arrays(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<Vec<u8>> {
-        let bytes = PARTICLE_BYTES * self.n;
-        if self.frame_out.as_ref().map(DeviceBuf::len) != Some(bytes) {
-            let buf = DeviceBuf::zeros(&self.stream, bytes)
+        if self.frame_out.is_none() {
+            let buf = DeviceBuf::zeros(&self.stream, PARTICLE_BYTES * self.n)
                 .map_err(|err| self.launch_error("the live view's frame", err))?;
             self.frame_out = Some(buf);
         }

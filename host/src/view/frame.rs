@@ -37,8 +37,9 @@ pub const MAGIC: [u8; 4] = *b"BLZ1";
 pub const VERSION: u16 = 2;
 /// Bytes before the particle arrays.
 pub const HEADER_BYTES: usize = 104;
-use blaze_kernels::frame::{frame_type, quantize_axis, quantize_quat, STEPS_U16};
+use blaze_kernels::frame::{frame_entry, frame_type, STEPS_U16};
 pub use blaze_kernels::frame::{HIDDEN_TYPE, PARTICLE_BYTES};
+use glam::{DQuat, DVec3};
 
 const FLAG_DISCHARGE: u16 = 1;
 const FLAG_PAUSED: u16 = 2;
@@ -233,26 +234,31 @@ impl Frame {
         if let Some(p) = &self.packed {
             return self.encode_packed(p, stride);
         }
-        let kept = || self.particles.iter().step_by(stride);
         let n = self.particles.len().div_ceil(stride);
-        let mut out = Vec::with_capacity(HEADER_BYTES + PARTICLE_BYTES * n);
         let max_speed = self.max_speed();
+        let bounds = (
+            DVec3::from_array(self.domain.0),
+            DVec3::from_array(self.domain.1),
+        );
+        let mut out = Vec::with_capacity(HEADER_BYTES + PARTICLE_BYTES * n);
         self.encode_header(&mut out, max_speed, stride);
-        let (lo, hi) = self.domain;
-        for p in kept() {
-            for a in 0..3 {
-                out.extend_from_slice(&quantize_axis(p.pos[a], lo[a], hi[a]).to_le_bytes());
+        out.resize(HEADER_BYTES + PARTICLE_BYTES * n, 0);
+        let arrays = &mut out[HEADER_BYTES..];
+        for (k, p) in self.particles.iter().step_by(stride).enumerate() {
+            let [w, x, y, z] = p.quat;
+            let e = frame_entry(
+                DVec3::from_array(p.pos),
+                DQuat::from_xyzw(x, y, z, w),
+                f64::from(p.speed),
+                u32::from(p.ptype),
+                bounds,
+                f64::from(max_speed),
+            );
+            for (at, b) in e.bytes_at(k, n) {
+                if let Some(o) = arrays.get_mut(at) {
+                    *o = b;
+                }
             }
-        }
-        for p in kept() {
-            out.extend(quantize_quat(p.quat).map(|c| c as u8));
-        }
-        for p in kept() {
-            out.extend_from_slice(&p.ptype.to_le_bytes());
-        }
-        for p in kept() {
-            let s = quantize_axis(f64::from(p.speed), 0.0, f64::from(max_speed));
-            out.extend_from_slice(&s.to_le_bytes());
         }
         out
     }
