@@ -9,7 +9,7 @@ G="${G:-.gpu}"
 cargo build --release -q
 mkdir -p "$G"
 cp target/release/blaze "$G/blaze"
-for t in validate physics agreement ptx polyhedra mesh failure_modes dynamic restart history patch frame; do
+for t in validate physics agreement ptx polyhedra mesh failure_modes dynamic restart history patch frame onset; do
   exe=$(cargo test --release --no-run --test "$t" --message-format=json 2>/dev/null | python3 -c '
 import json, sys
 for line in sys.stdin:

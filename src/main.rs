@@ -237,6 +237,11 @@ enum Command {
         /// 0.45 of it. Prints the steps per rebuild.
         #[arg(long, default_value_t = 0.0)]
         skin: f64,
+        /// Where contacts of spheres begin and end: in_step (the window,
+        /// the scene default) or at_step (the paper's law; the sphere
+        /// passes compiled without near contacts).
+        #[arg(long, default_value = "in_step")]
+        contact_onset: String,
     },
 }
 
@@ -754,6 +759,14 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             for law in model.describe_laws() {
                 println!("  contact {law}");
             }
+            println!(
+                "  contact onset: {}",
+                if model.flags.at_step {
+                    "at steps (simulation.contact_onset = \"at_step\": eq. 2 at each step, no near contacts)"
+                } else {
+                    "inside steps (the law's mean over the part of a step a sphere contact touches)"
+                }
+            );
             println!("  memory: {}", memory_words(&model, precision));
             if model.lists() {
                 let r_min = model
@@ -827,8 +840,18 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
             narrow_phase,
             tangential,
             skin,
+            contact_onset,
         } => {
             let device: Device = device.parse()?;
+            let at_step = match contact_onset.as_str() {
+                "in_step" => false,
+                "at_step" => true,
+                _ => anyhow::bail!(blaze_host::Error::BadOption {
+                    option: "--contact-onset".into(),
+                    value: contact_onset,
+                    reason: "must be in_step or at_step".into()
+                }),
+            };
             if !(skin.is_finite() && skin >= 0.0) {
                 anyhow::bail!(blaze_host::Error::BadOption {
                     option: "--skin".into(),
@@ -895,6 +918,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                     narrow_phase,
                     law,
                     skin_radii: skin,
+                    at_step,
                 })?;
                 if r.device != last_device {
                     println!("device: {}", r.device);

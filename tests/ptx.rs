@@ -184,9 +184,16 @@ fn launch_bounds_sit_between_each_bounded_entrys_parameters_and_body() {
 #[ignore = "needs a CUDA GPU"]
 fn the_sphere_pass_fits_its_bounds_on_the_gpu() {
     use blaze_host::backend::cuda::{register_ptx, CudaBackend, Layout};
-    use blaze_host::tools::bench::{ablation_model, bench_model};
+    use blaze_host::tools::bench::{
+        ablation_model, bench_model, bench_model_onset, BenchLaw, BenchShape, Packing,
+    };
     register_ptx(ptx::PTX, ptx::PTX_DYNAMIC);
-    for model in [bench_model(1000), ablation_model(1000)] {
+    let (sphere, loose, viscous) = (BenchShape::Sphere, Packing::Loose, BenchLaw::Viscous);
+    for model in [
+        bench_model(1000),
+        ablation_model(1000),
+        bench_model_onset(1000, sphere, loose, viscous, 0.0, true),
+    ] {
         let model = model.expect("bench scene");
         let b = CudaBackend::new(&model, Layout::Sorted).expect("backend");
         let (k, regs, blocks) = b.occupancy(Family::Contacts).expect("occupancy");

@@ -209,7 +209,8 @@ pub struct PairTables {
     pub n_shapes: u32,
     pub dt: f32,
     pub grid: GridParams<f32>,
-    pub _pad: u32,
+    /// [`PairInputs::window_dt`].
+    pub window_dt: f32,
 }
 
 impl PairTables {
@@ -226,6 +227,7 @@ impl PairTables {
             shapes: self.shapes.slice(self.n_shapes),
             n_types: self.n_types,
             dt: self.dt,
+            window_dt: self.window_dt,
             neighbours: NeighbourView::NONE,
         }
     }
@@ -317,7 +319,10 @@ pub struct WorldArgs {
     pub n_mesh_items: u32,
     pub drag: f32,
     pub dt: f32,
+    /// [`WorldInputs::window_dt`].
+    pub window_dt: f32,
     pub mesh_grid: GridParams<f32>,
+    pub _pad: u32,
 }
 
 impl WorldArgs {
@@ -340,6 +345,7 @@ impl WorldArgs {
             n_types: self.n_types,
             drag: self.drag,
             dt: self.dt,
+            window_dt: self.window_dt,
         }
     }
 }

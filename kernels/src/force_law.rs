@@ -98,7 +98,13 @@ pub const NEAR_MARGIN: f64 = 0.05;
 /// is at the step (touching for the whole step when `depth > 0`).
 #[inline(always)]
 pub fn window<R: Scalar>(depth: R, vn: R, dt: R) -> Window<R> {
-    let half = vn.abs() * dt * R::HALF;
+    // No sweep at dt = 0 (so a pass compiled without the window folds
+    // the rest away).
+    let half = if dt > R::ZERO {
+        vn.abs() * dt * R::HALF
+    } else {
+        R::ZERO
+    };
     if depth > R::ZERO && depth >= half {
         Window::Whole
     } else if depth > -half {

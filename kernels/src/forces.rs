@@ -214,6 +214,11 @@ pub struct PairInputs<'a, R: Scalar> {
     pub shapes: &'a [ConvexShape<R>],
     pub n_types: u32,
     pub dt: R,
+    /// The step over which contacts of spheres that begin or end inside
+    /// it take the law's mean ([`window`](crate::force_law::window)): `dt`,
+    /// or 0 for a scene whose contacts begin and end at steps
+    /// (`contact_onset = "at_step"`, the paper's law).
+    pub window_dt: R,
     /// The neighbour list, or [`NeighbourView::NONE`]: the 27 cells.
     pub neighbours: NeighbourView<'a, R>,
 }
@@ -230,6 +235,9 @@ pub struct WorldInputs<'a, R: Scalar> {
     pub n_types: u32,
     pub drag: R,
     pub dt: R,
+    /// As [`PairInputs::window_dt`], for spheres on planes and mesh
+    /// triangles.
+    pub window_dt: R,
 }
 
 /// Mesh walls: the triangles and their own grid. Cell `k` lists
@@ -679,13 +687,30 @@ impl<R: Scalar> ContactSum<R> {
     }
 }
 
+/// The step of the near contacts' window in a pass compiled with it: a
+/// pass with polyhedra reads the scene's onset (`window_dt`, 0 at steps);
+/// a sphere pass runs with the window only for scenes that keep it, so
+/// its window is the step itself, one value fewer to hold.
+#[inline(always)]
+fn onset_step<R: Scalar>(window_dt: R, dt: R, poly: bool) -> R {
+    if poly {
+        window_dt
+    } else {
+        dt
+    }
+}
+
 /// The contact of particle `j` on `b`: narrow phase, then the force law.
+/// `WINDOW`: near contacts of spheres are compiled in, over the inputs'
+/// [`window_dt`](PairInputs::window_dt); without it the pass is the
+/// paper's, contacts beginning and ending at steps.
 #[inline(always)]
 fn pair_on<
     R: Scalar,
     S: ParticleSource<R>,
     const FRICTION: bool,
     const POLY: bool,
+    const WINDOW: bool,
     M: ContactMemory<R>,
 >(
     b: &Body<'_, R>,
@@ -704,27 +729,43 @@ fn pair_on<
     // Spheres close at most at their centres' relative speed: within half
     // of what that sweeps in a step they are a near contact. The margin's
     // cap spares a pair further apart the read of particle 2's motion.
-    let spheres = b.ty.shape == SHAPE_SPHERE && type2.shape == SHAPE_SPHERE;
-    let window_dt = if spheres { inp.dt } else { R::ZERO };
+    let spheres = WINDOW && b.ty.shape == SHAPE_SPHERE && type2.shape == SHAPE_SPHERE;
+    let window_dt = if spheres {
+        onset_step(inp.window_dt, inp.dt, POLY)
+    } else {
+        R::ZERO
+    };
     let reach = b.ty.radius + type2.radius;
     let far = reach * R::lit(1.0 + NEAR_MARGIN);
     if spheres && !((pos2 - b.pos).length_squared() < far * far) {
         return None;
     }
-    let (v2, a2, w2) = src.motion(j)?;
+    let geom = |margin: R| {
+        narrow_phase::<R, POLY>(
+            b.pos,
+            b.ty,
+            b.rot,
+            pos2,
+            type2,
+            rot2,
+            inp.shapes,
+            b.i < j,
+            margin,
+        )
+    };
+    // Without the window the motion is read for touching pairs only.
+    let ((c, ill), (v2, a2, w2)) = if WINDOW {
+        let (v2, a2, w2) = src.motion(j)?;
+        let vel2 = predicted_velocity(v2, a2, inp.dt);
+        let cap = reach * R::lit(NEAR_MARGIN);
+        (
+            (geom(((b.vel - vel2).length() * window_dt * R::HALF).min(cap))?),
+            (v2, a2, w2),
+        )
+    } else {
+        (geom(R::ZERO)?, src.motion(j)?)
+    };
     let vel2 = predicted_velocity(v2, a2, inp.dt);
-    let margin = ((b.vel - vel2).length() * window_dt * R::HALF).min(reach * R::lit(NEAR_MARGIN));
-    let (c, ill) = narrow_phase::<R, POLY>(
-        b.pos,
-        b.ty,
-        b.rot,
-        pos2,
-        type2,
-        rot2,
-        inp.shapes,
-        b.i < j,
-        margin,
-    )?;
     let params = inp.pairs.get(pair_index(b.t, t2, inp.n_types))?;
     let vel12 = if FRICTION || POLY {
         point_velocity::<R, true>(b.vel, b.w, b.pos, c.point)
@@ -768,14 +809,16 @@ fn pair_on<
 }
 
 /// Sum of the contact forces of every other particle on particle `i` (an
-/// index of `src`). `POLY`: the scene has polyhedra. `mem`: particle `i`'s
-/// contact store, or [`NoMemory`].
+/// index of `src`). `POLY`: the scene has polyhedra. `WINDOW`: near
+/// contacts of spheres are compiled in ([`PairInputs::window_dt`]).
+/// `mem`: particle `i`'s contact store, or [`NoMemory`].
 #[inline(always)]
 pub fn particle_contacts<
     R: Scalar,
     S: ParticleSource<R>,
     const FRICTION: bool,
     const POLY: bool,
+    const WINDOW: bool,
     M: ContactMemory<R>,
 >(
     i: usize,
@@ -792,7 +835,7 @@ pub fn particle_contacts<
         if j == i {
             return;
         }
-        if let Some(p) = pair_on::<R, S, FRICTION, POLY, M>(&b, j, src, inp, mem) {
+        if let Some(p) = pair_on::<R, S, FRICTION, POLY, WINDOW, M>(&b, j, src, inp, mem) {
             sum.add(&p);
         }
     });
@@ -845,7 +888,7 @@ pub fn particle_contacts_split<R: Scalar, S: ParticleSource<R>, const FRICTION: 
                 return;
             }
         }
-        if let Some(p) = pair_on::<R, S, FRICTION, true, _>(&b, j, src, inp, &mut NoMemory) {
+        if let Some(p) = pair_on::<R, S, FRICTION, true, true, _>(&b, j, src, inp, &mut NoMemory) {
             sum.add(&p);
         }
     });
@@ -871,7 +914,7 @@ pub fn candidate_contact<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
     inp: &PairInputs<'_, R>,
 ) -> PairForce<R> {
     Body::read::<S, true>(i, src, inp)
-        .and_then(|b| pair_on::<R, S, FRICTION, true, _>(&b, j, src, inp, &mut NoMemory))
+        .and_then(|b| pair_on::<R, S, FRICTION, true, true, _>(&b, j, src, inp, &mut NoMemory))
         .unwrap_or(PairForce::NONE)
 }
 
@@ -943,13 +986,15 @@ pub fn gather_contacts<R: Scalar, S: ParticleSource<R>, const FRICTION: bool>(
 /// particle contacts, or [`NoMemory`]. Wall contacts are keyed by plane
 /// (or the plane count plus the mesh triangle) and feature: 0 for a plane
 /// and a sphere, the polyhedron's vertex on a triangle, or a triangle edge
-/// after the vertices.
+/// after the vertices. `WINDOW`: near contacts of spheres are compiled in
+/// ([`WorldInputs::window_dt`]).
 #[inline(always)]
 pub fn world_contacts<
     R: Scalar,
     const FRICTION: bool,
     const DRAG: bool,
     const POLY: bool,
+    const WINDOW: bool,
     M: ContactMemory<R>,
 >(
     i: usize,
@@ -989,7 +1034,16 @@ pub fn world_contacts<
     // Planes and mesh triangles the sphere meets stand still (a moving
     // mesh moves between steps): a sphere closes on one at most at its
     // speed.
-    let margin = b.vel.length() * inp.dt * R::HALF;
+    let window_dt = if WINDOW {
+        onset_step(inp.window_dt, inp.dt, POLY)
+    } else {
+        R::ZERO
+    };
+    let margin = if WINDOW {
+        b.vel.length() * window_dt * R::HALF
+    } else {
+        R::ZERO
+    };
     for (w, plane) in inp.planes.iter().enumerate() {
         let Some(params) = inp.wall_params.get(wall_index(w, t1, inp.n_types)) else {
             continue;
@@ -1019,7 +1073,7 @@ pub fn world_contacts<
                 };
                 let key = wall_key(w as u32, 0);
                 wall_hit::<R, FRICTION, FRICTION, false, M>(
-                    &mut sum, c, key, &b, params, mem, b.dt,
+                    &mut sum, c, key, &b, params, mem, window_dt,
                 );
             }
         }
@@ -1049,7 +1103,7 @@ pub fn world_contacts<
                 };
                 let key = wall_key(item, 0);
                 wall_hit::<R, FRICTION, FRICTION, false, M>(
-                    &mut sum, c, key, &b, params, mem, b.dt,
+                    &mut sum, c, key, &b, params, mem, window_dt,
                 );
             }
         }

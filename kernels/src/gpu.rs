@@ -57,14 +57,19 @@ pub(crate) mod arch {
 /// Defines entry points whose one parameter is their family's argument
 /// block, once per subset of the listed flags (in the order of
 /// [`crate::registry::Flags::NAMES`]): each symbol gets `_name` for each
-/// flag set, and the bodies read each flag as a `const` boolean. Functions
+/// flag set, and the bodies read each flag as a `const` boolean; `+ "name"`
+/// after the list appends a flag set in every variant (the last of
+/// `NAMES`). Functions
 /// of one invocation share each variant's scope, so a parent can launch its
 /// own variant's child by name.
 macro_rules! entries {
-    ([$($flag:ident $name:literal),*] $($f:ident $base:literal ($a:ident: $args:ty) $body:block)+) => {
-        $crate::gpu::entries!(@split [] [] [$($flag $name),*] {$($f $base ($a: $args) $body)+});
+    ([$($flag:ident $name:literal),*] $(+ $last:literal)? $($f:ident $base:literal ($a:ident: $args:ty) $body:block)+) => {
+        $crate::gpu::entries!(@split [] [] [$($flag $name),*] [$($last)?] {$($f $base ($a: $args) $body)+});
     };
-    (@split [$($set:ident = $val:literal),*] $suffix:tt [] {$($f:ident $base:literal ($a:ident: $args:ty) $body:block)+}) => {
+    (@split [$($set:ident = $val:literal),*] [$($on:literal)*] [] [$($last:literal)?] $fns:tt) => {
+        $crate::gpu::entries!(@emit [$($set = $val),*] [$($on)* $($last)?] $fns);
+    };
+    (@emit [$($set:ident = $val:literal),*] $suffix:tt {$($f:ident $base:literal ($a:ident: $args:ty) $body:block)+}) => {
         const _: () = {
             $(
                 #[allow(dead_code)]
@@ -73,9 +78,9 @@ macro_rules! entries {
             $($crate::gpu::entry_fn!($suffix $f $base ($a: $args) $body);)+
         };
     };
-    (@split [$($set:ident = $val:literal),*] [$($on:literal)*] [$flag:ident $name:literal $(, $rf:ident $rn:literal)*] $fns:tt) => {
-        $crate::gpu::entries!(@split [$($set = $val,)* $flag = false] [$($on)*] [$($rf $rn),*] $fns);
-        $crate::gpu::entries!(@split [$($set = $val,)* $flag = true] [$($on)* $name] [$($rf $rn),*] $fns);
+    (@split [$($set:ident = $val:literal),*] [$($on:literal)*] [$flag:ident $name:literal $(, $rf:ident $rn:literal)*] $last:tt $fns:tt) => {
+        $crate::gpu::entries!(@split [$($set = $val,)* $flag = false] [$($on)*] [$($rf $rn),*] $last $fns);
+        $crate::gpu::entries!(@split [$($set = $val,)* $flag = true] [$($on)* $name] [$($rf $rn),*] $last $fns);
     };
 }
 pub(crate) use entries;
@@ -223,34 +228,56 @@ entries!([] entry "blaze_gather" (a: GridArgs) {
     *d.id.at(i) = *s.id.at(o);
 });
 
-entries!([FRICTION "friction", POLY "poly", HISTORY "history"] entry "blaze_contacts" (a: ContactArgs) {
+/// The flat contact pass of thread `i`; `WINDOW`: near contacts of
+/// spheres compiled in.
+#[inline(always)]
+unsafe fn contacts<
+    const FRICTION: bool,
+    const POLY: bool,
+    const HISTORY: bool,
+    const WINDOW: bool,
+>(
+    a: &ContactArgs,
+) {
     let Some(i) = item(a.state.n) else { return };
     let (view, inp) = (a.state.view(), a.tables.inputs());
     *a.sums.at(i) = if HISTORY {
-        particle_contacts::<f32, _, FRICTION, POLY, _>(i, &view, &inp, &mut a.history.row(i, 0))
+        let mut row = a.history.row(i, 0);
+        particle_contacts::<f32, _, FRICTION, POLY, WINDOW, _>(i, &view, &inp, &mut row)
     } else {
-        particle_contacts::<f32, _, FRICTION, POLY, _>(i, &view, &inp, &mut NoMemory)
+        particle_contacts::<f32, _, FRICTION, POLY, WINDOW, _>(i, &view, &inp, &mut NoMemory)
     };
+}
+
+entries!([FRICTION "friction", POLY "poly", HISTORY "history"] entry "blaze_contacts" (a: ContactArgs) {
+    contacts::<FRICTION, POLY, HISTORY, true>(&a);
+});
+
+// Spheres whose contacts begin and end at steps (`Flags::AT_STEP`).
+entries!([FRICTION "friction", HISTORY "history"] + "at_step" entry "blaze_contacts" (a: ContactArgs) {
+    contacts::<FRICTION, false, HISTORY, false>(&a);
 });
 
 // Frictionless contacts with the state left in scene order: thread `i` is
 // particle `i`, neighbours are reached through the sort permutation.
-entries!([] entry "blaze_contacts_unsorted" (a: ContactArgs) {
+entries!([AT_STEP "at_step"] entry "blaze_contacts_unsorted" (a: ContactArgs) {
     let Some(i) = item(a.state.n) else { return };
     let src = Unsorted {
         state: a.state.view(),
         order: a.order.slice(a.state.n),
     };
     let inp = a.tables.inputs();
-    *a.sums.at(i) = particle_contacts::<f32, _, false, false, _>(i, &src, &inp, &mut NoMemory);
+    *a.sums.at(i) =
+        particle_contacts::<f32, _, false, false, { !AT_STEP }, _>(i, &src, &inp, &mut NoMemory);
 });
 
 // Frictionless contacts reading an array-of-structures copy of the state.
-entries!([] entry "blaze_contacts_aos" (a: ContactArgs) {
+entries!([AT_STEP "at_step"] entry "blaze_contacts_aos" (a: ContactArgs) {
     let Some(i) = item(a.state.n) else { return };
     let src: &[ParticleAos<f32>] = a.aos.slice(a.state.n);
     let inp = a.tables.inputs();
-    *a.sums.at(i) = particle_contacts::<f32, _, false, false, _>(i, &src, &inp, &mut NoMemory);
+    *a.sums.at(i) =
+        particle_contacts::<f32, _, false, false, { !AT_STEP }, _>(i, &src, &inp, &mut NoMemory);
 });
 
 entries!([] entry "blaze_pack_aos" (a: ContactArgs) {
@@ -265,20 +292,39 @@ entries!([] entry "blaze_pack_aos" (a: ContactArgs) {
     };
 });
 
-// With a contact store, the last pass over a particle's contacts: it
-// continues the row where the particle contacts left it, and frees the rest.
-entries!([FRICTION "friction", DRAG "drag", POLY "poly", HISTORY "history"] entry "blaze_world" (a: WorldArgs) {
+/// The world pass of thread `i`. With a contact store, the last pass over
+/// a particle's contacts: it continues the row where the particle contacts
+/// left it, and frees the rest. `WINDOW`: near contacts of spheres
+/// compiled in.
+#[inline(always)]
+unsafe fn world<
+    const FRICTION: bool,
+    const DRAG: bool,
+    const POLY: bool,
+    const HISTORY: bool,
+    const WINDOW: bool,
+>(
+    a: &WorldArgs,
+) {
     let Some(i) = item(a.state.n) else { return };
     let inp = a.inputs();
     let out = a.sums.at(i);
     *out = if HISTORY {
         let mut row = a.history.row(i, (*out).records());
-        let sum = world_contacts::<f32, FRICTION, DRAG, POLY, _>(i, *out, &inp, &mut row);
+        let sum = world_contacts::<f32, FRICTION, DRAG, POLY, WINDOW, _>(i, *out, &inp, &mut row);
         row.close();
         sum
     } else {
-        world_contacts::<f32, FRICTION, DRAG, POLY, _>(i, *out, &inp, &mut NoMemory)
+        world_contacts::<f32, FRICTION, DRAG, POLY, WINDOW, _>(i, *out, &inp, &mut NoMemory)
     };
+}
+
+entries!([FRICTION "friction", DRAG "drag", POLY "poly", HISTORY "history"] entry "blaze_world" (a: WorldArgs) {
+    world::<FRICTION, DRAG, POLY, HISTORY, true>(&a);
+});
+
+entries!([FRICTION "friction", DRAG "drag", HISTORY "history"] + "at_step" entry "blaze_world" (a: WorldArgs) {
+    world::<FRICTION, DRAG, false, HISTORY, false>(&a);
 });
 
 // Without polyhedra, inertia is isotropic and needs no body frame.

@@ -26,14 +26,19 @@ impl Flags {
     pub const ROTATION: Flags = Flags(1 << 3);
     /// Some contact law has a tangential spring: the contact store.
     pub const HISTORY: Flags = Flags(1 << 4);
+    /// Contacts begin and end at steps (`contact_onset = "at_step"`): the
+    /// near contacts' window is compiled out. Spheres only: passes with
+    /// polyhedra read the onset at run time ([`Kernel::of`]).
+    pub const AT_STEP: Flags = Flags(1 << 5);
 
     /// Each flag with its symbol suffix, in the order suffixes are written.
-    pub const NAMES: [(Flags, &'static str); 5] = [
+    pub const NAMES: [(Flags, &'static str); 6] = [
         (Flags::FRICTION, "friction"),
         (Flags::DRAG, "drag"),
         (Flags::POLY, "poly"),
         (Flags::ROTATION, "rotation"),
         (Flags::HISTORY, "history"),
+        (Flags::AT_STEP, "at_step"),
     ];
 
     pub const fn contains(self, f: Flags) -> bool {
@@ -154,11 +159,17 @@ impl Family {
     /// The flags the family is compiled over.
     pub const fn varies(self) -> Flags {
         match self {
-            Family::Contacts => Flags::FRICTION.union(Flags::POLY).union(Flags::HISTORY),
+            Family::Contacts => Flags::FRICTION
+                .union(Flags::POLY)
+                .union(Flags::HISTORY)
+                .union(Flags::AT_STEP),
             Family::World => Flags::FRICTION
                 .union(Flags::DRAG)
                 .union(Flags::POLY)
-                .union(Flags::HISTORY),
+                .union(Flags::HISTORY)
+                .union(Flags::AT_STEP),
+            // The paper's ablations, of frictionless spheres.
+            Family::ContactsUnsorted | Family::ContactsAos => Flags::AT_STEP,
             // Without polyhedra the inertia is isotropic and needs no frame.
             Family::Kick => Flags::POLY.union(Flags::ROTATION),
             Family::SplitRows
@@ -188,11 +199,20 @@ pub struct Kernel {
 }
 
 impl Kernel {
-    /// The variant of `family` that a scene with `flags` runs.
+    /// The variant of `family` that a scene with `flags` runs. A pass with
+    /// polyhedra is compiled with the window and takes a scene's
+    /// `"at_step"` from its inputs' `window_dt` (0), which gives the same
+    /// forces: compiling the window out is worth it in the sphere passes,
+    /// not in passes as heavy as the polyhedra's, twice.
     pub const fn of(family: Family, flags: Flags) -> Kernel {
+        let f = flags.intersect(family.varies());
         Kernel {
             family,
-            flags: flags.intersect(family.varies()),
+            flags: if f.contains(Flags::POLY) {
+                f.without(Flags::AT_STEP)
+            } else {
+                f
+            },
         }
     }
 
@@ -219,7 +239,12 @@ impl Kernel {
         Family::ALL
             .into_iter()
             .filter(move |f| dynamic || !f.dynamic_only())
-            .flat_map(|f| f.varies().subsets().map(move |s| Kernel::of(f, s)))
+            .flat_map(|f| {
+                f.varies()
+                    .subsets()
+                    .filter(|s| !(s.contains(Flags::POLY) && s.contains(Flags::AT_STEP)))
+                    .map(move |s| Kernel::of(f, s))
+            })
     }
 }
 

@@ -18,6 +18,7 @@ use blaze_kernels::frame::{slot_bytes, PARTICLE_BYTES};
 use blaze_kernels::history::{NoMemory, Row};
 use blaze_kernels::integrate::{acceleration, drift_compensated, kick_particle};
 use blaze_kernels::neighbours::{build_row, moved_beyond, NeighbourView, ROW_WIDTH};
+use blaze_kernels::registry::Flags;
 use blaze_kernels::stats::{chunk_partial, StatsInputs, StatsPartial};
 use blaze_kernels::{with_flags, Scalar, Vector3, V3};
 use rayon::prelude::*;
@@ -343,7 +344,13 @@ impl<R: Scalar> CpuBackend<R> {
         if let Some(st) = &mut self.store {
             st.advance = advance;
         }
-        with_flags!(self.tables.flags; FRICTION, DRAG, POLY => self.forces_with::<FRICTION, DRAG, POLY>());
+        // AT_STEP is never set with POLY (`kernel_flags`).
+        let window = !self.tables.flags.contains(Flags::AT_STEP);
+        with_flags!(self.tables.flags; FRICTION, DRAG, POLY => if POLY || window {
+            self.forces_with::<FRICTION, DRAG, POLY, true>()
+        } else {
+            self.forces_with::<FRICTION, DRAG, false, false>()
+        });
         if let Some(st) = &mut self.store {
             std::mem::swap(&mut st.old, &mut st.new);
             st.remap = false;
@@ -374,6 +381,7 @@ impl<R: Scalar> CpuBackend<R> {
             shapes: &t.shapes,
             n_types: t.n_types(),
             dt: t.dt,
+            window_dt: t.window_dt,
             neighbours: self.lists.as_ref().map_or(NeighbourView::NONE, Lists::view),
         }
     }
@@ -395,34 +403,45 @@ impl<R: Scalar> CpuBackend<R> {
             n_types: t.n_types(),
             drag: t.drag,
             dt: t.dt,
+            window_dt: t.window_dt,
         }
     }
 
-    fn forces_with<const FRICTION: bool, const DRAG: bool, const POLY: bool>(&mut self) {
+    fn forces_with<const FRICTION: bool, const DRAG: bool, const POLY: bool, const WINDOW: bool>(
+        &mut self,
+    ) {
         let t = Instant::now();
         let mut sums = std::mem::take(&mut self.sums);
         let mut split = self.split.take();
         let mut store = self.store.take();
         match (&mut split, &mut store, POLY) {
-            (_, Some(st), _) => self.stored_contacts::<FRICTION, POLY>(&mut sums, st),
+            (_, Some(st), _) => self.stored_contacts::<FRICTION, POLY, WINDOW>(&mut sums, st),
             (Some(sp), None, true) => self.split_contacts::<FRICTION>(&mut sums, sp),
             _ => {
                 let (view, inp) = (self.view(), self.pair_inputs());
                 sums.par_iter_mut().enumerate().for_each(|(i, out)| {
-                    *out =
-                        particle_contacts::<R, _, FRICTION, POLY, _>(i, &view, &inp, &mut NoMemory)
+                    *out = particle_contacts::<R, _, FRICTION, POLY, WINDOW, _>(
+                        i,
+                        &view,
+                        &inp,
+                        &mut NoMemory,
+                    )
                 });
             }
         }
         let t2 = Instant::now();
         self.times.contact += t2 - t;
         match &mut store {
-            Some(st) => self.stored_world::<FRICTION, DRAG, POLY>(&mut sums, st),
+            Some(st) => self.stored_world::<FRICTION, DRAG, POLY, WINDOW>(&mut sums, st),
             None if self.tables.has_world() => {
                 let winp = self.world_inputs();
                 sums.par_iter_mut().enumerate().for_each(|(i, out)| {
-                    *out =
-                        world_contacts::<R, FRICTION, DRAG, POLY, _>(i, *out, &winp, &mut NoMemory)
+                    *out = world_contacts::<R, FRICTION, DRAG, POLY, WINDOW, _>(
+                        i,
+                        *out,
+                        &winp,
+                        &mut NoMemory,
+                    )
                 });
             }
             None => {}
@@ -432,27 +451,32 @@ impl<R: Scalar> CpuBackend<R> {
     }
 
     /// The flat contact pass with the contact store.
-    fn stored_contacts<const FRICTION: bool, const POLY: bool>(
+    fn stored_contacts<const FRICTION: bool, const POLY: bool, const WINDOW: bool>(
         &self,
         sums: &mut [ContactSum<R>],
         st: &mut Store<R>,
     ) {
         let (view, inp) = (self.view(), self.pair_inputs());
         st.each_row(&self.grid.order, sums, false, |i, out, row| {
-            *out = particle_contacts::<R, _, FRICTION, POLY, _>(i, &view, &inp, row);
+            *out = particle_contacts::<R, _, FRICTION, POLY, WINDOW, _>(i, &view, &inp, row);
         });
     }
 
     /// The world pass with the contact store: each particle's row goes on
     /// from its particle contacts, and is closed.
-    fn stored_world<const FRICTION: bool, const DRAG: bool, const POLY: bool>(
+    fn stored_world<
+        const FRICTION: bool,
+        const DRAG: bool,
+        const POLY: bool,
+        const WINDOW: bool,
+    >(
         &self,
         sums: &mut [ContactSum<R>],
         st: &mut Store<R>,
     ) {
         let winp = self.world_inputs();
         st.each_row(&self.grid.order, sums, true, |i, out, row| {
-            *out = world_contacts::<R, FRICTION, DRAG, POLY, _>(i, *out, &winp, row);
+            *out = world_contacts::<R, FRICTION, DRAG, POLY, WINDOW, _>(i, *out, &winp, row);
         });
     }
 

@@ -580,7 +580,9 @@ impl CudaBackend {
                 n_mesh_items: self.mesh.items.len() as u32,
                 drag: t.drag,
                 dt: t.dt,
+                window_dt: t.window_dt,
                 mesh_grid: t.mesh_grid,
+                _pad: 0,
             },
             kick: KickArgs {
                 state,
@@ -641,7 +643,7 @@ impl CudaBackend {
             n_shapes: self.tables.shapes.len() as u32,
             dt: self.tables.dt,
             grid,
-            _pad: 0,
+            window_dt: self.tables.window_dt,
         }
     }
 

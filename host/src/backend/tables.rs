@@ -28,6 +28,9 @@ pub struct Tables<R: Scalar> {
     pub gravity: V3<R>,
     pub drag: R,
     pub dt: R,
+    /// The step of the near contacts' window: `dt`, or 0 where contacts
+    /// begin and end at steps (`simulation.contact_onset = "at_step"`).
+    pub window_dt: R,
     /// Particles below it are counted as discharged (`count_discharge`)
     /// and removed (`remove`).
     pub discharge: Plane<R>,
@@ -52,6 +55,7 @@ impl<R: Scalar> Tables<R> {
             gravity: v3::<R>(model.gravity),
             drag: R::lit(model.drag),
             dt: R::lit(model.dt),
+            window_dt: R::lit(if model.flags.at_step { 0.0 } else { model.dt }),
             discharge,
             count_discharge,
             remove,
@@ -100,6 +104,8 @@ pub fn kernel_flags(f: &ModelFlags) -> Flags {
         (f.polyhedra, Flags::POLY),
         (f.rotation, Flags::ROTATION),
         (f.history, Flags::HISTORY),
+        // A pass with polyhedra takes the onset from `window_dt`.
+        (f.at_step && !f.polyhedra, Flags::AT_STEP),
     ]
     .into_iter()
     .filter(|(on, _)| *on)

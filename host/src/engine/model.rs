@@ -139,6 +139,9 @@ pub struct ModelFlags {
     pub polyhedra: bool,
     /// Some contact law has a tangential spring: the contact store.
     pub history: bool,
+    /// Contacts begin and end at steps (`simulation.contact_onset =
+    /// "at_step"`, the paper's law): no near contacts, no window.
+    pub at_step: bool,
 }
 
 /// The neighbour list (`grid.skin`, `grid.rebuild`,

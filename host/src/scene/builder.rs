@@ -604,6 +604,13 @@ impl SceneBuilder {
         self
     }
 
+    /// Contacts begin and end at steps (`simulation.contact_onset =
+    /// "at_step"`, the paper's law), instead of inside them.
+    pub fn contacts_at_step(mut self) -> Self {
+        self.simulation.set("contact_onset", "at_step");
+        self
+    }
+
     pub fn contact_slots(mut self, n: u64) -> Self {
         self.simulation.set("contact_slots", n);
         self

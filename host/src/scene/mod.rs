@@ -219,7 +219,12 @@ impl Resolver<'_> {
             rayleigh: laws.rayleigh(&types.types, &pair_params, &wall_params),
         };
         let time = self.time(&s.simulation, &contacts, opts)?;
-        contacts::step_dashpots(&mut pair_params, &mut wall_params, &types.types, time.dt);
+        // The paper's law at steps keeps eq. 2's closed-form dashpot: its
+        // rebound depends on where the onset falls, which no single
+        // correction can undo.
+        if !time.at_step {
+            contacts::step_dashpots(&mut pair_params, &mut wall_params, &types.types, time.dt);
+        }
         let neighbours = self.neighbours(&s.grid)?;
         let cell_size = self.cell_size(&s.grid, &types.types, neighbours.skin)?;
         let discharge = self.discharge(s.discharge.as_ref())?;
@@ -240,7 +245,7 @@ impl Resolver<'_> {
         };
         let output = self.output_plan(&s.output, &s.render, &cx)?;
 
-        let flags = flags(&pair_params, &wall_params, &placed, &types, time.drag);
+        let flags = flags(&pair_params, &wall_params, &placed, &types, &time);
         let model = Model {
             name: s
                 .simulation
@@ -286,7 +291,7 @@ fn flags(
     wall_params: &[blaze_kernels::params::ContactParams<f64>],
     placed: &particles::Placed,
     types: &types::Types,
-    drag: f64,
+    time: &simulation::Time,
 ) -> ModelFlags {
     let friction = pair_params
         .iter()
@@ -300,9 +305,10 @@ fn flags(
     let polyhedra = !types.shapes.is_empty();
     ModelFlags {
         friction,
-        drag: drag > 0.0,
+        drag: time.drag > 0.0,
         rotation: friction || spinning || polyhedra,
         polyhedra,
         history,
+        at_step: time.at_step,
     }
 }

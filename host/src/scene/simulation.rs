@@ -41,6 +41,9 @@ pub(super) struct SimulationSpec {
     /// The overlap guard's limit, a fraction of the radius.
     #[serde(default = "default_overlap_limit")]
     overlap_limit: f64,
+    /// `"in_step"` (the default) or `"at_step"`.
+    #[serde(default)]
+    contact_onset: Option<String>,
 }
 
 fn default_overlap_limit() -> f64 {
@@ -86,6 +89,8 @@ pub(super) struct Time {
     /// 0 when no law has history.
     pub(super) contact_slots: u32,
     pub(super) overlap_limit: f64,
+    /// Contacts begin and end at steps: no near contacts.
+    pub(super) at_step: bool,
 }
 
 /// The contact tables the critical step is taken over.
@@ -148,7 +153,22 @@ impl Resolver<'_> {
             steps,
             contact_slots: if history { sim.contact_slots } else { 0 },
             overlap_limit: self.positive("simulation.overlap_limit", sim.overlap_limit)?,
+            at_step: self.contact_onset(sim)?,
         })
+    }
+
+    /// Whether contacts begin and end at steps (`"at_step"`, the paper's
+    /// law) or inside them (`"in_step"`, the window of docs/physics.md).
+    fn contact_onset(&self, sim: &SimulationSpec) -> Result<bool> {
+        match sim.contact_onset.as_deref() {
+            None | Some("in_step") => Ok(false),
+            Some("at_step") => Ok(true),
+            Some(v) => Err(self.bad(
+                "simulation.contact_onset",
+                format!("{v:?}"),
+                "must be \"in_step\" or \"at_step\"",
+            )),
+        }
     }
 
     /// The narrow phase; with tangential history only the flat one, which

@@ -240,9 +240,25 @@ pub fn bench_model_skin(
     law: BenchLaw,
     skin_radii: f64,
 ) -> Result<Model> {
+    bench_model_onset(n, shape, packing, law, skin_radii, false)
+}
+
+/// [`bench_model_skin`] with contacts that begin and end at steps
+/// (`simulation.contact_onset = "at_step"`) where `at_step`.
+pub fn bench_model_onset(
+    n: usize,
+    shape: BenchShape,
+    packing: Packing,
+    law: BenchLaw,
+    skin_radii: f64,
+    at_step: bool,
+) -> Result<Model> {
     let mut scene = packing_with_law(n, shape, packing, law.contact(0.4));
     if skin_radii > 0.0 {
         scene = scene.skin(skin_radii * BENCH_RADIUS);
+    }
+    if at_step {
+        scene = scene.contacts_at_step();
     }
     parse_scene(
         &scene.to_toml(),
@@ -265,6 +281,8 @@ pub struct BenchSpec {
     pub law: BenchLaw,
     /// The neighbour list's skin in bounding radii (0: no list).
     pub skin_radii: f64,
+    /// Contacts begin and end at steps (`simulation.contact_onset`).
+    pub at_step: bool,
 }
 
 /// Runs `warmup` untimed steps, then `steps` timed ones. On the GPU the
@@ -283,15 +301,19 @@ pub fn run_bench(spec: &BenchSpec) -> Result<BenchResult> {
         narrow_phase,
         law,
         skin_radii,
+        at_step,
     } = *spec;
-    let model =
-        bench_model_skin(n, shape, packing, law, skin_radii)?.with_narrow_phase(narrow_phase)?;
+    let model = bench_model_onset(n, shape, packing, law, skin_radii, at_step)?
+        .with_narrow_phase(narrow_phase)?;
     let mut scene = format!("gravity packing, {}, {}", shape.label(), packing.label());
     if law != BenchLaw::Viscous {
         scene.push_str(&format!(", {}", law.label()));
     }
     if skin_radii > 0.0 {
         scene.push_str(&format!(", skin {skin_radii} r"));
+    }
+    if at_step {
+        scene.push_str(", at steps");
     }
     let on_gpu = device == Device::Gpu
         || (device == Device::Auto && precision == Precision::F32 && gpu_available());
