@@ -31,7 +31,7 @@ use blaze_kernels::shape::ConvexShape;
 use blaze_kernels::stats::StatsPartial;
 use cudarc::driver::{
     sys, CudaContext, CudaEvent, CudaFunction, CudaGraph, CudaModule, CudaStream, DeviceRepr,
-    DriverError, LaunchConfig, PushKernelArg,
+    DriverError, LaunchConfig, PinnedHostSlice, PushKernelArg,
 };
 use glam::{Quat, Vec3};
 
@@ -205,7 +205,9 @@ pub struct CudaBackend {
     /// The contact store, for scenes with tangential history.
     store: Option<DeviceStore>,
     /// The live view's quantized frame, allocated at the first.
-    frame_out: Option<DeviceBuf<u8>>,
+    /// The live view's frame on the device, and the page-locked host
+    /// memory it is read back through.
+    frame_out: Option<(DeviceBuf<u8>, PinnedHostSlice<u8>)>,
 }
 
 /// The contact store on the device: two sets of rows, `slots` records per
@@ -1272,16 +1274,16 @@ impl Backend for CudaBackend {
     }
 
     fn frame_arrays(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<Vec<u8>> {
-        if self.frame_out.is_none() {
-            let buf = DeviceBuf::zeros(&self.stream, PARTICLE_BYTES * self.n)
-                .map_err(|err| self.launch_error("the live view's frame", err))?;
-            self.frame_out = Some(buf);
-        }
+        let taken = self.frame_out.take();
         let e = |err| self.launch_error("the live view's frame", err);
-        let out = self
-            .frame_out
-            .as_ref()
-            .ok_or_else(|| Error::Backend("no frame buffer".into()))?;
+        let (out, mut host) = match taken {
+            Some(f) => f,
+            None => {
+                let buf = DeviceBuf::zeros(&self.stream, PARTICLE_BYTES * self.n).map_err(e)?;
+                let host = buf.pinned_host(&self.stream).map_err(e)?;
+                (buf, host)
+            }
+        };
         let f32x3 = |v: [f64; 3]| v.map(|c| c as f32);
         let a = FrameArgs {
             state: self.blocks().drift.state,
@@ -1294,7 +1296,9 @@ impl Backend for CudaBackend {
         // SAFETY: blaze_frame takes FrameArgs of the current state; `out`
         // holds PARTICLE_BYTES for each of its particles.
         unsafe { self.launch(self.kernel(Family::Frame), grid_for(self.n), a) }.map_err(e)?;
-        out.download(&self.stream).map_err(e)
+        let bytes = out.download_pinned(&self.stream, &mut host);
+        self.frame_out = Some((out, host));
+        bytes.map_err(|err| self.launch_error("the live view's frame", err))
     }
 
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {

@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use blaze_kernels::args::DevPtr;
 use bytemuck::Pod;
-use cudarc::driver::{CudaSlice, CudaStream, DevicePtr, DriverError};
+use cudarc::driver::{CudaSlice, CudaStream, DevicePtr, DriverError, PinnedHostSlice};
 
 pub struct DeviceBuf<T> {
     raw: CudaSlice<u8>,
@@ -61,6 +61,22 @@ impl<T: Pod> DeviceBuf<T> {
         Ok(out)
     }
 
+    /// Page-locked host memory the size of this buffer, for
+    /// [`Self::download_pinned`].
+    pub fn pinned_host(
+        &self,
+        stream: &Arc<CudaStream>,
+    ) -> Result<PinnedHostSlice<u8>, DriverError> {
+        // SAFETY: the memory is unset until a copy fills it, and it is read
+        // only after one (`download_pinned`). Not write-combined: the host
+        // reads it.
+        unsafe {
+            stream
+                .context()
+                .alloc_pinned_with_flags::<u8>(self.raw.len(), 0)
+        }
+    }
+
     /// Overwrites the array in place (its address stays, so captured graphs
     /// stay valid); `data` has at most `len` elements.
     pub fn write(&mut self, stream: &Arc<CudaStream>, data: &[T]) -> Result<(), DriverError> {
@@ -74,5 +90,20 @@ impl<T: Pod> DeviceBuf<T> {
 
     pub fn zero(&mut self, stream: &Arc<CudaStream>) -> Result<(), DriverError> {
         stream.memset_zeros(&mut self.raw)
+    }
+}
+
+impl DeviceBuf<u8> {
+    /// [`Self::download`] through `host` ([`Self::pinned_host`] of this
+    /// buffer): the copy runs at the link's speed, with no staging buffer
+    /// or page faults of the driver's, and one copy on the host.
+    pub fn download_pinned(
+        &self,
+        stream: &Arc<CudaStream>,
+        host: &mut PinnedHostSlice<u8>,
+    ) -> Result<Vec<u8>, DriverError> {
+        stream.memcpy_dtoh(&self.raw, host)?;
+        let bytes = host.as_slice()?;
+        Ok(bytes[..self.len.min(bytes.len())].to_vec())
     }
 }
