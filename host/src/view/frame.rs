@@ -269,6 +269,11 @@ impl Frame {
         let n = p.n.div_ceil(stride);
         let mut out = Vec::with_capacity(HEADER_BYTES + PARTICLE_BYTES * n);
         self.encode_header(&mut out, p.max_speed, stride);
+        if stride == 1 {
+            // Every entry: the arrays as they are.
+            out.extend_from_slice(p.bytes.get(..PARTICLE_BYTES * n).unwrap_or(&[]));
+            return out;
+        }
         let mut at = 0;
         for width in [6, 4, 2, 2] {
             let array = p.bytes.get(at..at + width * p.n).unwrap_or(&[]);
