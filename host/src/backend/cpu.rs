@@ -56,6 +56,8 @@ pub struct CpuBackend<R: Scalar> {
     times: PhaseTimes,
     /// The mesh walls' gates, which open between steps.
     mesh: MeshGrid,
+    /// The live view's arrays started and not yet taken.
+    frame: Option<Vec<u8>>,
 }
 
 /// Whether the CPU runs the dynamic narrow phase's split for `model`. With
@@ -199,6 +201,7 @@ impl<R: Scalar> CpuBackend<R> {
             lists: model.lists().then(|| Lists::new(model, n)),
             steps: model.start_step,
             times: PhaseTimes::default(),
+            frame: None,
             mesh: model.mesh_grid.clone(),
         };
         match &model.checkpoint {
@@ -677,7 +680,7 @@ impl<R: Scalar> Backend for CpuBackend<R> {
         Ok(step_stats(&total, n, self.steps, self.dt_f64))
     }
 
-    fn frame_arrays(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<Vec<u8>> {
+    fn frame_start(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<()> {
         let n = self.state.len();
         let mut out = vec![0u8; PARTICLE_BYTES * n];
         let v3 = blaze_kernels::math::v3::<R>;
@@ -693,7 +696,12 @@ impl<R: Scalar> Backend for CpuBackend<R> {
                 }
             }
         }
-        Ok(out)
+        self.frame = Some(out);
+        Ok(())
+    }
+
+    fn frame_take(&mut self, _wait: bool) -> Result<Option<Vec<u8>>> {
+        Ok(self.frame.take())
     }
 
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {

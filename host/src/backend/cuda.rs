@@ -165,6 +165,14 @@ struct Blocks {
     stats: StatsArgs,
 }
 
+/// The live view's frame on the device, the page-locked host memory it is
+/// read back through, and the event of a copy not yet taken.
+struct FrameBuffers {
+    device: DeviceBuf<u8>,
+    host: PinnedHostSlice<u8>,
+    copied: Option<CudaEvent>,
+}
+
 pub struct CudaBackend {
     ctx: Arc<CudaContext>,
     stream: Arc<CudaStream>,
@@ -205,9 +213,8 @@ pub struct CudaBackend {
     /// The contact store, for scenes with tangential history.
     store: Option<DeviceStore>,
     /// The live view's quantized frame, allocated at the first.
-    /// The live view's frame on the device, and the page-locked host
-    /// memory it is read back through.
-    frame_out: Option<(DeviceBuf<u8>, PinnedHostSlice<u8>)>,
+    /// The live view's frame, allocated with its first.
+    frame_out: Option<FrameBuffers>,
 }
 
 /// The contact store on the device: two sets of rows, `slots` records per
@@ -1273,21 +1280,25 @@ impl Backend for CudaBackend {
         Ok(st)
     }
 
-    fn frame_arrays(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<Vec<u8>> {
+    fn frame_start(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<()> {
         let taken = self.frame_out.take();
         let e = |err| self.launch_error("the live view's frame", err);
-        let (out, mut host) = match taken {
+        let mut f = match taken {
             Some(f) => f,
             None => {
-                let buf = DeviceBuf::zeros(&self.stream, PARTICLE_BYTES * self.n).map_err(e)?;
-                let host = buf.pinned_host(&self.stream).map_err(e)?;
-                (buf, host)
+                let device = DeviceBuf::zeros(&self.stream, PARTICLE_BYTES * self.n).map_err(e)?;
+                let host = device.pinned_host(&self.stream).map_err(e)?;
+                FrameBuffers {
+                    device,
+                    host,
+                    copied: None,
+                }
             }
         };
         let f32x3 = |v: [f64; 3]| v.map(|c| c as f32);
         let a = FrameArgs {
             state: self.blocks().drift.state,
-            out: out.ptr(&self.stream),
+            out: f.device.ptr(&self.stream),
             lo: f32x3(domain.0),
             hi: f32x3(domain.1),
             max_speed,
@@ -1296,9 +1307,31 @@ impl Backend for CudaBackend {
         // SAFETY: blaze_frame takes FrameArgs of the current state; `out`
         // holds PARTICLE_BYTES for each of its particles.
         unsafe { self.launch(self.kernel(Family::Frame), grid_for(self.n), a) }.map_err(e)?;
-        let bytes = out.download_pinned(&self.stream, &mut host);
-        self.frame_out = Some((out, host));
-        bytes.map_err(|err| self.launch_error("the live view's frame", err))
+        f.device
+            .copy_to_pinned(&self.stream, &mut f.host)
+            .map_err(e)?;
+        let done = self
+            .stream
+            .record_event(Some(sys::CUevent_flags::CU_EVENT_DISABLE_TIMING))
+            .map_err(e)?;
+        f.copied = Some(done);
+        self.frame_out = Some(f);
+        Ok(())
+    }
+
+    fn frame_take(&mut self, wait: bool) -> Result<Option<Vec<u8>>> {
+        let Some(f) = self.frame_out.as_mut() else {
+            return Ok(None);
+        };
+        match &f.copied {
+            Some(done) if wait || done.is_complete() => {}
+            _ => return Ok(None),
+        }
+        f.copied = None;
+        let bytes = f.device.read_pinned(&f.host);
+        bytes
+            .map(Some)
+            .map_err(|err| self.launch_error("the live view's frame", err))
     }
 
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {

@@ -94,15 +94,21 @@ impl<T: Pod> DeviceBuf<T> {
 }
 
 impl DeviceBuf<u8> {
-    /// [`Self::download`] through `host` ([`Self::pinned_host`] of this
-    /// buffer): the copy runs at the link's speed, with no staging buffer
-    /// or page faults of the driver's, and one copy on the host.
-    pub fn download_pinned(
+    /// Queues the copy of the buffer into `host` ([`Self::pinned_host`]
+    /// of this buffer) on `stream`, behind the work before it: it runs at
+    /// the link's speed, with no staging buffer or page faults of the
+    /// driver's, and the host goes on meanwhile.
+    pub fn copy_to_pinned(
         &self,
         stream: &Arc<CudaStream>,
         host: &mut PinnedHostSlice<u8>,
-    ) -> Result<Vec<u8>, DriverError> {
-        stream.memcpy_dtoh(&self.raw, host)?;
+    ) -> Result<(), DriverError> {
+        stream.memcpy_dtoh(&self.raw, host)
+    }
+
+    /// The buffer's elements from `host`, once [`Self::copy_to_pinned`]
+    /// finished (this waits for it).
+    pub fn read_pinned(&self, host: &PinnedHostSlice<u8>) -> Result<Vec<u8>, DriverError> {
         let bytes = host.as_slice()?;
         Ok(bytes[..self.len.min(bytes.len())].to_vec())
     }

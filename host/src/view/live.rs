@@ -48,6 +48,9 @@ pub struct LiveView {
     build: (Duration, Instant),
     /// Frames built so far and the run's time spent building them.
     built: (u64, Duration),
+    /// The frame whose arrays are on their way back from the backend,
+    /// and the run's time spent on it so far.
+    pending: Option<(Frame, Duration)>,
 }
 
 impl LiveView {
@@ -65,6 +68,7 @@ impl LiveView {
             last: (Instant::now(), 0),
             build: (Duration::ZERO, Instant::now()),
             built: (0, Duration::ZERO),
+            pending: None,
         }
     }
 
@@ -88,13 +92,13 @@ impl LiveView {
         self.built
     }
 
-    /// The frame of the backend's current state, its particles quantized
-    /// by the backend.
+    /// The frame of the backend's current state, its particles started
+    /// on the backend ([`Backend::frame_start`]) and not yet in it.
     fn frame(&mut self, b: &mut dyn Backend, step: u64) -> Result<Frame> {
         let s = b.stats()?;
         let max_speed = s.max_speed as f32;
         let n = b.n_particles();
-        let bytes = b.frame_arrays(self.domain, max_speed)?;
+        b.frame_start(self.domain, max_speed)?;
         let (t0, s0) = self.last;
         let dt = t0.elapsed().as_secs_f64();
         let rate = if dt > 0.0 && step > s0 {
@@ -119,29 +123,51 @@ impl LiveView {
             packed: Some(PackedParticles {
                 n,
                 max_speed,
-                bytes,
+                bytes: Vec::new(),
             }),
         })
     }
 
-    /// Whether to build a frame now: a viewer wants one and the last
-    /// build is a small enough share of the time since (a paused run is
-    /// not slowed by frames, so it does not ask).
+    /// Whether to start a frame now: none is on its way, a viewer wants
+    /// one and the last build is a small enough share of the time since (a
+    /// paused run is not slowed by frames, so it does not ask).
     fn frame_due(&self) -> bool {
         let (cost, done) = self.build;
         let spaced = self.paused
             || done.elapsed().as_secs_f64() * FRAME_SHARE
                 >= cost.as_secs_f64() * (1.0 - FRAME_SHARE);
-        self.server.wants_frame() && spaced
+        self.pending.is_none() && self.server.wants_frame() && spaced
     }
 
-    fn publish(&mut self, b: &mut dyn Backend, step: u64) -> Result<()> {
+    /// Starts the frame of this step; the run steps on while its arrays
+    /// come back ([`Self::collect`]).
+    fn start(&mut self, b: &mut dyn Backend, step: u64) -> Result<()> {
         let t = Instant::now();
         let f = self.frame(b, step)?;
-        self.build = (t.elapsed(), Instant::now());
+        self.pending = Some((f, t.elapsed()));
+        self.steps_since_frame = 0;
+        Ok(())
+    }
+
+    /// Publishes the frame on its way once its arrays are back (at once
+    /// with `wait`).
+    fn collect(&mut self, b: &mut dyn Backend, wait: bool) -> Result<()> {
+        if self.pending.is_none() {
+            return Ok(());
+        }
+        let t = Instant::now();
+        let Some(bytes) = b.frame_take(wait)? else {
+            return Ok(());
+        };
+        let Some((mut f, spent)) = self.pending.take() else {
+            return Ok(());
+        };
+        if let Some(p) = f.packed.as_mut() {
+            p.bytes = bytes;
+        }
+        self.build = (spent + t.elapsed(), Instant::now());
         self.built = (self.built.0 + 1, self.built.1 + self.build.0);
         self.server.publish(f);
-        self.steps_since_frame = 0;
         Ok(())
     }
 
@@ -229,14 +255,17 @@ impl Observer for LiveView {
         if self.budget == Some(0) {
             (self.paused, self.budget) = (true, None);
         }
+        self.collect(b, false)?;
         if self.frame_due() {
-            self.publish(b, step)?;
+            self.start(b, step)?;
         }
         while !self.may_step() {
+            self.collect(b, true)?;
             std::thread::sleep(PAUSED_POLL);
             physics |= self.drain(b, step, dir)?;
             if self.frame_due() {
-                self.publish(b, step)?;
+                self.start(b, step)?;
+                self.collect(b, true)?;
             }
         }
         self.steps_since_frame += 1;
