@@ -99,3 +99,41 @@ fn the_backends_frame_is_its_snapshots(device: Device) {
     }
 }
 test_device!(frame_arrays, the_backends_frame_is_its_snapshots);
+
+/// A frame started and taken after more steps carries the statistics of
+/// the state it was started on, as `stats()` gave them then (the same
+/// partials, so exactly), and its arrays are that state's too.
+fn a_frames_statistics_are_its_states(device: Device) {
+    let model = bench_model_of(2000, BenchShape::Sphere, Packing::Loose).expect("bench scene");
+    let mut b = build_backend(&model, device, Precision::F32).expect("backend");
+    for _ in 0..200 {
+        b.step().expect("step");
+    }
+    let then = b.stats().expect("stats");
+    let arrays = b
+        .frame_arrays(model.domain, then.max_speed as f32)
+        .expect("frame arrays");
+    b.frame_start(model.domain, then.max_speed as f32)
+        .expect("frame start");
+    for _ in 0..50 {
+        b.step().expect("step");
+    }
+    let (st, bytes) = b
+        .frame_take(true)
+        .expect("frame take")
+        .expect("a frame was started");
+    assert_eq!(st.step, then.step);
+    assert_eq!(st.time, then.time);
+    assert_eq!(st.ke_trans, then.ke_trans);
+    assert_eq!(st.ke_rot, then.ke_rot);
+    assert_eq!(st.max_speed, then.max_speed);
+    assert_eq!(st.contacts, then.contacts);
+    assert!(
+        bytes == arrays,
+        "the arrays taken are not those of the frame's state"
+    );
+    let now = b.stats().expect("stats");
+    assert!(now.step == then.step + 50 && now.ke_trans != then.ke_trans);
+    assert!(b.frame_take(false).expect("frame take").is_none());
+}
+test_device!(frame_statistics, a_frames_statistics_are_its_states);

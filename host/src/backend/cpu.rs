@@ -56,8 +56,8 @@ pub struct CpuBackend<R: Scalar> {
     times: PhaseTimes,
     /// The mesh walls' gates, which open between steps.
     mesh: MeshGrid,
-    /// The live view's arrays started and not yet taken.
-    frame: Option<Vec<u8>>,
+    /// The live view's frame started and not yet taken.
+    frame: Option<(StepStats, Vec<u8>)>,
 }
 
 /// Whether the CPU runs the dynamic narrow phase's split for `model`. With
@@ -681,6 +681,7 @@ impl<R: Scalar> Backend for CpuBackend<R> {
     }
 
     fn frame_start(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<()> {
+        let stats = self.stats()?;
         let n = self.state.len();
         let mut out = vec![0u8; PARTICLE_BYTES * n];
         let v3 = blaze_kernels::math::v3::<R>;
@@ -696,11 +697,11 @@ impl<R: Scalar> Backend for CpuBackend<R> {
                 }
             }
         }
-        self.frame = Some(out);
+        self.frame = Some((stats, out));
         Ok(())
     }
 
-    fn frame_take(&mut self, _wait: bool) -> Result<Option<Vec<u8>>> {
+    fn frame_take(&mut self, _wait: bool) -> Result<Option<(StepStats, Vec<u8>)>> {
         Ok(self.frame.take())
     }
 

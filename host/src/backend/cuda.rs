@@ -165,12 +165,14 @@ struct Blocks {
     stats: StatsArgs,
 }
 
-/// The live view's frame on the device, the page-locked host memory it is
-/// read back through, and the event of a copy not yet taken.
+/// The live view's frame on the device, the page-locked host memory it and
+/// its statistics' partials are read back through, and for a frame not
+/// yet taken, its step and the event of its copies.
 struct FrameBuffers {
     device: DeviceBuf<u8>,
     host: PinnedHostSlice<u8>,
-    copied: Option<CudaEvent>,
+    partials: PinnedHostSlice<u8>,
+    copied: Option<(u64, CudaEvent)>,
 }
 
 pub struct CudaBackend {
@@ -1288,9 +1290,11 @@ impl Backend for CudaBackend {
             None => {
                 let device = DeviceBuf::zeros(&self.stream, PARTICLE_BYTES * self.n).map_err(e)?;
                 let host = device.pinned_host(&self.stream).map_err(e)?;
+                let partials = self.partials.pinned_host(&self.stream).map_err(e)?;
                 FrameBuffers {
                     device,
                     host,
+                    partials,
                     copied: None,
                 }
             }
@@ -1307,31 +1311,48 @@ impl Backend for CudaBackend {
         // SAFETY: blaze_frame takes FrameArgs of the current state; `out`
         // holds PARTICLE_BYTES for each of its particles.
         unsafe { self.launch(self.kernel(Family::Frame), grid_for(self.n), a) }.map_err(e)?;
+        let n_chunks = self.n.div_ceil(STATS_CHUNK);
+        // SAFETY: blaze_stats_partials takes StatsArgs of the current state;
+        // `partials` holds a partial per chunk.
+        unsafe {
+            self.launch(
+                self.kernel(Family::StatsPartials),
+                grid_for(n_chunks),
+                self.blocks().stats,
+            )
+        }
+        .map_err(e)?;
         f.device
             .copy_to_pinned(&self.stream, &mut f.host)
+            .map_err(e)?;
+        self.partials
+            .copy_to_pinned(&self.stream, &mut f.partials)
             .map_err(e)?;
         let done = self
             .stream
             .record_event(Some(sys::CUevent_flags::CU_EVENT_DISABLE_TIMING))
             .map_err(e)?;
-        f.copied = Some(done);
+        f.copied = Some((self.steps, done));
         self.frame_out = Some(f);
         Ok(())
     }
 
-    fn frame_take(&mut self, wait: bool) -> Result<Option<Vec<u8>>> {
+    fn frame_take(&mut self, wait: bool) -> Result<Option<(StepStats, Vec<u8>)>> {
         let Some(f) = self.frame_out.as_mut() else {
             return Ok(None);
         };
-        match &f.copied {
-            Some(done) if wait || done.is_complete() => {}
+        let steps = match &f.copied {
+            Some((steps, done)) if wait || done.is_complete() => *steps,
             _ => return Ok(None),
-        }
+        };
         f.copied = None;
-        let bytes = f.device.read_pinned(&f.host);
-        bytes
-            .map(Some)
-            .map_err(|err| self.launch_error("the live view's frame", err))
+        let read = f
+            .device
+            .read_pinned(&f.host)
+            .and_then(|bytes| Ok((self.partials.read_pinned(&f.partials)?, bytes)));
+        let (parts, bytes) = read.map_err(|err| self.launch_error("the live view's frame", err))?;
+        let st = step_stats(&reduce_partials(&parts), self.n, steps, self.dt_f64);
+        Ok(Some((st, bytes)))
     }
 
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {

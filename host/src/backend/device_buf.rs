@@ -91,9 +91,7 @@ impl<T: Pod> DeviceBuf<T> {
     pub fn zero(&mut self, stream: &Arc<CudaStream>) -> Result<(), DriverError> {
         stream.memset_zeros(&mut self.raw)
     }
-}
 
-impl DeviceBuf<u8> {
     /// Queues the copy of the buffer into `host` ([`Self::pinned_host`]
     /// of this buffer) on `stream`, behind the work before it: it runs at
     /// the link's speed, with no staging buffer or page faults of the
@@ -108,8 +106,12 @@ impl DeviceBuf<u8> {
 
     /// The buffer's elements from `host`, once [`Self::copy_to_pinned`]
     /// finished (this waits for it).
-    pub fn read_pinned(&self, host: &PinnedHostSlice<u8>) -> Result<Vec<u8>, DriverError> {
+    pub fn read_pinned(&self, host: &PinnedHostSlice<u8>) -> Result<Vec<T>, DriverError> {
         let bytes = host.as_slice()?;
-        Ok(bytes[..self.len.min(bytes.len())].to_vec())
+        let mut out = vec![T::zeroed(); self.len];
+        let dst = bytemuck::cast_slice_mut::<T, u8>(&mut out);
+        let n = dst.len().min(bytes.len());
+        dst[..n].copy_from_slice(&bytes[..n]);
+        Ok(out)
     }
 }

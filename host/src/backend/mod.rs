@@ -160,23 +160,27 @@ pub trait Backend {
     fn trace(&mut self, ids: &[u32]) -> Result<Vec<ParticleRow>>;
     /// The particle in a state slot (as [`StepStats`] reports them).
     fn row_at_slot(&mut self, slot: u64) -> Result<ParticleRow>;
-    /// Starts the live view's particle arrays of the current state,
-    /// quantized where the state lives ([`blaze_kernels::frame`]):
-    /// `PARTICLE_BYTES` a particle in the frame's layout and id order,
-    /// positions over `domain`, speeds over `[0, max_speed]`. Cheaper than
-    /// a snapshot: no f64 rows, no sort, and on the GPU one copy of 14
-    /// bytes a particle, which runs behind the steps launched after it
-    /// until [`Self::frame_take`] collects it.
+    /// Starts the live view's frame of the current state: its statistics
+    /// and its particle arrays, quantized where the state lives
+    /// ([`blaze_kernels::frame`]): `PARTICLE_BYTES` a particle in the
+    /// frame's layout and id order, positions over `domain`, speeds over
+    /// `[0, max_speed]`. Cheaper than a snapshot: no f64 rows, no sort, and
+    /// on the GPU one copy of 14 bytes a particle, which runs behind the
+    /// steps launched after it until [`Self::frame_take`] collects it.
     fn frame_start(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<()>;
-    /// The arrays last started, once they are back: at once with `wait`,
-    /// else only if their copy has finished (`None` until then, or when
-    /// none was started).
-    fn frame_take(&mut self, wait: bool) -> Result<Option<Vec<u8>>>;
-    /// [`Self::frame_start`] and its arrays, waited for.
+    /// The frame last started, once it is back: at once with `wait`, else
+    /// only if its copies have finished (`None` until then, or when none
+    /// was started). Its statistics are [`Self::stats`]' of the state it
+    /// was started on, with no launch-failure count; a non-finite state
+    /// is left to the run's own statistics to report.
+    fn frame_take(&mut self, wait: bool) -> Result<Option<(StepStats, Vec<u8>)>>;
+    /// [`Self::frame_start`]'s arrays, waited for.
     fn frame_arrays(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<Vec<u8>> {
         self.frame_start(domain, max_speed)?;
-        self.frame_take(true)?
-            .ok_or_else(|| Error::Backend("a frame started was not handed back".into()))
+        let (_, bytes) = self
+            .frame_take(true)?
+            .ok_or_else(|| Error::Backend("a frame started was not handed back".into()))?;
+        Ok(bytes)
     }
     fn phase_times(&self) -> PhaseTimes;
     fn reset_phase_times(&mut self);

@@ -51,6 +51,9 @@ pub struct LiveView {
     /// The frame whose arrays are on their way back from the backend,
     /// and the run's time spent on it so far.
     pending: Option<(Frame, Duration)>,
+    /// The speed the last frame's fastest particle had: the next frame's
+    /// speeds are quantized over it (none before the first frame).
+    speed_scale: Option<f32>,
 }
 
 impl LiveView {
@@ -69,6 +72,7 @@ impl LiveView {
             build: (Duration::ZERO, Instant::now()),
             built: (0, Duration::ZERO),
             pending: None,
+            speed_scale: None,
         }
     }
 
@@ -92,11 +96,16 @@ impl LiveView {
         self.built
     }
 
-    /// The frame of the backend's current state, its particles started
-    /// on the backend ([`Backend::frame_start`]) and not yet in it.
+    /// The frame of the backend's current state, started on the backend
+    /// ([`Backend::frame_start`]): its statistics and particles are not
+    /// yet in it ([`Self::collect`]). Speeds are quantized over the last
+    /// frame's fastest, so that starting a frame waits for nothing (the
+    /// first frame asks the backend's statistics).
     fn frame(&mut self, b: &mut dyn Backend, step: u64) -> Result<Frame> {
-        let s = b.stats()?;
-        let max_speed = s.max_speed as f32;
+        let max_speed = match self.speed_scale {
+            Some(v) => v,
+            None => b.stats()?.max_speed as f32,
+        };
         let n = b.n_particles();
         b.frame_start(self.domain, max_speed)?;
         let (t0, s0) = self.last;
@@ -109,13 +118,10 @@ impl LiveView {
         self.last = (Instant::now(), step);
         Ok(Frame {
             step,
-            time: s.time,
+            time: 0.0,
             rate,
-            kinetic_energy: s.ke_trans + s.ke_rot,
-            discharge: (s.discharged > 0).then_some(DischargeReading {
-                mass: s.discharged_mass,
-                flow_rate: s.flow_rate,
-            }),
+            kinetic_energy: 0.0,
+            discharge: None,
             gravity: self.gravity,
             paused: self.paused,
             domain: self.domain,
@@ -156,15 +162,22 @@ impl LiveView {
             return Ok(());
         }
         let t = Instant::now();
-        let Some(bytes) = b.frame_take(wait)? else {
+        let Some((s, bytes)) = b.frame_take(wait)? else {
             return Ok(());
         };
         let Some((mut f, spent)) = self.pending.take() else {
             return Ok(());
         };
+        f.time = s.time;
+        f.kinetic_energy = s.ke_trans + s.ke_rot;
+        f.discharge = (s.discharged > 0).then_some(DischargeReading {
+            mass: s.discharged_mass,
+            flow_rate: s.flow_rate,
+        });
         if let Some(p) = f.packed.as_mut() {
             p.bytes = bytes;
         }
+        self.speed_scale = Some(s.max_speed as f32);
         self.build = (spent + t.elapsed(), Instant::now());
         self.built = (self.built.0 + 1, self.built.1 + self.build.0);
         self.server.publish(f);
