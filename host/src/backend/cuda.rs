@@ -1345,11 +1345,15 @@ impl Backend for CudaBackend {
             Some((steps, done)) if wait || done.is_complete() => *steps,
             _ => return Ok(None),
         };
-        f.copied = None;
-        let read = f
-            .device
-            .read_pinned(&f.host)
-            .and_then(|bytes| Ok((self.partials.read_pinned(&f.partials)?, bytes)));
+        // The pinned slices' own events are not recorded (event tracking
+        // is off): this event is what orders the reads after the copies.
+        let read = match f.copied.take() {
+            Some((_, done)) => done.synchronize().and_then(|()| {
+                let bytes = f.device.read_pinned(&f.host)?;
+                Ok((self.partials.read_pinned(&f.partials)?, bytes))
+            }),
+            None => return Ok(None),
+        };
         let (parts, bytes) = read.map_err(|err| self.launch_error("the live view's frame", err))?;
         let st = step_stats(&reduce_partials(&parts), self.n, steps, self.dt_f64);
         Ok(Some((st, bytes)))

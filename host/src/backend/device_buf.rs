@@ -104,8 +104,10 @@ impl<T: Pod> DeviceBuf<T> {
         stream.memcpy_dtoh(&self.raw, host)
     }
 
-    /// The buffer's elements from `host`, once [`Self::copy_to_pinned`]
-    /// finished (this waits for it).
+    /// The buffer's elements from `host`, which [`Self::copy_to_pinned`]
+    /// filled: the caller waits for the copy first (an event recorded
+    /// after it; with event tracking off, as the CUDA backend runs, the
+    /// slice's own event is never recorded).
     pub fn read_pinned(&self, host: &PinnedHostSlice<u8>) -> Result<Vec<T>, DriverError> {
         let bytes = host.as_slice()?;
         let mut out = vec![T::zeroed(); self.len];
