@@ -214,7 +214,6 @@ pub struct CudaBackend {
     split: bool,
     /// The contact store, for scenes with tangential history.
     store: Option<DeviceStore>,
-    /// The live view's quantized frame, allocated at the first.
     /// The live view's frame, allocated with its first.
     frame_out: Option<FrameBuffers>,
 }
@@ -638,6 +637,21 @@ impl CudaBackend {
             slots: s.slots,
             mode,
             _pad: 0,
+        }
+    }
+
+    /// Launches the statistics' partials of the current state into
+    /// `partials`, one per chunk of `STATS_CHUNK` slots.
+    fn stats_partials(&self) -> std::result::Result<(), DriverError> {
+        let n_chunks = self.n.div_ceil(STATS_CHUNK);
+        // SAFETY: blaze_stats_partials takes StatsArgs of the current state;
+        // `partials` holds a partial per chunk.
+        unsafe {
+            self.launch(
+                self.kernel(Family::StatsPartials),
+                grid_for(n_chunks),
+                self.blocks().stats,
+            )
         }
     }
 
@@ -1262,12 +1276,7 @@ impl Backend for CudaBackend {
     }
 
     fn stats(&mut self) -> Result<StepStats> {
-        let a = self.blocks().stats;
-        let n_chunks = self.n.div_ceil(STATS_CHUNK);
-        let k = self.kernel(Family::StatsPartials);
-        // SAFETY: blaze_stats_partials takes StatsArgs of the current state;
-        // `partials` holds a partial per chunk.
-        unsafe { self.launch(k, grid_for(n_chunks), a) }
+        self.stats_partials()
             .map_err(|e| self.launch_error("kernel blaze_stats_partials", e))?;
         let parts = self
             .partials
@@ -1311,17 +1320,7 @@ impl Backend for CudaBackend {
         // SAFETY: blaze_frame takes FrameArgs of the current state; `out`
         // holds PARTICLE_BYTES for each of its particles.
         unsafe { self.launch(self.kernel(Family::Frame), grid_for(self.n), a) }.map_err(e)?;
-        let n_chunks = self.n.div_ceil(STATS_CHUNK);
-        // SAFETY: blaze_stats_partials takes StatsArgs of the current state;
-        // `partials` holds a partial per chunk.
-        unsafe {
-            self.launch(
-                self.kernel(Family::StatsPartials),
-                grid_for(n_chunks),
-                self.blocks().stats,
-            )
-        }
-        .map_err(e)?;
+        self.stats_partials().map_err(e)?;
         f.device
             .copy_to_pinned(&self.stream, &mut f.host)
             .map_err(e)?;
@@ -1341,19 +1340,22 @@ impl Backend for CudaBackend {
         let Some(f) = self.frame_out.as_mut() else {
             return Ok(None);
         };
-        let steps = match &f.copied {
-            Some((steps, done)) if wait || done.is_complete() => *steps,
-            _ => return Ok(None),
+        if !f
+            .copied
+            .as_ref()
+            .is_some_and(|(_, done)| wait || done.is_complete())
+        {
+            return Ok(None);
+        }
+        let Some((steps, done)) = f.copied.take() else {
+            return Ok(None);
         };
         // The pinned slices' own events are not recorded (event tracking
         // is off): this event is what orders the reads after the copies.
-        let read = match f.copied.take() {
-            Some((_, done)) => done.synchronize().and_then(|()| {
-                let bytes = f.device.read_pinned(&f.host)?;
-                Ok((self.partials.read_pinned(&f.partials)?, bytes))
-            }),
-            None => return Ok(None),
-        };
+        let read = done.synchronize().and_then(|()| {
+            let bytes = f.device.read_pinned(&f.host)?;
+            Ok((self.partials.read_pinned(&f.partials)?, bytes))
+        });
         let (parts, bytes) = read.map_err(|err| self.launch_error("the live view's frame", err))?;
         let st = step_stats(&reduce_partials(&parts), self.n, steps, self.dt_f64);
         Ok(Some((st, bytes)))

@@ -53,23 +53,27 @@ impl<T: Pod> DeviceBuf<T> {
 
     /// The first `len` elements, copied back.
     pub fn download(&self, stream: &Arc<CudaStream>) -> Result<Vec<T>, DriverError> {
-        let raw = stream.clone_dtoh(&self.raw)?;
+        Ok(self.elements(&stream.clone_dtoh(&self.raw)?))
+    }
+
+    /// The first `len` elements of the buffer's bytes `raw` as read back.
+    fn elements(&self, raw: &[u8]) -> Vec<T> {
         let mut out = vec![T::zeroed(); self.len];
         let dst = bytemuck::cast_slice_mut::<T, u8>(&mut out);
         let n = dst.len().min(raw.len());
         dst[..n].copy_from_slice(&raw[..n]);
-        Ok(out)
+        out
     }
 
     /// Page-locked host memory the size of this buffer, for
-    /// [`Self::download_pinned`].
+    /// [`Self::copy_to_pinned`] and [`Self::read_pinned`].
     pub fn pinned_host(
         &self,
         stream: &Arc<CudaStream>,
     ) -> Result<PinnedHostSlice<u8>, DriverError> {
         // SAFETY: the memory is unset until a copy fills it, and it is read
-        // only after one (`download_pinned`). Not write-combined: the host
-        // reads it.
+        // only after one (`read_pinned`, once the copy's event completed).
+        // Not write-combined: the host reads it.
         unsafe {
             stream
                 .context()
@@ -109,11 +113,6 @@ impl<T: Pod> DeviceBuf<T> {
     /// after it; with event tracking off, as the CUDA backend runs, the
     /// slice's own event is never recorded).
     pub fn read_pinned(&self, host: &PinnedHostSlice<u8>) -> Result<Vec<T>, DriverError> {
-        let bytes = host.as_slice()?;
-        let mut out = vec![T::zeroed(); self.len];
-        let dst = bytemuck::cast_slice_mut::<T, u8>(&mut out);
-        let n = dst.len().min(bytes.len());
-        dst[..n].copy_from_slice(&bytes[..n]);
-        Ok(out)
+        Ok(self.elements(host.as_slice()?))
     }
 }
