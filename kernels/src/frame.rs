@@ -152,6 +152,16 @@ impl FrameEntry {
     }
 }
 
+/// Writes an entry's bytes ([`FrameEntry::bytes_at`], [`slot_bytes`]) into
+/// a frame's arrays `out` on the host; offsets past `out` are left out.
+pub fn write_bytes(out: &mut [u8], bytes: [(usize, u8); PARTICLE_BYTES]) {
+    for (at, b) in bytes {
+        if let Some(o) = out.get_mut(at) {
+            *o = b;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

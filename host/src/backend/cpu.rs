@@ -14,7 +14,7 @@ use blaze_kernels::forces::{
     world_contacts, CandidateRows, ContactSum, MeshView, PairForce, PairInputs, StateView,
     WorldInputs, MAX_CANDIDATES,
 };
-use blaze_kernels::frame::{slot_bytes, PARTICLE_BYTES};
+use blaze_kernels::frame::{slot_bytes, write_bytes, PARTICLE_BYTES};
 use blaze_kernels::history::{NoMemory, Row};
 use blaze_kernels::integrate::{acceleration, drift_compensated, kick_particle};
 use blaze_kernels::neighbours::{build_row, moved_beyond, NeighbourView, ROW_WIDTH};
@@ -347,7 +347,8 @@ impl<R: Scalar> CpuBackend<R> {
         if let Some(st) = &mut self.store {
             st.advance = advance;
         }
-        // AT_STEP is never set with POLY (`kernel_flags`).
+        // As `Kernel::of` on the GPU: a pass with polyhedra keeps the
+        // window and reads the onset from `window_dt`.
         let window = !self.tables.flags.contains(Flags::AT_STEP);
         with_flags!(self.tables.flags; FRICTION, DRAG, POLY => if POLY || window {
             self.forces_with::<FRICTION, DRAG, POLY, true>()
@@ -691,11 +692,7 @@ impl<R: Scalar> Backend for CpuBackend<R> {
         for bytes in
             (0..n).filter_map(|i| slot_bytes(i, &view, &self.state.pos_carry, bounds, max_speed))
         {
-            for (k, b) in bytes {
-                if let Some(o) = out.get_mut(k) {
-                    *o = b;
-                }
-            }
+            write_bytes(&mut out, bytes);
         }
         self.frame = Some((stats, out));
         Ok(())

@@ -104,8 +104,9 @@ pub fn kernel_flags(f: &ModelFlags) -> Flags {
         (f.polyhedra, Flags::POLY),
         (f.rotation, Flags::ROTATION),
         (f.history, Flags::HISTORY),
-        // A pass with polyhedra takes the onset from `window_dt`.
-        (f.at_step && !f.polyhedra, Flags::AT_STEP),
+        // Passes with polyhedra drop it (`Kernel::of`) and take the
+        // onset from `window_dt`.
+        (f.at_step, Flags::AT_STEP),
     ]
     .into_iter()
     .filter(|(on, _)| *on)

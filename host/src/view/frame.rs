@@ -29,6 +29,10 @@
 //! rotation), a speed over `[0, largest speed]`. A type of [`HIDDEN_TYPE`]
 //! marks a removed particle, which the page does not draw.
 
+use blaze_kernels::frame::{frame_entry, frame_type, write_bytes, STEPS_U16};
+pub use blaze_kernels::frame::{HIDDEN_TYPE, PARTICLE_BYTES};
+use glam::{DQuat, DVec3};
+
 use crate::backend::ParticleRow;
 
 /// The first four bytes of an encoded frame.
@@ -37,9 +41,6 @@ pub const MAGIC: [u8; 4] = *b"BLZ1";
 pub const VERSION: u16 = 2;
 /// Bytes before the particle arrays.
 pub const HEADER_BYTES: usize = 104;
-use blaze_kernels::frame::{frame_entry, frame_type, STEPS_U16};
-pub use blaze_kernels::frame::{HIDDEN_TYPE, PARTICLE_BYTES};
-use glam::{DQuat, DVec3};
 
 const FLAG_DISCHARGE: u16 = 1;
 const FLAG_PAUSED: u16 = 2;
@@ -254,11 +255,7 @@ impl Frame {
                 bounds,
                 f64::from(max_speed),
             );
-            for (at, b) in e.bytes_at(k, n) {
-                if let Some(o) = arrays.get_mut(at) {
-                    *o = b;
-                }
-            }
+            write_bytes(arrays, e.bytes_at(k, n));
         }
         out
     }
