@@ -48,7 +48,7 @@ fn the_backends_frame_is_its_snapshots(device: Device) {
             Some(PackedParticles {
                 n,
                 max_speed,
-                bytes,
+                bytes: bytes.into(),
             }),
             model.domain,
         )
@@ -118,8 +118,11 @@ fn a_frames_statistics_are_its_states(device: Device) {
     for _ in 0..50 {
         b.step().expect("step");
     }
-    let (st, bytes) = b
-        .frame_take(true)
+    // A recycled buffer, longer than the frame and not zeroed, as the
+    // live view hands in: the frame replaces its contents.
+    let mut bytes = vec![0xa5; arrays.len() + 17];
+    let st = b
+        .frame_take(true, &mut bytes)
         .expect("frame take")
         .expect("a frame was started");
     assert_eq!(st.step, then.step);
@@ -134,6 +137,9 @@ fn a_frames_statistics_are_its_states(device: Device) {
     );
     let now = b.stats().expect("stats");
     assert!(now.step == then.step + 50 && now.ke_trans != then.ke_trans);
-    assert!(b.frame_take(false).expect("frame take").is_none());
+    assert!(b
+        .frame_take(false, &mut bytes)
+        .expect("frame take")
+        .is_none());
 }
 test_device!(frame_statistics, a_frames_statistics_are_its_states);

@@ -58,6 +58,9 @@ pub struct CpuBackend<R: Scalar> {
     mesh: MeshGrid,
     /// The live view's frame started and not yet taken.
     frame: Option<(StepStats, Vec<u8>)>,
+    /// The buffer the last frame was taken into, which the next is built
+    /// in (its pages already mapped).
+    frame_spare: Vec<u8>,
 }
 
 /// Whether the CPU runs the dynamic narrow phase's split for `model`. With
@@ -202,6 +205,7 @@ impl<R: Scalar> CpuBackend<R> {
             steps: model.start_step,
             times: PhaseTimes::default(),
             frame: None,
+            frame_spare: Vec::new(),
             mesh: model.mesh_grid.clone(),
         };
         match &model.checkpoint {
@@ -684,7 +688,9 @@ impl<R: Scalar> Backend for CpuBackend<R> {
     fn frame_start(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<()> {
         let stats = self.stats()?;
         let n = self.state.len();
-        let mut out = vec![0u8; PARTICLE_BYTES * n];
+        let mut out = std::mem::take(&mut self.frame_spare);
+        out.clear();
+        out.resize(PARTICLE_BYTES * n, 0);
         let v3 = blaze_kernels::math::v3::<R>;
         let bounds = (v3(domain.0), v3(domain.1));
         let max_speed = R::lit(f64::from(max_speed));
@@ -698,8 +704,12 @@ impl<R: Scalar> Backend for CpuBackend<R> {
         Ok(())
     }
 
-    fn frame_take(&mut self, _wait: bool) -> Result<Option<(StepStats, Vec<u8>)>> {
-        Ok(self.frame.take())
+    fn frame_take(&mut self, _wait: bool, bytes: &mut Vec<u8>) -> Result<Option<StepStats>> {
+        Ok(self.frame.take().map(|(stats, mut out)| {
+            std::mem::swap(bytes, &mut out);
+            self.frame_spare = out;
+            stats
+        }))
     }
 
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {

@@ -1246,6 +1246,23 @@ fn zeroed_blocks() -> Blocks {
     }
 }
 
+/// Copies a frame's arrays out of pinned memory into `bytes`, in 1 MiB
+/// pieces over the rayon pool: into the caller's buffer, since a fresh one
+/// would fault in every page again, and in pieces, since one core takes
+/// milliseconds over the 14 MB of 10^6 particles (bench/RESULTS.md,
+/// 2026-12-25), all of it the run's time.
+fn copy_frame(bytes: &mut Vec<u8>, src: &[u8]) {
+    use rayon::prelude::*;
+    if bytes.len() != src.len() {
+        bytes.clear();
+        bytes.resize(src.len(), 0);
+    }
+    bytes
+        .par_chunks_mut(1 << 20)
+        .zip(src.par_chunks(1 << 20))
+        .for_each(|(d, s)| d.copy_from_slice(s));
+}
+
 impl Backend for CudaBackend {
     fn describe(&self) -> String {
         format!("gpu {} (f32)", self.device)
@@ -1336,7 +1353,7 @@ impl Backend for CudaBackend {
         Ok(())
     }
 
-    fn frame_take(&mut self, wait: bool) -> Result<Option<(StepStats, Vec<u8>)>> {
+    fn frame_take(&mut self, wait: bool, bytes: &mut Vec<u8>) -> Result<Option<StepStats>> {
         let Some(f) = self.frame_out.as_mut() else {
             return Ok(None);
         };
@@ -1353,12 +1370,12 @@ impl Backend for CudaBackend {
         // The pinned slices' own events are not recorded (event tracking
         // is off): this event is what orders the reads after the copies.
         let read = done.synchronize().and_then(|()| {
-            let bytes = f.device.read_pinned(&f.host)?;
-            Ok((self.partials.read_pinned(&f.partials)?, bytes))
+            copy_frame(bytes, f.host.as_slice()?);
+            self.partials.read_pinned(&f.partials)
         });
-        let (parts, bytes) = read.map_err(|err| self.launch_error("the live view's frame", err))?;
+        let parts = read.map_err(|err| self.launch_error("the live view's frame", err))?;
         let st = step_stats(&reduce_partials(&parts), self.n, steps, self.dt_f64);
-        Ok(Some((st, bytes)))
+        Ok(Some(st))
     }
 
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {

@@ -170,15 +170,17 @@ pub trait Backend {
     fn frame_start(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<()>;
     /// The frame last started, once it is back: at once with `wait`, else
     /// only if its copies have finished (`None` until then, or when none
-    /// was started). Its statistics are [`Self::stats`]' of the state it
-    /// was started on, with no launch-failure count; a non-finite state
-    /// is left to the run's own statistics to report.
-    fn frame_take(&mut self, wait: bool) -> Result<Option<(StepStats, Vec<u8>)>>;
+    /// was started, and `bytes` untouched). Its arrays replace `bytes`'
+    /// contents, in its capacity where that suffices (the live view hands
+    /// in a recycled buffer). Its statistics are [`Self::stats`]' of the
+    /// state it was started on, with no launch-failure count; a
+    /// non-finite state is left to the run's own statistics to report.
+    fn frame_take(&mut self, wait: bool, bytes: &mut Vec<u8>) -> Result<Option<StepStats>>;
     /// [`Self::frame_start`]'s arrays, waited for.
     fn frame_arrays(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<Vec<u8>> {
         self.frame_start(domain, max_speed)?;
-        let (_, bytes) = self
-            .frame_take(true)?
+        let mut bytes = Vec::new();
+        self.frame_take(true, &mut bytes)?
             .ok_or_else(|| Error::Backend("a frame started was not handed back".into()))?;
         Ok(bytes)
     }

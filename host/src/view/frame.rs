@@ -34,6 +34,7 @@ pub use blaze_kernels::frame::{HIDDEN_TYPE, PARTICLE_BYTES};
 use glam::{DQuat, DVec3};
 
 use crate::backend::ParticleRow;
+use crate::view::pool::FrameBytes;
 
 /// The first four bytes of an encoded frame.
 pub const MAGIC: [u8; 4] = *b"BLZ1";
@@ -112,7 +113,7 @@ pub struct PackedParticles {
     /// The speed the largest quantized speed stands for.
     pub max_speed: f32,
     /// `PARTICLE_BYTES * n` bytes.
-    pub bytes: Vec<u8>,
+    pub bytes: FrameBytes,
 }
 
 /// What [`decode`] gives back: the frame, quantized.
@@ -477,7 +478,7 @@ mod tests {
             packed: Some(PackedParticles {
                 n,
                 max_speed: decode(&whole).unwrap().max_speed,
-                bytes: whole[HEADER_BYTES..].to_vec(),
+                bytes: whole[HEADER_BYTES..].to_vec().into(),
             }),
             ..f.clone()
         };

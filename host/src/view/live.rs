@@ -23,6 +23,7 @@ use crate::error::{Error, Result};
 use super::command::Command;
 use super::frame::{DischargeReading, Frame, PackedParticles};
 use super::inspect::particle_json;
+use super::pool::BytePool;
 use super::ViewServer;
 
 /// The largest share of wall time a running simulation spends building
@@ -54,6 +55,9 @@ pub struct LiveView {
     /// The speed the last frame's fastest particle had: the next frame's
     /// speeds are quantized over it (none before the first frame).
     speed_scale: Option<f32>,
+    /// The arrays of frames the viewers are done with, to copy the next
+    /// frames into.
+    pool: BytePool,
 }
 
 impl LiveView {
@@ -73,6 +77,7 @@ impl LiveView {
             built: (0, Duration::ZERO),
             pending: None,
             speed_scale: None,
+            pool: BytePool::default(),
         }
     }
 
@@ -129,7 +134,7 @@ impl LiveView {
             packed: Some(PackedParticles {
                 n,
                 max_speed,
-                bytes: Vec::new(),
+                bytes: Vec::new().into(),
             }),
         })
     }
@@ -162,7 +167,9 @@ impl LiveView {
             return Ok(());
         }
         let t = Instant::now();
-        let Some((s, bytes)) = b.frame_take(wait)? else {
+        let mut bytes = self.pool.take();
+        let Some(s) = b.frame_take(wait, &mut bytes)? else {
+            self.pool.give_back(bytes);
             return Ok(());
         };
         let Some((mut f, spent)) = self.pending.take() else {
@@ -175,7 +182,7 @@ impl LiveView {
             flow_rate: s.flow_rate,
         });
         if let Some(p) = f.packed.as_mut() {
-            p.bytes = bytes;
+            p.bytes = self.pool.hold(bytes);
         }
         self.speed_scale = Some(s.max_speed as f32);
         self.build = (spent + t.elapsed(), Instant::now());

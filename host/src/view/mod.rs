@@ -59,6 +59,7 @@ pub mod frame;
 pub mod http;
 pub mod inspect;
 pub mod live;
+pub mod pool;
 pub mod replay;
 pub mod scene;
 pub mod slot;
