@@ -54,23 +54,30 @@ impl Body {
 /// large, heavy base) meets the floor with a stiffness that holds it
 /// within a micron, and the others meet the floor as they meet each other.
 fn scene(bodies: &[Body], e: f64, mu: f64, steps: u64, dt: Option<f64>) -> Model {
-    let text = builder(bodies, e, mu, steps, dt).to_toml();
+    let text = builder(bodies, e, mu, steps, dt, false).to_toml();
     parse_scene(&text, "patch.toml", &LoadOptions::default()).expect("scene parses")
 }
 
 /// The tower's scene as [`a_tower_of_five_cubes_stands`] runs it.
 fn tower_scene(bodies: &[Body]) -> SceneBuilder {
-    builder(bodies, 0.3, 0.5, 0, None)
+    builder(bodies, 0.3, 0.5, 0, None, false)
 }
 
-/// [`scene`]'s builder.
-fn builder(bodies: &[Body], e: f64, mu: f64, steps: u64, dt: Option<f64>) -> SceneBuilder {
+/// [`scene`]'s builder; `history` gives the friction a tangential spring.
+fn builder(
+    bodies: &[Body],
+    e: f64,
+    mu: f64,
+    steps: u64,
+    dt: Option<f64>,
+    history: bool,
+) -> SceneBuilder {
     let law = |k: f64| {
         let c = Contact::linear(k).restitution(e);
-        if mu > 0.0 {
-            c.friction(mu)
-        } else {
-            c
+        match (mu > 0.0, history) {
+            (false, _) => c,
+            (true, false) => c.friction(mu),
+            (true, true) => c.friction(mu).history(),
         }
     };
     let mut b = SceneBuilder::new()
@@ -183,6 +190,69 @@ test_device!(
     one_depth,
     a_face_rests_at_one_depth_on_a_wall_and_on_a_particle
 );
+
+/// A cube released touching face-down, spun at 10 rad/s about the
+/// normal, on the floor and on a large cube: the patch's twisting friction
+/// slows it at the Coulomb closed form and stops it. The face's four
+/// corners share the load at `sqrt(2) A` from the centre, so the moment is
+/// `mu m g sqrt(2) A` against `I = 2 m A^2 / 3`: the spin falls linearly
+/// (measured from 20 ms on, once the landing's bounce has died out) until
+/// the viscous branch, `gamma 2 A^2 omega`, takes over below 0.03 rad/s
+/// and ends it within a millisecond. With a tangential spring the twist
+/// has its spring too, and the spin stops the same way. Friction at the
+/// resultant alone slides nothing in a spin, and the cube spun for ever.
+fn a_spun_cube_stops_at_the_coulomb_rate(device: Device) {
+    let precision = common::best_precision(device);
+    let (w0, mu) = (10.0, 0.05);
+    let alpha = mu * G * 2f64.sqrt() * S / (2.0 * S * S / 3.0);
+    let big = 4.0 * S;
+    let base = Body {
+        density: 100.0 * RHO,
+        ..Body::block([big; 3], [0.0, 0.0, big])
+    };
+    let cube = |z: f64| Body {
+        w: [0.0, 0.0, w0],
+        ..Body::block([S; 3], [0.0, 0.0, z])
+    };
+    for (name, bodies, history) in [
+        ("floor", vec![cube(S + 1e-7)], false),
+        ("cube", vec![base, cube(2.0 * big + S + 1e-7)], false),
+        ("floor, with history,", vec![cube(S + 1e-7)], true),
+        (
+            "cube, with history,",
+            vec![base, cube(2.0 * big + S + 1e-7)],
+            true,
+        ),
+    ] {
+        let text = builder(&bodies, 0.3, mu, 1, None, history).to_toml();
+        let model = parse_scene(&text, "spun.toml", &LoadOptions::default()).expect("scene parses");
+        let mut b = build_backend(&model, device, precision).expect("backend");
+        let mut spin_at = |t: f64, done: &mut u64| {
+            let steps = (t / model.dt).round() as u64;
+            run(&mut b, steps - *done);
+            *done = steps;
+            let rows = b.snapshot().expect("snapshot");
+            (
+                steps as f64 * model.dt,
+                rows.last().expect("a row").angvel[2],
+            )
+        };
+        let mut done = 0;
+        let (ta, wa) = spin_at(0.02, &mut done);
+        let (tb, wb) = spin_at(0.6 * w0 / alpha, &mut done);
+        let rate = (wa - wb) / (tb - ta);
+        assert!(
+            (rate - alpha).abs() < 1e-2 * alpha,
+            "on the {name}: the spin fell at {rate} rad/s^2, the Coulomb rate is {alpha}"
+        );
+        let (_, end) = spin_at(2.0 * w0 / alpha, &mut done);
+        assert!(
+            end.abs() < 1e-3 * w0,
+            "on the {name}: still {end} rad/s at twice the time it should stop by"
+        );
+    }
+}
+test_device!(spun, a_spun_cube_stops_at_the_coulomb_rate);
 
 /// A cube released 3 degrees off flat, its lower edge touching, on the
 /// floor and on a large cube: the patch turns it back flat (the single

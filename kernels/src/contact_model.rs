@@ -438,6 +438,28 @@ pub fn marshall_twist<R: Scalar>(kt: R, gamma_t: R, mu: R, a: R, fn_mag: R) -> T
     }
 }
 
+/// A polyhedron patch's twisting spring-dashpot-slider, as each of its
+/// points resisting its own slip with its share of the tangential law
+/// would give it about the resultant: stiffness `kt J` and damping
+/// `gamma J`, `J = 2 spread2` the points' polar moment
+/// ([`ContactGeom::spread2`](crate::force_law::ContactGeom)), within the
+/// Coulomb bound `mu fn_mag sqrt(J)`. That bound is the points' own, `mu
+/// sum f_i |r_i|`, where they lie at one distance from the resultant (a
+/// regular face or an edge pressed evenly), and above it otherwise
+/// (Jensen). The tangential force acts at the resultant's point alone,
+/// where a spin slides nothing; without this a face spun on a face for
+/// ever. `kt = 0` (the history-free law) leaves the dashpot and the
+/// slider.
+#[inline(always)]
+pub fn patch_twist<R: Scalar>(kt: R, gamma: R, mu: R, spread2: R, fn_mag: R) -> TwistSpring<R> {
+    let j = spread2 + spread2;
+    TwistSpring {
+        k: kt * j,
+        damping: gamma * j,
+        torque_max: mu * fn_mag.max(R::ZERO) * j.sqrt(),
+    }
+}
+
 /// What the twisting spring gives for one step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Twisting<R: Scalar> {

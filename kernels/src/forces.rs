@@ -11,8 +11,9 @@
 //! law has a tangential spring (`kt > 0`) read and keep their history.
 
 use crate::contact_model::{
-    epsd2_spring, hertz_mindlin, normal_force, rolling_cdt, rolling_spring_torque,
-    tangential_force_slip, ContactCoefficients, ContactHistory, HertzPair,
+    epsd2_spring, hertz_mindlin, normal_force, patch_twist, rolling_cdt, rolling_spring_torque,
+    tangential_force_slip, twisting_torque, ContactCoefficients, ContactHistory, HertzPair,
+    Twisting,
 };
 use crate::force_law::{
     contact_force, drag_force, linear_normal, misses_window, predicted_velocity, rocking_damping,
@@ -334,20 +335,27 @@ fn contact_law<R: Scalar, const FRICTION: bool, const PATCH: bool, M: ContactMem
             V3::<R>::ZERO
         }
     };
-    if !M::ON {
+    // The patch's friction against twisting, with no spring: the
+    // history-free law's.
+    let twist = |fn_mag: R| {
+        if PATCH && FRICTION {
+            let s = patch_twist(R::ZERO, p.gamma, p.mu, t.geom.spread2, fn_mag);
+            twisting_torque(R::ZERO, t.omega12, t.geom.normal12, R::ZERO, &s).torque
+        } else {
+            V3::<R>::ZERO
+        }
+    };
+    if !M::ON || !(FRICTION && p.kt > R::ZERO || p.y_eff > R::ZERO) {
+        if M::ON {
+            mem.keep(ContactHistory {
+                partner: t.partner,
+                ..ContactHistory::ZERO
+            });
+        }
+        let spring = p.kn * t.geom.depth.max(R::ZERO);
         return (
             contact_force::<R, FRICTION>(&t.geom, t.vel12, p, t.window),
-            rock(p.eta),
-        );
-    }
-    if !(FRICTION && p.kt > R::ZERO || p.y_eff > R::ZERO) {
-        mem.keep(ContactHistory {
-            partner: t.partner,
-            ..ContactHistory::ZERO
-        });
-        return (
-            contact_force::<R, FRICTION>(&t.geom, t.vel12, p, t.window),
-            rock(p.eta),
+            rock(p.eta) + twist(spring),
         );
     }
     let old = mem.recall(t.partner);
@@ -379,12 +387,26 @@ fn contact_law<R: Scalar, const FRICTION: bool, const PATCH: bool, M: ContactMem
             old.roll,
         ),
     };
+    // A patch's twist has the tangential spring's share too.
+    let twist = if PATCH && FRICTION {
+        let s = patch_twist(k.kt, k.gamma_t, p.mu, t.geom.spread2, fn_mag);
+        twisting_torque(old.twist, t.omega12, n, step, &s)
+    } else {
+        Twisting {
+            torque: V3::<R>::ZERO,
+            twist: old.twist,
+        }
+    };
     mem.keep(ContactHistory {
         shear: tang.shear,
         roll: spring,
+        twist: twist.twist,
         ..old
     });
-    (n * (-fn_mag) + tang.force, roll + rock(k.gamma_n))
+    (
+        n * (-fn_mag) + tang.force,
+        roll + rock(k.gamma_n) + twist.torque,
+    )
 }
 
 /// The normal force magnitude of [`coefficients`] `k` at `depth`, closing
