@@ -486,13 +486,15 @@ fn dispatch(cmd: Command) -> anyhow::Result<ExitCode> {
                 summary.particle_steps_per_s,
                 out.display()
             );
-            if let Some((frames, cost)) = live.as_ref().map(|l| l.frames_built()) {
-                let wall = summary.wall_time.as_secs_f64();
+            if let Some((frames, run, device)) = live.as_ref().map(|l| l.frames_built()) {
+                let wall = summary.wall_time.as_secs_f64().max(f64::MIN_POSITIVE);
+                let each = |d: std::time::Duration| 1e3 * d.as_secs_f64() / frames.max(1) as f64;
                 eprintln!(
-                    "view: {frames} frames built in {:.3} s ({:.2} ms each, {:.1} % of the run's wall time)",
-                    cost.as_secs_f64(),
-                    1e3 * cost.as_secs_f64() / frames.max(1) as f64,
-                    100.0 * cost.as_secs_f64() / wall.max(f64::MIN_POSITIVE)
+                    "view: {frames} frames built in {:.3} s ({:.2} ms each on the run's thread, {:.2} ms on the device's stream; {:.1} % of the run's wall time)",
+                    (run + device).as_secs_f64(),
+                    each(run),
+                    each(device),
+                    100.0 * (run + device).as_secs_f64() / wall
                 );
             }
             if summary.checkpoints > 0 {

@@ -172,7 +172,11 @@ struct FrameBuffers {
     device: DeviceBuf<u8>,
     host: PinnedHostSlice<u8>,
     partials: PinnedHostSlice<u8>,
-    copied: Option<(u64, CudaEvent)>,
+    /// The step of the frame on its way, and the events before its kernel
+    /// and after its copies.
+    copied: Option<(u64, CudaEvent, CudaEvent)>,
+    /// How long the last frame taken held the stream.
+    device_time: Duration,
 }
 
 pub struct CudaBackend {
@@ -1322,9 +1326,16 @@ impl Backend for CudaBackend {
                     host,
                     partials,
                     copied: None,
+                    device_time: Duration::ZERO,
                 }
             }
         };
+        // Timed (cudarc makes events without timing unless asked): the
+        // spacing of frames counts the stream's time too.
+        let start = self
+            .stream
+            .record_event(Some(sys::CUevent_flags::CU_EVENT_DEFAULT))
+            .map_err(e)?;
         let f32x3 = |v: [f64; 3]| v.map(|c| c as f32);
         let a = FrameArgs {
             state: self.blocks().drift.state,
@@ -1346,9 +1357,9 @@ impl Backend for CudaBackend {
             .map_err(e)?;
         let done = self
             .stream
-            .record_event(Some(sys::CUevent_flags::CU_EVENT_DISABLE_TIMING))
+            .record_event(Some(sys::CUevent_flags::CU_EVENT_DEFAULT))
             .map_err(e)?;
-        f.copied = Some((self.steps, done));
+        f.copied = Some((self.steps, start, done));
         self.frame_out = Some(f);
         Ok(())
     }
@@ -1360,22 +1371,33 @@ impl Backend for CudaBackend {
         if !f
             .copied
             .as_ref()
-            .is_some_and(|(_, done)| wait || done.is_complete())
+            .is_some_and(|(_, _, done)| wait || done.is_complete())
         {
             return Ok(None);
         }
-        let Some((steps, done)) = f.copied.take() else {
+        let Some((steps, start, done)) = f.copied.take() else {
             return Ok(None);
         };
         // The pinned slices' own events are not recorded (event tracking
         // is off): this event is what orders the reads after the copies.
         let read = done.synchronize().and_then(|()| {
             copy_frame(bytes, f.host.as_slice()?);
-            self.partials.read_pinned(&f.partials)
+            let ms = start.elapsed_ms(&done)?;
+            Ok((self.partials.read_pinned(&f.partials)?, ms))
         });
-        let parts = read.map_err(|err| self.launch_error("the live view's frame", err))?;
+        let device_time = read.as_ref().map_or(Duration::ZERO, |&(_, ms)| {
+            Duration::from_secs_f64(f64::from(ms.max(0.0)) * 1e-3)
+        });
+        f.device_time = device_time;
+        let (parts, _) = read.map_err(|err| self.launch_error("the live view's frame", err))?;
         let st = step_stats(&reduce_partials(&parts), self.n, steps, self.dt_f64);
         Ok(Some(st))
+    }
+
+    fn frame_device_time(&self) -> Duration {
+        self.frame_out
+            .as_ref()
+            .map_or(Duration::ZERO, |f| f.device_time)
     }
 
     fn snapshot(&mut self) -> Result<Vec<ParticleRow>> {

@@ -176,6 +176,13 @@ pub trait Backend {
     /// state it was started on, with no launch-failure count; a
     /// non-finite state is left to the run's own statistics to report.
     fn frame_take(&mut self, wait: bool, bytes: &mut Vec<u8>) -> Result<Option<StepStats>>;
+    /// How long the last frame taken held the device's stream (its kernel
+    /// and copies), which the steps queued after it waited behind. Zero
+    /// where a frame is built on the run's own thread, whose time the
+    /// caller measures.
+    fn frame_device_time(&self) -> std::time::Duration {
+        std::time::Duration::ZERO
+    }
     /// [`Self::frame_start`]'s arrays, waited for.
     fn frame_arrays(&mut self, domain: ([f64; 3], [f64; 3]), max_speed: f32) -> Result<Vec<u8>> {
         self.frame_start(domain, max_speed)?;

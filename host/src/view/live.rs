@@ -9,8 +9,9 @@
 //! Inspected particles are read and answered between steps too, only
 //! when a viewer has asked. The backend quantizes a frame's particles
 //! where its state lives (on the GPU, one copy of 14 bytes a particle),
-//! and frames are spaced so that building them takes at most
-//! [`FRAME_SHARE`] of the run's wall time.
+//! and frames are spaced so that building them, on the run's thread and
+//! on the device's stream, takes at most [`FRAME_SHARE`] of the run's
+//! wall time.
 
 use std::io::Write;
 use std::path::Path;
@@ -27,8 +28,10 @@ use super::pool::BytePool;
 use super::ViewServer;
 
 /// The largest share of wall time a running simulation spends building
-/// frames for viewers: the slowdown a viewer may cost a run (issue 28
-/// allows 5 %).
+/// frames for viewers, on its own thread and on the device's stream: the
+/// slowdown a viewer may cost a run (issue 28 allows 5 %). With the
+/// stream's part counted the share and the slowdown agree
+/// (bench/RESULTS.md, 2026-12-25).
 pub const FRAME_SHARE: f64 = 0.05;
 
 /// How often a paused run looks for commands.
@@ -47,8 +50,9 @@ pub struct LiveView {
     last: (Instant, u64),
     /// How long the last frame took to build, and when it was done.
     build: (Duration, Instant),
-    /// Frames built so far and the run's time spent building them.
-    built: (u64, Duration),
+    /// Frames built so far, the run's time spent building them, and the
+    /// device's ([`Backend::frame_device_time`]).
+    built: (u64, Duration, Duration),
     /// The frame whose arrays are on their way back from the backend,
     /// and the run's time spent on it so far.
     pending: Option<(Frame, Duration)>,
@@ -74,7 +78,7 @@ impl LiveView {
             log: None,
             last: (Instant::now(), 0),
             build: (Duration::ZERO, Instant::now()),
-            built: (0, Duration::ZERO),
+            built: (0, Duration::ZERO, Duration::ZERO),
             pending: None,
             speed_scale: None,
             pool: BytePool::default(),
@@ -94,10 +98,11 @@ impl LiveView {
         &self.server
     }
 
-    /// The frames built so far and the time the run spent building them
+    /// The frames built so far, the time the run spent building them
     /// (reading the state back and converting it; the encoding is the
-    /// sessions' work, off the run's thread).
-    pub fn frames_built(&self) -> (u64, Duration) {
+    /// sessions' work, off the run's thread), and the time they held the
+    /// device's stream.
+    pub fn frames_built(&self) -> (u64, Duration, Duration) {
         self.built
     }
 
@@ -185,8 +190,12 @@ impl LiveView {
             p.bytes = self.pool.hold(bytes);
         }
         self.speed_scale = Some(s.max_speed as f32);
-        self.build = (spent + t.elapsed(), Instant::now());
-        self.built = (self.built.0 + 1, self.built.1 + self.build.0);
+        // Frames are spaced by the stream's part too: the steps waited
+        // behind it.
+        let (run, device) = (spent + t.elapsed(), b.frame_device_time());
+        self.build = (run + device, Instant::now());
+        let (frames, on_run, on_device) = self.built;
+        self.built = (frames + 1, on_run + run, on_device + device);
         self.server.publish(f);
         Ok(())
     }
