@@ -1058,6 +1058,51 @@ mod tests {
         assert!((s.torque_max / full_slip - 1.0).abs() < 1e-6);
     }
 
+    /// A patch's twist is its points' own tangential law about the
+    /// resultant: the spring and dashpot their shares' second moment, and
+    /// the slider their Coulomb bound, exactly where they lie at one
+    /// radius (a hexagon pressed evenly) and above it otherwise (the same
+    /// corners tilted).
+    #[test]
+    fn patch_twist_is_its_points_own_law() {
+        let n = DVec3::Z;
+        let (kt, gamma, mu, fn_mag) = (3e4, 5.0, 0.4, 2.0);
+        let hexagon = |tilt: f64| -> std::vec::Vec<DVec3> {
+            (0..6)
+                .map(|i| {
+                    let a = PI / 3.0 * i as f64;
+                    let (x, y) = (2e-3 * a.cos(), 2e-3 * a.sin());
+                    DVec3::new(x, y, -1e-5 + tilt * x)
+                })
+                .collect()
+        };
+        for (tilt, even) in [(0.0, true), (4e-3, false)] {
+            let pts = hexagon(tilt);
+            let patch = crate::query::pressure_centre::<f64>(&pts, n, 0.0).expect("a patch");
+            let c = patch.point;
+            // Each point's share of the load, as the patch law gives it.
+            let depth2: std::vec::Vec<f64> = pts.iter().map(|p| p.z * p.z).collect();
+            let s2: f64 = depth2.iter().sum();
+            let lever = |p: &DVec3| DVec3::new(p.x - c.x, p.y - c.y, 0.0).length();
+            let moment = |f: &dyn Fn(f64) -> f64| -> f64 {
+                pts.iter()
+                    .zip(&depth2)
+                    .map(|(p, w)| w / s2 * f(lever(p)))
+                    .sum()
+            };
+            let s = patch_twist(kt, gamma, mu, patch.spread2, fn_mag);
+            let polar = moment(&|r| r * r);
+            assert!((s.k / (kt * polar) - 1.0).abs() < 1e-9, "tilt {tilt}");
+            assert!((s.damping / (gamma * polar) - 1.0).abs() < 1e-9);
+            let slide = mu * fn_mag * moment(&|r| r);
+            if even {
+                assert!((s.torque_max / slide - 1.0).abs() < 1e-9);
+            } else {
+                assert!(s.torque_max > slide * (1.0 + 1e-6));
+            }
+        }
+    }
+
     #[test]
     fn twisting_spring_sticks_then_slides_at_its_cap() {
         let n = unit(DVec3::new(0.0, 0.6, 0.8));
