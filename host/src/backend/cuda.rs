@@ -1252,7 +1252,8 @@ fn zeroed_blocks() -> Blocks {
 
 /// Copies a frame's arrays out of pinned memory into `bytes`, in 1 MiB
 /// pieces over the rayon pool: into the caller's buffer, since a fresh one
-/// would fault in every page again, and in pieces, since one core takes
+/// would fault in every page again (a recycled one of the frame's size is
+/// written over, not zeroed first), and in pieces, since one core takes
 /// milliseconds over the 14 MB of 10^6 particles (bench/RESULTS.md,
 /// 2026-12-25), all of it the run's time.
 fn copy_frame(bytes: &mut Vec<u8>, src: &[u8]) {
@@ -1385,10 +1386,9 @@ impl Backend for CudaBackend {
             let ms = start.elapsed_ms(&done)?;
             Ok((self.partials.read_pinned(&f.partials)?, ms))
         });
-        let device_time = read.as_ref().map_or(Duration::ZERO, |&(_, ms)| {
-            Duration::from_secs_f64(f64::from(ms.max(0.0)) * 1e-3)
-        });
-        f.device_time = device_time;
+        if let Ok((_, ms)) = &read {
+            f.device_time = Duration::from_secs_f32(ms.max(0.0) * 1e-3);
+        }
         let (parts, _) = read.map_err(|err| self.launch_error("the live view's frame", err))?;
         let st = step_stats(&reduce_partials(&parts), self.n, steps, self.dt_f64);
         Ok(Some(st))

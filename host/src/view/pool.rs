@@ -19,12 +19,12 @@ const KEPT: usize = 4;
 pub struct BytePool(Arc<Mutex<Vec<Vec<u8>>>>);
 
 impl BytePool {
-    /// A spare vector (empty, its capacity kept), or a new one.
+    /// A spare vector as its last holder left it, or a new one. The
+    /// stale contents are kept: a frame of the same size is copied over
+    /// them without zeroing the buffer first.
     pub fn take(&self) -> Vec<u8> {
         let mut spare = self.0.lock().unwrap_or_else(|e| e.into_inner());
-        let mut v = spare.pop().unwrap_or_default();
-        v.clear();
-        v
+        spare.pop().unwrap_or_default()
     }
 
     /// `bytes`, to come back here when dropped.
@@ -101,8 +101,7 @@ impl Drop for FrameBytes {
 mod tests {
     use super::*;
 
-    /// Dropped bytes come back with their capacity, and the pool keeps at
-    /// most `KEPT`.
+    /// Dropped bytes come back whole, and the pool keeps at most `KEPT`.
     #[test]
     fn dropped_bytes_come_back() {
         let pool = BytePool::default();
@@ -117,7 +116,8 @@ mod tests {
         drop(copy);
         assert_eq!(pool.spare(), 1, "a clone is outside the pool");
         let again = pool.take();
-        assert!(again.is_empty() && again.capacity() >= 1000);
+        assert!(again.len() == 1000 && again.iter().all(|&b| b == 7));
+        assert_eq!(pool.spare(), 0);
         let many: Vec<FrameBytes> = (0..KEPT + 2).map(|_| pool.hold(vec![0; 8])).collect();
         drop(many);
         assert_eq!(pool.spare(), KEPT);
